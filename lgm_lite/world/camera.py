@@ -72,7 +72,13 @@ class TopDownCamera:
             cameraTargetPosition=[cx, cy, 0.0],
             cameraUpVector=[0.0, 1.0, 0.0],
         )
-        self.projection = orthographic_projection(workspace.size / 2)
+        projection = orthographic_projection(workspace.size / 2)
+        # TinyRenderer samples each pixel at its corner; shift the image by half a
+        # pixel so that it samples pixel centres, where Workspace.pixel_to_world points
+        half_pixel = 1.0 / workspace.pixels
+        projection[12] -= half_pixel
+        projection[13] -= half_pixel
+        self.projection = projection
 
     def render(self, body_to_block: dict[int, int]) -> Observation:
         """Render colour, heightmap and block-id map; ``body_to_block`` maps body ids to block indices."""

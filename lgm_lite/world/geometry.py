@@ -10,6 +10,7 @@ projects it orthographically onto a 224 x 224 grid, 2 mm per pixel. Pixel
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,16 +63,13 @@ class Workspace:
 
     def check_pixel(self, pixel: tuple[int, int] | np.ndarray) -> tuple[int, int]:
         """Return ``pixel`` as ``(row, col)`` ints, or raise a one-line error if it is off the image."""
-        try:
-            row, col = (int(v) for v in pixel)
-            if not all(float(v) == int(v) for v in pixel):
-                raise TypeError
-        except (TypeError, ValueError):
-            raise WorldError(f"pixel {pixel!r} is not a pair of integers (row, col)") from None
+        expected = f"expected a pair of integers (row, col) with 0 <= row, col < {self.pixels}"
+        values = list(pixel) if isinstance(pixel, (tuple, list, np.ndarray)) else []
+        if len(values) != 2 or not all(_is_whole_number(v) for v in values):
+            raise WorldError(f"pixel {pixel!r} is not a pixel; {expected}")
+        row, col = (int(v) for v in values)
         if not (0 <= row < self.pixels and 0 <= col < self.pixels):
-            raise WorldError(
-                f"pixel (row={row}, col={col}) is off the image; expected 0 <= row, col < {self.pixels}"
-            )
+            raise WorldError(f"pixel (row={row}, col={col}) is off the image; {expected}")
         return row, col
 
     def pixel_to_world(self, row: float, col: float) -> tuple[float, float]:
@@ -101,12 +99,20 @@ class Workspace:
         return np.meshgrid(xs, ys, indexing="xy")
 
 
+def _is_whole_number(value: object) -> bool:
+    """An int-like value (Python or numpy), or a float with no fractional part; never a bool or string."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    if isinstance(value, numbers.Integral):
+        return True
+    return isinstance(value, numbers.Real) and math.isfinite(float(value)) and float(value).is_integer()
+
+
 def check_angle(angle: float) -> float:
     """Return ``angle`` (radians) as a float, or raise a one-line error if it is not finite."""
-    try:
-        value = float(angle)
-    except (TypeError, ValueError):
-        raise WorldError(f"angle {angle!r} is not a number; expected a finite angle in radians") from None
+    if isinstance(angle, (bool, np.bool_)) or not isinstance(angle, numbers.Real):
+        raise WorldError(f"angle {angle!r} is not a number; expected a finite angle in radians")
+    value = float(angle)
     if not math.isfinite(value):
         raise WorldError(f"angle {angle!r} is not finite; expected a finite angle in radians")
     return value

@@ -10,7 +10,7 @@ Failed grasps and misplaced blocks are retried within an action budget.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,9 +66,20 @@ def grasp_angle(states: Sequence[BlockState], index: int) -> float:
 class Oracle:
     """Builds a stack or a row in a :class:`BlockWorld`, one grasp and place at a time."""
 
-    def __init__(self, world: BlockWorld, max_actions: int = 24) -> None:
+    def __init__(
+        self,
+        world: BlockWorld,
+        max_actions: int = 24,
+        on_action: Callable[[ActionResult], None] | None = None,
+    ) -> None:
         self.world = world
         self.max_actions = max_actions
+        self.on_action = on_action
+
+    def _record(self, result: OracleResult, action: ActionResult) -> None:
+        result.actions.append(action)
+        if self.on_action is not None:
+            self.on_action(action)
 
     # -- primitives ------------------------------------------------------------
     def _move(
@@ -89,7 +100,7 @@ class Oracle:
         index = world.block(color).index
         angle = grasp_angle(states, index)
         grasp = world.grasp(world.block_pixel(color), angle)
-        result.actions.append(grasp)
+        self._record(result, grasp)
         if not grasp.success:
             return False
         held_offset = _fold(states[index].yaw - angle)
@@ -100,7 +111,7 @@ class Oracle:
             place_angle = max(turns, key=lambda a: abs(math.sin(a - across)))
         pixel = world.workspace.world_to_pixel(*xy)
         place = world.place(pixel, place_angle)
-        result.actions.append(place)
+        self._record(result, place)
         return place.success
 
     def _budget_left(self, result: OracleResult) -> bool:

@@ -10,6 +10,8 @@ and :meth:`BlockWorld.place`, each at a heightmap pixel and a gripper angle.
 from __future__ import annotations
 
 import math
+import numbers
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -28,10 +30,13 @@ BLOCK_FRICTION = 0.8
 TABLE_X = (-0.15, 0.80)
 TABLE_Y = (-0.32, 0.32)
 TABLE_THICKNESS = 0.04
+TABLE_RGBA = (0.82, 0.80, 0.76, 1.0)
+FLOOR_RGBA = (0.35, 0.35, 0.38, 1.0)
 FLOOR_Z = -0.6
 """The floor under the table; a block below ``OFF_TABLE_Z`` has fallen off."""
 OFF_TABLE_Z = -0.05
 
+DEFAULT_BLOCKS = 4
 EDGE_MARGIN = 0.06
 """Blocks start at least this far (centre to edge) inside the workspace."""
 MIN_SEPARATION = 0.09
@@ -94,6 +99,8 @@ class ActionResult:
     sim_steps: int = 0
     position: tuple[float, float, float] | None = None
     """For a place: where the block came to rest."""
+    wall_seconds: float = field(default=0.0, compare=False)
+    """Wall-clock time the action took, physics included (not part of equality)."""
 
 
 @dataclass
@@ -104,6 +111,22 @@ class SceneSpec:
     colors: list[str]
     positions: list[tuple[float, float]] = field(default_factory=list)
     yaws: list[float] = field(default_factory=list)
+
+
+def _check_scene_args(seed: object, num_blocks: object, colors: Sequence[str] | None) -> None:
+    """One-line errors for a bad seed, block count or colour list, before anything is built."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise WorldError(f"seed={seed!r}; expected a non-negative integer")
+    if num_blocks is not None and (
+        isinstance(num_blocks, (bool, np.bool_))
+        or not isinstance(num_blocks, numbers.Integral)
+        or not 1 <= num_blocks <= len(COLOR_NAMES)
+    ):
+        raise WorldError(f"num_blocks={num_blocks!r}; expected an integer from 1 to {len(COLOR_NAMES)}")
+    if colors is not None:
+        names = check_colors(colors)
+        if num_blocks is not None and num_blocks != len(names):
+            raise WorldError(f"num_blocks={num_blocks} but {len(names)} colours were given; expected them to agree")
 
 
 def cube_yaw(orientation: Sequence[float]) -> float:
@@ -143,27 +166,36 @@ class BlockWorld:
     def __init__(
         self,
         seed: int = 0,
-        num_blocks: int = 4,
+        num_blocks: int | None = None,
         colors: Sequence[str] | None = None,
         workspace: Workspace | None = None,
     ) -> None:
+        """A new scene; ``num_blocks`` defaults to the number of ``colors``, or 4."""
         self.workspace = workspace or Workspace()
+        _check_scene_args(seed, num_blocks, colors)
         self.client = p.connect(p.DIRECT)
         self._listeners: list[Callable[[BlockWorld], None]] = []
         self.sim_steps = 0
-        self.reset(seed, num_blocks, colors)
+        if num_blocks is None and colors is None:
+            num_blocks = DEFAULT_BLOCKS
+        try:
+            self.reset(seed, num_blocks, colors)
+        except BaseException:
+            self.close()
+            raise
 
     # -- scene construction --------------------------------------------------
     def reset(self, seed: int, num_blocks: int | None = None, colors: Sequence[str] | None = None) -> None:
-        """Rebuild the scene from nothing for ``seed``, with ``num_blocks`` cubes or the given colours."""
+        """Rebuild the scene from nothing for ``seed``, with ``num_blocks`` cubes or the given colours.
+
+        ``num_blocks`` defaults to the number of ``colors``, or to the current scene's count.
+        """
+        _check_scene_args(seed, num_blocks, colors)
         if colors is not None:
             colors = check_colors(colors)
-            if num_blocks is not None and num_blocks != len(colors):
-                raise WorldError(f"num_blocks={num_blocks} but {len(colors)} colours were given; expected them to agree")
             num_blocks = len(colors)
-        num_blocks = len(self.blocks) if num_blocks is None else num_blocks
-        if not isinstance(num_blocks, int) or not 1 <= num_blocks <= len(COLOR_NAMES):
-            raise WorldError(f"num_blocks={num_blocks!r}; expected an integer from 1 to {len(COLOR_NAMES)}")
+        num_blocks = int(len(self.blocks) if num_blocks is None else num_blocks)
+        seed = int(seed)
         rng = np.random.default_rng(seed)
         if colors is None:
             colors = [COLOR_NAMES[i] for i in rng.permutation(len(COLOR_NAMES))[:num_blocks]]
@@ -200,13 +232,18 @@ class BlockWorld:
         self._held: Block | None = None
         self._grip_constraint: int | None = None
         self._tcp_to_block: tuple | None = None
-        self.floor_id = self._box([2.0, 2.0, 0.01], [0.3, 0.0, FLOOR_Z - 0.01], (0.3, 0.3, 0.3, 1), mass=0)
+        self.floor_id = self._box([2.0, 2.0, 0.01], [0.3, 0.0, FLOOR_Z - 0.01], FLOOR_RGBA, mass=0)
+        # the floor lies beyond the camera's far plane: keep the renderer from filling it at all
+        p.changeVisualShape(self.floor_id, -1, rgbaColor=[0, 0, 0, 0], physicsClientId=c)
         tx, ty = TABLE_X, TABLE_Y
+        ws = self.workspace
         self.table_id = self._box(
             [(tx[1] - tx[0]) / 2, (ty[1] - ty[0]) / 2, TABLE_THICKNESS / 2],
             [(tx[0] + tx[1]) / 2, (ty[0] + ty[1]) / 2, -TABLE_THICKNESS / 2],
-            (0.82, 0.80, 0.76, 1),
+            TABLE_RGBA,
             mass=0,
+            visual_half_extents=[ws.size / 2, ws.size / 2, TABLE_THICKNESS / 2],
+            visual_offset=[ws.center_x - (tx[0] + tx[1]) / 2, ws.center_y - (ty[0] + ty[1]) / 2, 0.0],
         )
         self.robot = Panda(c)
         half = BLOCK_SIZE / 2
@@ -219,10 +256,31 @@ class BlockWorld:
         self._go_home(0.0)
         self._step(24)
 
-    def _box(self, half_extents, position, rgba, mass: float, yaw: float = 0.0) -> int:
+    def _box(
+        self,
+        half_extents: Sequence[float],
+        position: Sequence[float],
+        rgba: Sequence[float],
+        mass: float,
+        yaw: float = 0.0,
+        visual_half_extents: Sequence[float] | None = None,
+        visual_offset: Sequence[float] = (0.0, 0.0, 0.0),
+    ) -> int:
+        """A box body.
+
+        TinyRenderer's cost grows with the screen area a triangle spans, even
+        off the image, so the table is *drawn* only over the workspace (the
+        camera sees nothing else of it) while it *collides* over its full size.
+        """
         c = self.client
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents, physicsClientId=c)
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half_extents, rgbaColor=rgba, physicsClientId=c)
+        vis = p.createVisualShape(
+            p.GEOM_BOX,
+            halfExtents=visual_half_extents or half_extents,
+            visualFramePosition=visual_offset,
+            rgbaColor=rgba,
+            physicsClientId=c,
+        )
         body = p.createMultiBody(
             mass, col, vis, position, p.getQuaternionFromEuler([0, 0, yaw]), physicsClientId=c
         )
@@ -274,6 +332,39 @@ class BlockWorld:
         x, y, _ = self.block_states()[self.block(color).index].position
         return self.workspace.world_to_pixel(x, y)
 
+    def snapshot(self) -> dict:
+        """The scene's state between actions, as plain JSON-able data (see :meth:`restore`)."""
+        return {
+            "seed": self.spec.seed,
+            "colors": list(self.spec.colors),
+            "poses": [[list(s.position), list(s.orientation)] for s in self.block_states()],
+            "held": None if self._held is None else self._held.index,
+            "grip": None if self._held is None else [list(v) for v in self._tcp_to_block],
+            "gripper_angle": self._gripper_angle,
+            "finger_opening": self.robot.finger_opening(),
+        }
+
+    def restore(self, snapshot: dict) -> None:
+        """Rebuild the scene of :meth:`snapshot`: the same blocks, at the same poses, the same block held.
+
+        Contact caches start afresh, so physics from here on need not match a run that was never saved.
+        """
+        self.reset(snapshot["seed"], colors=snapshot["colors"])
+        for block, (pos, orn) in zip(self._blocks, snapshot["poses"]):
+            p.resetBasePositionAndOrientation(block.body_id, pos, orn, physicsClientId=self.client)
+        held = snapshot.get("held")
+        if held is not None:
+            block = self._blocks[held]
+            angle = float(snapshot["gripper_angle"])
+            self.robot.set_joints(self.robot.solve_ik(HOME_TCP, angle), fingers=snapshot["finger_opening"] / 2)
+            self._gripper_angle = angle
+            tcp_pos, tcp_orn = self.robot.tcp_pose()
+            pos, orn = p.multiplyTransforms(tcp_pos, tcp_orn, *snapshot["grip"])
+            p.resetBasePositionAndOrientation(block.body_id, pos, orn, physicsClientId=self.client)
+            self._attach(block)
+            self.robot.command_fingers(0.0, force=60.0)
+        self._emit()
+
     # -- listeners (for visualisers and replays) ------------------------------
     def add_listener(self, callback: Callable[[BlockWorld], None]) -> None:
         """Call ``callback(world)`` at each motion keyframe (about 30 per simulated second)."""
@@ -310,6 +401,7 @@ class BlockWorld:
         self._emit()
 
     def _go_home(self, angle: float) -> None:
+        self._gripper_angle = angle
         self._teleport(HOME_TCP, angle)
 
     def _move_linear(
@@ -422,7 +514,7 @@ class BlockWorld:
         angle = check_angle(angle)
         if self._held is not None:
             raise WorldError(f"grasp called while holding the {self._held.color} block; expected a place first")
-        start = self.sim_steps
+        start, clock = self.sim_steps, time.perf_counter()
         x, y = self.workspace.pixel_to_world(row, col)
         top = self._surface_height(x, y, 0.0)
         z = max(top - GRASP_DEPTH, MIN_TCP_HEIGHT)
@@ -440,9 +532,17 @@ class BlockWorld:
             self._step(10)
         self._go_home(angle)
         self._settle()
+        self._emit()
         detail = "fingers closed on a block" if block else "fingers closed on nothing"
         return ActionResult(
-            "grasp", (row, col), angle, block is not None, block.color if block else None, detail, self.sim_steps - start
+            "grasp",
+            (row, col),
+            angle,
+            block is not None,
+            block.color if block else None,
+            detail,
+            self.sim_steps - start,
+            wall_seconds=time.perf_counter() - clock,
         )
 
     def place(self, pixel: tuple[int, int], angle: float) -> ActionResult:
@@ -456,7 +556,7 @@ class BlockWorld:
         angle = check_angle(angle)
         if self._held is None:
             raise WorldError("place called while nothing is held; expected a successful grasp first")
-        start = self.sim_steps
+        start, clock = self.sim_steps, time.perf_counter()
         block = self._held
         x, y = self.workspace.pixel_to_world(row, col)
         support = self._surface_height(x, y, BLOCK_SIZE / 2 * 0.9, yaw=angle)
@@ -469,6 +569,7 @@ class BlockWorld:
         self._move_linear((x, y, float(self.robot.tcp_pose()[0][2]) + LIFT), angle)
         self._go_home(angle)
         self._settle()
+        self._emit()
         state = self.block_states()[block.index]
         bx, by, bz = state.position
         on_target = math.hypot(bx - x, by - y) <= BLOCK_SIZE / 2
@@ -476,7 +577,15 @@ class BlockWorld:
         success = on_target and upright and bz > 0
         detail = "block rests at the target" if success else "block did not come to rest at the target"
         return ActionResult(
-            "place", (row, col), angle, success, block.color, detail, self.sim_steps - start, tuple(state.position)
+            "place",
+            (row, col),
+            angle,
+            success,
+            block.color,
+            detail,
+            self.sim_steps - start,
+            tuple(state.position),
+            wall_seconds=time.perf_counter() - clock,
         )
 
     # -- gripper -----------------------------------------------------------------

@@ -89,7 +89,9 @@ def rows(
 
     A row is a chain of upright blocks on the table that all lie within
     ``distance`` of the line through its two end blocks, with neighbours no
-    further apart than ``separation`` (centre to centre) and not overlapping.
+    further apart than ``separation`` (centre to centre) and not overlapping;
+    and it must be straight: each block also lies within ``distance`` of the
+    line fitted through the others.
     """
     on_table = [i for i, s in enumerate(states) if _on_table(s)]
     xy = {i: np.asarray(states[i].position[:2]) for i in on_table}
@@ -115,10 +117,32 @@ def rows(
                 break
             if gap >= 0.9 * BLOCK_SIZE:
                 chain.append((along, i))
-        if chain[-1][1] == b:
-            found.append([i for _, i in chain])
+        members = [i for _, i in chain]
+        if chain[-1][1] == b and _straight([xy[i] for i in members], distance):
+            found.append(members)
     found.sort(key=len, reverse=True)
     return found
+
+
+def _line_distance(point: np.ndarray, others: list[np.ndarray]) -> float:
+    """Distance of ``point`` from the least-squares line through ``others`` (two or more points)."""
+    pts = np.stack(others)
+    centre = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - centre)
+    direction = vt[0]
+    rel = point - centre
+    return float(abs(rel[0] * direction[1] - rel[1] * direction[0]))
+
+
+def _straight(points: list[np.ndarray], distance: float) -> bool:
+    """Every point lies within ``distance`` of the line fitted through the *other* points.
+
+    Leaving each point out of its own fit keeps one stray block (an end block
+    placed a few centimetres to the side, say) from dragging the line towards itself.
+    """
+    if len(points) < 3:
+        return True
+    return all(_line_distance(p, points[:i] + points[i + 1 :]) <= distance for i, p in enumerate(points))
 
 
 def row_length(states: Sequence[BlockState], **thresholds: float) -> int:
@@ -153,6 +177,8 @@ def stack_toppled(previous_height: int, current_height: int, action: str) -> boo
     A grasp may legitimately lower the stack by one (taking its top block); a
     place never lowers it. Any larger fall is a topple.
     """
+    if action not in ("grasp", "place"):
+        raise ValueError(f"unknown action {action!r}; expected 'grasp' or 'place'")
     allowed = 1 if action == "grasp" else 0
     return current_height < previous_height - allowed
 

@@ -1,0 +1,85 @@
+"""``world bench``: the oracle's success rates and the world's speed and memory (foundation issue bars).
+
+Trial ``i`` uses seed ``seed + i`` for both a 4-block stack (in the scene's
+colour order) and a 4-block row. Timings are wall-clock per primitive, physics
+included; rendering is timed on the 224 x 224 observation of each scene.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+
+from tqdm import tqdm
+
+from lgm_lite.world.oracle import Oracle
+from lgm_lite.world.scene import BlockWorld
+
+
+@dataclass
+class BenchTotals:
+    stack_ok: int = 0
+    row_ok: int = 0
+    grasps: int = 0
+    grasps_ok: int = 0
+
+    def add_grasps(self, actions) -> None:
+        grasps = [a for a in actions if a.kind == "grasp"]
+        self.grasps += len(grasps)
+        self.grasps_ok += sum(a.success for a in grasps)
+
+
+def pin_to_one_core() -> bool:
+    """Restrict this process to a single CPU core, where the OS allows it."""
+    try:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+        return True
+    except (AttributeError, OSError):
+        return False
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process, in MB (Linux reports KiB)."""
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / 1024 if sys.platform != "darwin" else rss / 2**20
+
+
+def run_bench(trials: int, seed: int, num_blocks: int = 4, progress: bool = True) -> dict:
+    """Run ``trials`` oracle stacks and rows; return the bench metrics."""
+    pinned = pin_to_one_core()
+    totals = BenchTotals()
+    action_seconds: list[float] = []
+    render_ms: list[float] = []
+    world = BlockWorld(seed=seed, num_blocks=num_blocks)
+    for i in tqdm(range(trials), desc="world bench", unit="trial", disable=not progress, file=sys.stderr):
+        for task in ("stack", "row"):
+            world.reset(seed + i, num_blocks)
+            if task == "stack":
+                t0 = time.perf_counter()
+                world.observe()
+                render_ms.append((time.perf_counter() - t0) * 1000)
+                result = Oracle(world).build_stack(world.colors)
+                totals.stack_ok += result.success
+            else:
+                result = Oracle(world).build_row(world.colors)
+                totals.row_ok += result.success
+            totals.add_grasps(result.actions)
+            action_seconds.extend(a.wall_seconds for a in result.actions)
+    world.close()
+    return {
+        "trials": trials,
+        "num_blocks": num_blocks,
+        "oracle_stack_success": totals.stack_ok / trials,
+        "oracle_row_success": totals.row_ok / trials,
+        "grasp_success": totals.grasps_ok / max(totals.grasps, 1),
+        "grasps": totals.grasps,
+        "actions": len(action_seconds),
+        "seconds_per_action_median": statistics.median(action_seconds) if action_seconds else float("nan"),
+        "render_ms_median": statistics.median(render_ms) if render_ms else float("nan"),
+        "peak_rss_mb": peak_rss_mb(),
+        "one_core": pinned,
+    }

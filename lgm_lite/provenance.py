@@ -1,0 +1,118 @@
+"""Results files with provenance, and atomic writes (DESIGN.md, "Files").
+
+Every figure the project reports lives in ``data/results/NAME.json`` as
+``{"metrics": ..., "command", "seed", "git_commit", "wall_seconds", "machine",
+"created"}``, written only by code. Files are written to a temporary name
+and renamed, so a killed run never leaves half a file that looks whole.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+RESULTS_DIR = Path(__file__).resolve().parent.parent / "data" / "results"
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes the file private; results and figures are meant to be shared
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def git_commit() -> str:
+    """The current commit of the project's repository (with ``-dirty`` if it has changes), or ``unknown``."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return sha + ("-dirty" if dirty else "")
+
+
+def machine() -> str:
+    """A one-line description of this machine: CPU model, core count, OS and Python."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    system = f"{platform.system()} {platform.release()}"
+    return f"{cpu}, {os.cpu_count()} cores, {system}, Python {platform.python_version()}"
+
+
+def command_line() -> str:
+    """The command that started this process, as a shell would read it."""
+    argv = list(sys.argv)
+    if argv and argv[0].endswith("__main__.py"):
+        argv[0] = "python -m lgm_lite"
+        return " ".join([argv[0], *map(shlex.quote, argv[1:])])
+    return " ".join(map(shlex.quote, argv))
+
+
+def results_record(metrics: dict[str, Any], seed: int | None, wall_seconds: float, command: str | None = None) -> dict:
+    """A results record in the project's schema."""
+    return {
+        "metrics": metrics,
+        "command": command or command_line(),
+        "seed": seed,
+        "git_commit": git_commit(),
+        "wall_seconds": round(float(wall_seconds), 3),
+        "machine": machine(),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def write_results(path: str | os.PathLike, record: dict) -> Path:
+    """Write a results record (from :func:`results_record`) atomically as pretty JSON."""
+    return atomic_write_text(path, json.dumps(record, indent=2, sort_keys=False) + "\n")
+
+
+REQUIRED_KEYS = ("metrics", "command", "seed", "git_commit", "wall_seconds", "machine", "created")
+
+
+def read_results(path: str | os.PathLike) -> dict:
+    """Read a results file, with a clear error if it is missing a provenance key or is not JSON."""
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"results file {path} does not exist; run the command that writes it") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"results file {path} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    missing = [k for k in REQUIRED_KEYS if k not in record]
+    if missing:
+        raise ValueError(f"results file {path} lacks {', '.join(missing)}; expected keys {', '.join(REQUIRED_KEYS)}")
+    return record

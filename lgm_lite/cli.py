@@ -1,0 +1,213 @@
+"""The command line: ``python -m lgm_lite STAGE VERB [options]`` (DESIGN.md, "Command line").
+
+Progress bars and logs go to stderr. With ``--json`` the last stdout line is
+one JSON object holding the run's figures. A bad argument exits non-zero with
+one line naming the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+
+from lgm_lite.world.errors import WorldError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _int_at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            expected = f"expected a whole number >= {minimum}"
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer; {expected}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} is too small; expected a whole number >= {minimum}")
+        return value
+
+    return parse
+
+
+_nonnegative_int = _int_at_least(0)
+_positive_int = _int_at_least(1)
+
+
+def _emit_json(payload: dict) -> None:
+    sys.stdout.write(json.dumps(payload, sort_keys=False) + "\n")
+
+
+def cmd_world_bench(args: argparse.Namespace) -> int:
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.world.bench import run_bench
+
+    start = time.perf_counter()
+    metrics = run_bench(args.trials, args.seed, num_blocks=args.blocks, progress=not args.no_progress)
+    wall = time.perf_counter() - start
+    if args.results:
+        write_results(args.results, results_record(metrics, args.seed, wall))
+        print(f"wrote {args.results}", file=sys.stderr)
+    if args.json:
+        _emit_json(metrics)
+    else:
+        for key, value in metrics.items():
+            print(f"{key:28s} {value}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from lgm_lite.demo import run_demo
+
+    run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json)
+    return 0
+
+
+def cmd_tables(args: argparse.Namespace) -> int:
+    from lgm_lite.tables import print_tables, update_readme
+
+    if args.update_readme:
+        changed = update_readme()
+        print("README.md updated" if changed else "README.md already up to date", file=sys.stderr)
+    print_tables()
+    return 0
+
+
+def _block_counts(text: str) -> list[int]:
+    try:
+        counts = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        counts = []
+    if not counts or any(not 1 <= c <= 8 for c in counts):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a list of block counts; expected e.g. 4 or 4,8 (1 to 8)")
+    return counts
+
+
+def cmd_spotq_train(args: argparse.Namespace) -> int:
+    from lgm_lite.spotq.train import TrainConfig, Trainer, training_summary
+
+    blocks = args.blocks or ([4, 8] if args.task == "stack" else [4])
+    config = TrainConfig(
+        task=args.task, actions=args.actions, seed=args.seed, blocks=blocks, checkpoint_every=args.checkpoint_every
+    )
+    trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress)
+    trainer.run()
+    summary = training_summary(args.out)
+    if args.export:
+        from lgm_lite.provenance import results_record, write_results
+        from lgm_lite.spotq.checkpoint import save_checkpoint
+
+        record = results_record(summary, args.seed, trainer.wall_seconds)
+        card = {"task": args.task, "train_config": asdict(config), **{k: record[k] for k in record if k != "metrics"}}
+        path = save_checkpoint(trainer.net, args.export, card)
+        write_results(Path("data/results") / f"{path.stem}_train.json", record)
+        print(f"exported {path}", file=sys.stderr)
+    recent = summary["trial_success"][-50:]
+    metrics = {
+        "actions": summary["actions"],
+        "trials": summary["trials"],
+        "recent_trial_success": sum(recent) / max(len(recent), 1),
+        "wall_seconds": round(trainer.wall_seconds, 1),
+    }
+    if args.json:
+        _emit_json(metrics)
+    else:
+        print(json.dumps(metrics))
+    return 0
+
+
+def cmd_spotq_eval(args: argparse.Namespace) -> int:
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint
+    from lgm_lite.spotq.evaluate import evaluate
+    from lgm_lite.spotq.policy import SpotQPolicy
+
+    try:
+        net, card = load_checkpoint(args.checkpoint, task=args.task)
+    except CheckpointError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    metrics = evaluate(SpotQPolicy(net, args.task), args.trials, args.seed, args.blocks, progress=not args.no_progress)
+    if args.results:
+        write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
+    if args.json:
+        _emit_json(metrics)
+    else:
+        for key, value in metrics.items():
+            print(f"{key:22s} {value}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m lgm_lite", description=__doc__.splitlines()[0])
+    stages = parser.add_subparsers(dest="stage", required=True, parser_class=_Parser)
+
+    demo = stages.add_parser("demo", help="a seeded scene in which the oracle builds a stack")
+    demo.add_argument("--seed", type=_nonnegative_int, default=7)
+    demo.add_argument(
+        "--order", type=lambda s: [c.strip() for c in s.split(",") if c.strip()], default=None,
+        help="colours bottom to top, comma-separated (default: the scene's first four)",
+    )  # fmt: skip
+    demo.add_argument("--out", default="lgm_out", help="folder for the HTML replay and PNGs")
+    demo.add_argument("--json", action="store_true")
+    demo.set_defaults(func=cmd_demo)
+
+    world = stages.add_parser("world", help="the simulated block world")
+    world_verbs = world.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    bench = world_verbs.add_parser("bench", help="oracle success, action speed, render speed and memory")
+    bench.add_argument("--trials", type=_positive_int, default=100)
+    bench.add_argument("--seed", type=_nonnegative_int, default=0)
+    bench.add_argument("--blocks", type=_positive_int, default=4)
+    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--results", default=None, help="also write a results file with provenance here")
+    bench.add_argument("--no-progress", action="store_true")
+    bench.set_defaults(func=cmd_world_bench)
+
+    spotq = stages.add_parser("spotq", help="SPOT-Q: pixel-wise Q-learning of grasp and place")
+    spotq_verbs = spotq.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    train = spotq_verbs.add_parser("train", help="train a SPOT-Q policy, with checkpoints and CSV logs")
+    train.add_argument("--task", choices=["stack", "row"], required=True)
+    train.add_argument("--actions", type=_positive_int, required=True)
+    train.add_argument("--out", required=True, help="run folder: logs, checkpoint and replay")
+    train.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
+    train.add_argument("--seed", type=_nonnegative_int, default=0)
+    train.add_argument("--blocks", type=_block_counts, default=None, help="blocks per scene, e.g. 4,8")
+    train.add_argument("--checkpoint-every", type=_positive_int, default=250)
+    train.add_argument("--export", default=None, help="write the final policy here (.safetensors + .json card)")
+    train.add_argument("--json", action="store_true")
+    train.add_argument("--no-progress", action="store_true")
+    train.set_defaults(func=cmd_spotq_train)
+    ev = spotq_verbs.add_parser("eval", help="Good Robot's test protocol: trials of at most 30 actions")
+    ev.add_argument("--task", choices=["stack", "row"], required=True)
+    ev.add_argument("--checkpoint", required=True)
+    ev.add_argument("--trials", type=_positive_int, default=100)
+    ev.add_argument("--seed", type=_nonnegative_int, default=0)
+    ev.add_argument("--blocks", type=_positive_int, default=4)
+    ev.add_argument("--json", action="store_true")
+    ev.add_argument("--results", default=None, help="also write a results file with provenance here")
+    ev.add_argument("--no-progress", action="store_true")
+    ev.set_defaults(func=cmd_spotq_eval)
+
+    tables = stages.add_parser("tables", help="print every measured table from data/results")
+    tables.add_argument("--update-readme", action="store_true", help="rewrite the README's tables from the results")
+    tables.set_defaults(func=cmd_tables)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except WorldError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

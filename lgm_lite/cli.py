@@ -103,13 +103,13 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
     trainer.run()
     summary = training_summary(args.out)
     if args.export:
-        from lgm_lite.provenance import results_record, write_results
+        from lgm_lite.provenance import RESULTS_DIR, results_record, write_results
         from lgm_lite.spotq.checkpoint import save_checkpoint
 
         record = results_record(summary, args.seed, trainer.wall_seconds)
         card = {"task": args.task, "train_config": asdict(config), **{k: record[k] for k in record if k != "metrics"}}
         path = save_checkpoint(trainer.net, args.export, card)
-        write_results(Path("data/results") / f"{path.stem}_train.json", record)
+        write_results(RESULTS_DIR / f"{path.stem}_train.json", record)
         print(f"exported {path}", file=sys.stderr)
     recent = summary["trial_success"][-50:]
     metrics = {

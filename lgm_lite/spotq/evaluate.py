@@ -1,0 +1,90 @@
+"""Good Robot's test protocol for SPOT-Q policies (Hundt et al. 2020, §IV).
+
+Each of ``trials`` seeded scenes runs until the goal (a stack of height 4 or
+a row of 4) is reached or 30 actions have been taken, acting greedily on the
+masked Q maps. A trial is not reset when progress goes backwards: the policy
+must recover by itself. When too few blocks remain on the table to reach the
+goal, the trial ends as a failure.
+
+* ``trial_success``: the share of trials that reached the goal;
+* ``action_efficiency``: successful trials x ideal actions / actions taken,
+  the ideal being 6 (three grasp-and-place pairs) for a 4-block stack or row;
+* ``mean_actions``: actions per trial; ``seconds_per_action``: wall time per action.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from lgm_lite.spotq.policy import SpotQPolicy
+from lgm_lite.world import tasks
+from lgm_lite.world.scene import BlockWorld
+
+IDEAL_ACTIONS = 6
+
+
+@dataclass
+class TrialOutcome:
+    seed: int
+    success: bool
+    actions: int
+    max_progress: int
+
+
+def run_trial(policy: SpotQPolicy, world: BlockWorld, seed: int, blocks: int, goal: int, max_actions: int):
+    """One greedy test trial in a fresh scene for ``seed``."""
+    world.reset(seed, blocks)
+    task = policy.task
+    progress = best = tasks.progress(task, world.block_states())
+    taken = 0
+    while taken < max_actions and progress < goal:
+        states = world.block_states()
+        if len(states) - len(tasks.off_table(states)) < goal:
+            break
+        obs = world.observe()
+        primitive = "place" if world.held is not None else "grasp"
+        action = policy.choose(policy.q_maps(obs), obs.depth, primitive)
+        getattr(world, primitive)(action.pixel, action.angle)
+        taken += 1
+        progress = tasks.progress(task, world.block_states())
+        best = max(best, progress)
+    return TrialOutcome(seed, progress >= goal, taken, best)
+
+
+def evaluate(
+    policy: SpotQPolicy,
+    trials: int = 100,
+    seed: int = 0,
+    blocks: int = 4,
+    goal: int = 4,
+    max_actions: int = 30,
+    progress: bool = True,
+) -> dict:
+    """Run the test protocol; returns the metrics (and per-trial outcomes)."""
+    world = BlockWorld(seed=seed, num_blocks=blocks)
+    outcomes: list[TrialOutcome] = []
+    start = time.perf_counter()
+    for i in tqdm(range(trials), desc=f"spotq eval {policy.task}", unit="trial", disable=not progress,
+                  file=sys.stderr):  # fmt: skip
+        outcomes.append(run_trial(policy, world, seed + i, blocks, goal, max_actions))
+    wall = time.perf_counter() - start
+    world.close()
+    actions = sum(o.actions for o in outcomes)
+    successes = sum(o.success for o in outcomes)
+    return {
+        "task": policy.task,
+        "trials": trials,
+        "blocks": blocks,
+        "goal": goal,
+        "max_actions": max_actions,
+        "trial_success": successes / trials,
+        "action_efficiency": successes * IDEAL_ACTIONS / max(actions, 1),
+        "mean_actions": actions / trials,
+        "mean_max_progress": float(np.mean([o.max_progress for o in outcomes])),
+        "seconds_per_action": wall / max(actions, 1),
+    }

@@ -1,0 +1,46 @@
+"""Common-sense masks (Hundt et al. 2020, §III-B; this paper's App. B.1).
+
+Actions that cannot succeed are masked out of the argmax: a grasp must land on
+a block, and when stacking so must a place; when making rows a place may go
+anywhere in the workspace. The masks are computed from the heightmap alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+BLOCK_PRESENT_HEIGHT = 0.02
+"""A heightmap pixel higher than this (metres) has a block under it."""
+TASKS = ("stack", "row")
+
+
+def check_task(task: str) -> str:
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
+    return task
+
+
+def block_mask(depth: np.ndarray) -> np.ndarray:
+    """Pixels with a block under them."""
+    return depth > BLOCK_PRESENT_HEIGHT
+
+
+def grasp_mask(depth: np.ndarray) -> np.ndarray:
+    """Where a grasp may succeed: on a block."""
+    return block_mask(depth)
+
+
+def place_mask(depth: np.ndarray, task: str) -> np.ndarray:
+    """Where a place may succeed: on a block for stacks, anywhere for rows."""
+    if check_task(task) == "stack":
+        return block_mask(depth)
+    return np.ones_like(depth, dtype=bool)
+
+
+def action_mask(depth: np.ndarray, primitive: str, task: str) -> np.ndarray:
+    """The common-sense mask of ``primitive`` for ``task``."""
+    if primitive == "grasp":
+        return grasp_mask(depth)
+    if primitive == "place":
+        return place_mask(depth, task)
+    raise ValueError(f"unknown primitive {primitive!r}; expected 'grasp' or 'place'")

@@ -1,0 +1,165 @@
+"""SPOT-Q: rewards, masks, the network's shapes and rotations, checkpoints, resume and learning."""
+
+import json
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from lgm_lite.spotq import rewards
+from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from lgm_lite.spotq.masks import action_mask, grasp_mask, place_mask
+from lgm_lite.spotq.network import (
+    NUM_ROTATIONS,
+    QNet,
+    encode_observation,
+    rotate_back,
+    rotate_into_gripper_frame,
+    rotation_angles,
+)
+from lgm_lite.spotq.policy import SpotQPolicy
+from lgm_lite.spotq.train import TrainConfig, Trainer
+
+
+# -- rewards -----------------------------------------------------------------------------
+def test_base_and_progress_rewards():
+    assert rewards.base_reward("grasp", True, 1, 1) == 1.0
+    assert rewards.base_reward("grasp", False, 1, 1) == 0.0
+    assert rewards.base_reward("place", True, 1, 2) == 1.0
+    assert rewards.base_reward("place", True, 2, 2) == 0.0  # placed, but no progress
+    assert rewards.progress_reward(1.0, 3) == 3.0
+    with pytest.raises(ValueError, match="unknown primitive 'push'"):
+        rewards.base_reward("push", True, 0, 0)
+
+
+def test_trial_reward_propagates_back_through_successes_and_resets_at_failures():
+    g = rewards.GAMMA
+    # grasp ok (1), place ok (2), grasp fails (0), grasp ok (2), place ok (3)
+    out = rewards.trial_rewards([1.0, 2.0, 0.0, 2.0, 3.0])
+    assert out[4] == pytest.approx(3.0)
+    assert out[3] == pytest.approx(2.0 + g * 3.0)
+    assert out[2] == 0.0
+    assert out[1] == pytest.approx(2.0)  # the chain was cut by the failure after it
+    assert out[0] == pytest.approx(1.0 + g * 2.0)
+    assert rewards.trial_rewards([]) == []
+
+
+# -- masks ---------------------------------------------------------------------------------
+def test_masks_follow_the_common_sense_rules():
+    depth = np.zeros((224, 224), np.float32)
+    depth[100:125, 100:125] = 0.05
+    assert grasp_mask(depth).sum() == 625
+    assert place_mask(depth, "stack").sum() == 625
+    assert place_mask(depth, "row").all()
+    assert action_mask(depth, "grasp", "row").sum() == 625
+    with pytest.raises(ValueError, match="unknown task 'tower'"):
+        place_mask(depth, "tower")
+
+
+# -- network ---------------------------------------------------------------------------------
+def test_network_output_shapes():
+    net = QNet(width=8)
+    obs = torch.zeros(4, 56, 56)
+    angles = torch.tensor(rotation_angles(), dtype=torch.float32)
+    q = net.q_maps(obs, torch.arange(NUM_ROTATIONS), angles)
+    assert q.shape == (NUM_ROTATIONS, 2, 56, 56)
+    x = encode_observation(np.zeros((224, 224, 3), np.uint8), np.zeros((224, 224), np.float32))
+    assert x.shape == (4, 56, 56) and x.dtype == np.float32
+
+
+@pytest.mark.parametrize("k", range(NUM_ROTATIONS))
+def test_rotation_brings_the_finger_direction_onto_the_image_columns(k):
+    """A bar along world direction theta_k lies along the columns after rotation k, and rotates back."""
+    n = 56
+    angle = rotation_angles()[k]
+    img = np.zeros((n, n), np.float32)
+    for t in np.linspace(-18, 18, 200):
+        col = n / 2 + t * math.cos(angle)
+        row = n / 2 - t * math.sin(angle)  # image rows grow as world y falls
+        img[int(row), int(col)] = 1.0
+    x = torch.from_numpy(img)[None, None]
+    a = torch.tensor([angle], dtype=torch.float32)
+    rotated = rotate_into_gripper_frame(x, a)[0, 0].numpy()
+    rows = rotated.sum(axis=1)
+    cols = rotated.sum(axis=0)
+    assert rows.max() > 5 * cols.max() * 0.5  # the mass sits in one band of rows: a horizontal bar
+    assert (rows > 0.2 * rows.max()).sum() <= 6
+    back = rotate_back(rotate_into_gripper_frame(x, a), a, n)[0, 0].numpy()
+    overlap = (back > 0.3) & (img > 0)
+    assert overlap.sum() > 0.6 * (img > 0).sum()
+
+
+# -- checkpoints ---------------------------------------------------------------------------------
+def test_checkpoint_round_trip_and_clear_errors(tmp_path):
+    net = QNet(width=8)
+    path = save_checkpoint(net, tmp_path / "p.safetensors", {"task": "stack"})
+    loaded, card = load_checkpoint(path, task="stack")
+    for a, b in zip(net.state_dict().values(), loaded.state_dict().values()):
+        assert torch.equal(a, b)
+    assert card["config"]["width"] == 8
+    with pytest.raises(CheckpointError, match="trained for task 'stack'; expected 'row'"):
+        load_checkpoint(path, task="row")
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_checkpoint(tmp_path / "missing.safetensors")
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        load_checkpoint(path)
+    other = save_checkpoint(QNet(width=8), tmp_path / "o.safetensors", {"task": "stack"})
+    card_path = other.with_suffix(".json")
+    card = json.loads(card_path.read_text())
+    card["config"]["width"] = 12
+    card_path.write_text(json.dumps(card))
+    with pytest.raises(CheckpointError, match="has shape"):
+        load_checkpoint(other)
+    card["kind"] = "masker"
+    card_path.write_text(json.dumps(card))
+    with pytest.raises(CheckpointError, match="expected a 'spotq' one"):
+        load_checkpoint(other)
+
+
+# -- training ---------------------------------------------------------------------------------------
+def test_quick_training_moves_q_toward_the_rewards(tmp_path):
+    """After a few hundred actions, grasp Q on blocks rises above grasp Q on the empty table."""
+    cfg = TrainConfig(task="stack", actions=200, seed=1, checkpoint_every=100, width=8)
+    trainer = Trainer(cfg, tmp_path / "run", progress=False)
+    obs = trainer.world.observe()
+    before = trainer.policy.q_maps(obs)[:, 0]
+    trainer.run()
+    trainer.world.reset(12345, 4)
+    obs = trainer.world.observe()
+    q = SpotQPolicy(trainer.net, "stack").q_maps(obs)[:, 0].max(axis=0)
+    on_block = obs.depth[2::4, 2::4] > 0.02
+    assert q[on_block].mean() > q[~on_block].mean() + 0.2
+    assert abs(before.mean()) < 0.5  # it started near zero
+
+
+def test_kill_and_resume_keeps_counters_and_replay(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "lgm_lite", "spotq", "train", "--task", "row", "--actions", "1000", "--out", str(out),
+           "--checkpoint-every", "20", "--no-progress"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    state = out / "checkpoint" / "state.json"
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if state.exists() and json.loads(state.read_text())["actions"] >= 40:
+                break
+            time.sleep(0.1)
+    finally:
+        proc.kill()  # SIGKILL: no chance to clean up
+        proc.wait()
+    saved = json.loads(state.read_text())
+    assert saved["actions"] >= 40 and saved["actions"] % 20 == 0
+    resumed = Trainer(TrainConfig(task="row", actions=saved["actions"] + 10, checkpoint_every=20), out, resume=True,
+                      progress=False)  # fmt: skip
+    assert resumed.actions == saved["actions"]
+    assert len(resumed.replay) == saved["replay_size"] == saved["actions"]
+    assert resumed.trials_done == saved["trials_done"]
+    resumed.run()
+    rows = (out / "actions.csv").read_text().strip().splitlines()[1:]
+    numbers = [int(r.split(",")[0]) for r in rows]
+    assert numbers == list(range(saved["actions"] + 10))  # no lost or duplicated rows

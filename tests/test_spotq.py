@@ -29,6 +29,7 @@ from lgm_lite.spotq.train import TrainConfig, Trainer
 def test_base_and_progress_rewards():
     assert rewards.base_reward("grasp", True, 1, 1) == 1.0
     assert rewards.base_reward("grasp", False, 1, 1) == 0.0
+    assert rewards.base_reward("grasp", True, 2, 1) == 0.0  # took a block off the stack: a reversal
     assert rewards.base_reward("place", True, 1, 2) == 1.0
     assert rewards.base_reward("place", True, 2, 2) == 0.0  # placed, but no progress
     assert rewards.progress_reward(1.0, 3) == 3.0

@@ -2,7 +2,9 @@
 
 * **Progress reward**: a step's base reward (1 for a successful grasp, 1 for a
   place that raised progress, else 0) times the task progress after the step,
-  i.e. the stack height or the row length.
+  i.e. the stack height or the row length. An action that *reverses* progress
+  (a grasp that takes a block off the stack or out of the row) earns nothing:
+  SPOT rewards only progress, and the trial ends there (situation removal).
 * **SPOT trial reward**: once a trial ends, rewards flow backwards through its
   chain of successful steps, ``R_trial(t) = R(t) + gamma * R_trial(t + 1)``,
   and the chain resets to zero at every failed step, so only actions that led
@@ -18,9 +20,9 @@ GAMMA = 0.65
 
 
 def base_reward(primitive: str, success: bool, progress_before: int, progress_after: int) -> float:
-    """Good Robot's base reward: 1 for a successful grasp, 1 for a place that made progress."""
+    """Good Robot's base reward: 1 for a successful grasp that keeps progress, 1 for a place that made progress."""
     if primitive == "grasp":
-        return 1.0 if success else 0.0
+        return 1.0 if success and progress_after >= progress_before else 0.0
     if primitive == "place":
         return 1.0 if progress_after > progress_before else 0.0
     raise ValueError(f"unknown primitive {primitive!r}; expected 'grasp' or 'place'")

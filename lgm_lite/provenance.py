@@ -19,7 +19,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-RESULTS_DIR = Path(__file__).resolve().parent.parent / "data" / "results"
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+RESULTS_DIR = DATA_DIR / "results"
+CHECKPOINTS_DIR = DATA_DIR / "checkpoints"
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -47,7 +47,45 @@ def world_bench_table(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
-SECTIONS: dict[str, Callable[[], str]] = {"world_bench": world_bench_table}
+SPOTQ_EVALS = [
+    # (results file, label, bar as text, the paper's / Good Robot's figure)
+    ("spotq_stack_eval", "stack, 4 blocks", ">= 0.90", "1.00 (Good Robot, <= 20k actions, GPU)"),
+    ("spotq_stack_eval_8blocks", "stack, 8 blocks, goal height 4", "reported", "-"),
+    ("spotq_row_eval", "row, 4 blocks", ">= 0.90", "0.99 (Good Robot, <= 20k actions, GPU)"),
+]
+
+
+def spotq_table(results_dir: Path = RESULTS_DIR) -> str:
+    """SPOT-Q under Good Robot's test protocol, from ``spotq_*_eval*.json`` and the training logs."""
+    lines = [
+        "| policy | trials | trial success | bar | action efficiency | mean actions | s/action | Good Robot |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    notes = []
+    for name, label, bar, paper in SPOTQ_EVALS:
+        path = results_dir / f"{name}.json"
+        if not path.is_file():
+            lines.append(f"| {label} | not yet run | | {bar} | | | | {paper} |")
+            continue
+        rec = read_results(path)
+        m = rec["metrics"]
+        lines.append(
+            f"| {label} | {m['trials']} | {m['trial_success']:.2f} | {bar} | {m['action_efficiency']:.3f} | "
+            f"{m['mean_actions']:.1f} | {m['seconds_per_action']:.3f} | {paper} |"
+        )
+        notes.append(f"`{name}`: seed {rec['seed']}, commit `{rec['git_commit'][:12]}`")
+    for task in ("stack", "row"):
+        path = results_dir / f"spotq_{task}_train.json"
+        if path.is_file():
+            rec = read_results(path)
+            notes.append(
+                f"{task} policy trained for {rec['metrics']['actions']} actions in "
+                f"{rec['wall_seconds'] / 60:.1f} min (`{rec['command']}`, commit `{rec['git_commit'][:12]}`)"
+            )
+    return "\n".join(lines + [""] + [f"* {n}" for n in notes])
+
+
+SECTIONS: dict[str, Callable[[], str]] = {"world_bench": world_bench_table, "spotq": spotq_table}
 
 
 def render_sections(text: str) -> str:

@@ -9,7 +9,15 @@ Importing this package starts no meshcat server and does not import meshcat.
 """
 
 from lgm_lite.viz.meshcat_view import MeshcatMirror
-from lgm_lite.viz.plots import overlay_mask, save_observation_png, show_observation, show_top_views
+from lgm_lite.viz.plots import (
+    overlay_mask,
+    plot_curves,
+    pyplot,
+    save_observation_png,
+    show_observation,
+    show_q_maps,
+    show_top_views,
+)
 from lgm_lite.viz.replay import ActionMark, Frame, ReplayRecorder, action_label
 
 __all__ = [
@@ -19,7 +27,10 @@ __all__ = [
     "ReplayRecorder",
     "action_label",
     "overlay_mask",
+    "plot_curves",
+    "pyplot",
     "save_observation_png",
     "show_observation",
+    "show_q_maps",
     "show_top_views",
 ]

@@ -211,3 +211,57 @@ def show_top_views(views: dict[str, Observation], size: float = 4.0) -> Figure:
         ax.set_title(name)
         ax.axis("off")
     return fig
+
+
+def show_q_maps(
+    color: np.ndarray,
+    q: np.ndarray,
+    angles: Sequence[float],
+    mask: np.ndarray | None = None,
+    title: str = "Q per rotation",
+    alpha: float = 0.6,
+) -> Figure:
+    """Pixel-wise Q maps, one panel per gripper rotation, as heatmaps over the colour image.
+
+    ``q`` is ``(R, h, w)`` at any resolution that divides the image's (it is
+    upsampled by repetition); ``angles`` are the finger directions in radians.
+    Pixels outside ``mask`` (the common-sense mask) are left uncoloured. The
+    best action over all panels is marked with a cross.
+    """
+    rotations, h, w = q.shape
+    factor = color.shape[0] // h
+    up = np.repeat(np.repeat(q, factor, axis=1), factor, axis=2)
+    shown = np.where(mask[None], up, np.nan) if mask is not None else up
+    vmin, vmax = np.nanmin(shown), np.nanmax(shown)
+    cols = min(rotations, 4)
+    rows = int(np.ceil(rotations / cols))
+    fig, axes = pyplot().subplots(rows, cols, figsize=(3.0 * cols, 3.0 * rows), dpi=DPI, layout="constrained")
+    axes = np.atleast_1d(axes).ravel()
+    best = np.unravel_index(int(np.nanargmax(shown)), shown.shape)
+    image = None
+    for k, ax in enumerate(axes):
+        ax.axis("off")
+        if k >= rotations:
+            continue
+        ax.imshow(color, interpolation="nearest")
+        image = ax.imshow(shown[k], cmap="viridis", alpha=alpha, vmin=vmin, vmax=vmax, interpolation="nearest")
+        ax.set_title(f"{np.degrees(angles[k]):.1f} deg", fontsize=9)
+        if k == best[0]:
+            ax.plot(best[2], best[1], "rx", markersize=12, markeredgewidth=2)
+    if image is not None:
+        fig.colorbar(image, ax=axes.tolist(), shrink=0.8, label="Q")
+    fig.suptitle(title)
+    return fig
+
+
+def plot_curves(x: np.ndarray, series: dict[str, np.ndarray], xlabel: str, title: str = "") -> Figure:
+    """Line plot of several named series against ``x`` (for example training curves), on [0, 1]."""
+    fig, ax = pyplot().subplots(figsize=(7, 3.5), dpi=DPI, layout="constrained")
+    for name, values in series.items():
+        ax.plot(x, values, label=name)
+    ax.set_xlabel(xlabel)
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    return fig

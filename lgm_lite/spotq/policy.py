@@ -17,6 +17,7 @@ import torch
 from lgm_lite.spotq.masks import action_mask
 from lgm_lite.spotq.network import DOWNSAMPLE, NUM_ROTATIONS, QNet, encode_observation, rotation_angles
 from lgm_lite.world.camera import Observation
+from lgm_lite.world.geometry import PIXEL_SIZE
 
 
 @dataclass
@@ -35,6 +36,37 @@ class Action:
     def pixel(self) -> tuple[int, int]:
         """The heightmap pixel (224 x 224) at the centre of the chosen cell."""
         return self.row * DOWNSAMPLE + DOWNSAMPLE // 2, self.col * DOWNSAMPLE + DOWNSAMPLE // 2
+
+
+EXPLORE_RADIUS = 0.055
+"""Row places explored at random fall within this distance (m) of some block's edge, i.e. at most
+about 8 cm centre to centre: where a place can extend a row."""
+
+
+def exploration_region(depth: np.ndarray, mask: np.ndarray, primitive: str, task: str) -> np.ndarray:
+    """Where a random (epsilon) action may fall: the mask, narrowed for row places to near blocks.
+
+    The common-sense mask lets a row place go anywhere, and it still may when
+    acting greedily; but a random place far from every block can never extend
+    a row, so exploration draws row places from within :data:`EXPLORE_RADIUS`
+    of a block. This is lgm_lite's addition to Good Robot's uniform exploration.
+    """
+    if not (task == "row" and primitive == "place"):
+        return mask
+    blocks = small_mask(depth, "grasp", task)
+    if not blocks.any():
+        return mask
+    radius = int(round(EXPLORE_RADIUS / (PIXEL_SIZE * DOWNSAMPLE)))
+    near = np.zeros_like(blocks)
+    rows, cols = np.nonzero(blocks)
+    for dr in range(-radius, radius + 1):
+        for dc in range(-radius, radius + 1):
+            if dr * dr + dc * dc <= radius * radius:
+                rr, cc = rows + dr, cols + dc
+                ok = (rr >= 0) & (rr < near.shape[0]) & (cc >= 0) & (cc < near.shape[1])
+                near[rr[ok], cc[ok]] = True
+    region = near & mask & ~blocks
+    return region if region.any() else mask
 
 
 def small_mask(depth: np.ndarray, primitive: str, task: str) -> np.ndarray:
@@ -75,7 +107,7 @@ class SpotQPolicy:
             mask = np.ones_like(mask)
         explored = rng is not None and epsilon > 0 and rng.random() < epsilon
         if explored:
-            rows, cols = np.nonzero(mask)
+            rows, cols = np.nonzero(exploration_region(depth, mask, primitive, self.task))
             i = int(rng.integers(len(rows)))
             k = int(rng.integers(self.num_rotations))
             r, c = int(rows[i]), int(cols[i])

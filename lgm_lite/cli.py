@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
+from lgm_lite.spotq.train import TrainConfig
 from lgm_lite.world.errors import WorldError
 
 
@@ -97,7 +98,12 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
 
     blocks = args.blocks or ([4, 8] if args.task == "stack" else [4])
     config = TrainConfig(
-        task=args.task, actions=args.actions, seed=args.seed, blocks=blocks, checkpoint_every=args.checkpoint_every
+        task=args.task,
+        actions=args.actions,
+        seed=args.seed,
+        blocks=blocks,
+        checkpoint_every=args.checkpoint_every,
+        lr=args.lr,
     )
     trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress)
     trainer.run()
@@ -183,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=_nonnegative_int, default=0)
     train.add_argument("--blocks", type=_block_counts, default=None, help="blocks per scene, e.g. 4,8")
     train.add_argument("--checkpoint-every", type=_positive_int, default=250)
+    train.add_argument("--lr", type=float, default=TrainConfig.lr, help="Adam learning rate")
     train.add_argument("--export", default=None, help="write the final policy here (.safetensors + .json card)")
     train.add_argument("--json", action="store_true")
     train.add_argument("--no-progress", action="store_true")

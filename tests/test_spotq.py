@@ -22,7 +22,7 @@ from lgm_lite.spotq.network import (
     rotation_angles,
 )
 from lgm_lite.spotq.policy import SpotQPolicy
-from lgm_lite.spotq.train import TrainConfig, Trainer
+from lgm_lite.spotq.train import TrainConfig, Trainer, _Examples
 
 
 # -- rewards -----------------------------------------------------------------------------
@@ -123,19 +123,35 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
 
 
 # -- training ---------------------------------------------------------------------------------------
+def _replay_error(trainer: Trainer, net: QNet) -> float:
+    """Mean |Q(s, a) - SPOT trial reward| over the replay's finished transitions."""
+    m = trainer.replay.meta
+    ready = np.flatnonzero(m["complete"])
+    policy = SpotQPolicy(net, "stack")
+    errors = []
+    for i in ready:
+        q = policy.q_maps(trainer._encoded(int(i)))
+        errors.append(abs(q[m["rotation"][i], m["primitive"][i], m["row"][i], m["col"][i]] - m["trial_reward"][i]))
+    return float(np.mean(errors))
+
+
 def test_quick_training_moves_q_toward_the_rewards(tmp_path):
-    """After a few hundred actions, grasp Q on blocks rises above grasp Q on the empty table."""
-    cfg = TrainConfig(task="stack", actions=200, seed=1, checkpoint_every=100, width=8)
+    """A quick run fills the replay; the trainer's own updates on it pull Q towards the SPOT trial rewards."""
+    cfg = TrainConfig(task="stack", actions=150, seed=1, checkpoint_every=150, width=8)
     trainer = Trainer(cfg, tmp_path / "run", progress=False)
-    obs = trainer.world.observe()
-    before = trainer.policy.q_maps(obs)[:, 0]
     trainer.run()
-    trainer.world.reset(12345, 4)
-    obs = trainer.world.observe()
-    q = SpotQPolicy(trainer.net, "stack").q_maps(obs)[:, 0].max(axis=0)
-    on_block = obs.depth[2::4, 2::4] > 0.02
-    assert q[on_block].mean() > q[~on_block].mean() + 0.2
-    assert abs(before.mean()) < 0.5  # it started near zero
+    assert trainer.replay.meta["complete"].sum() > 100
+    assert trainer.replay.meta["trial_reward"].max() > 1.0  # some trials made progress
+    before = _replay_error(trainer, trainer.net)
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        sample = trainer.replay.sample(8, rng)
+        batch = _Examples()
+        for j, idx in enumerate(sample.index):
+            batch.add_stored(trainer.replay, int(idx), trainer._encoded(int(idx)), sample.target[j], 1.0)
+        trainer._fit(batch)
+    after = _replay_error(trainer, trainer.net)
+    assert after < 0.7 * before, (before, after)
 
 
 def test_kill_and_resume_keeps_counters_and_replay(tmp_path):
@@ -164,3 +180,13 @@ def test_kill_and_resume_keeps_counters_and_replay(tmp_path):
     rows = (out / "actions.csv").read_text().strip().splitlines()[1:]
     numbers = [int(r.split(",")[0]) for r in rows]
     assert numbers == list(range(saved["actions"] + 10))  # no lost or duplicated rows
+
+
+def test_training_is_reproducible_for_a_seed(tmp_path):
+    logs = []
+    for name in ("a", "b"):
+        cfg = TrainConfig(task="row", actions=30, seed=3, checkpoint_every=30, width=8)
+        Trainer(cfg, tmp_path / name, progress=False).run()
+        rows = (tmp_path / name / "actions.csv").read_text().splitlines()
+        logs.append([",".join(r.split(",")[:-1]) for r in rows])  # every column but the wall time
+    assert logs[0] == logs[1]

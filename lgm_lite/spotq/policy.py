@@ -80,6 +80,8 @@ class SpotQPolicy:
     """A Q-network plus the rules for turning its maps into actions."""
 
     def __init__(self, net: QNet, task: str, num_rotations: int = NUM_ROTATIONS) -> None:
+        # trained weights produce denormal floats, which make CPU convolutions several times slower
+        torch.set_flush_denormal(True)
         self.net = net
         self.task = task
         self.num_rotations = num_rotations

@@ -127,12 +127,12 @@ class Trainer:
         self.out = Path(out_dir)
         self.show_progress = progress
         torch.set_num_threads(config.threads)
+        torch.manual_seed(config.seed)  # before the network is built: the seed fixes its initial weights
         self.net = QNet(width=config.width)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         self.policy = SpotQPolicy(self.net, config.task)
         self.replay = ReplayBuffer()
         self.rng = np.random.default_rng(config.seed)
-        torch.manual_seed(config.seed)
         self.actions = 0
         self.trial = TrialState()
         self.trials_done = 0

@@ -58,6 +58,8 @@ APPROACH_SPEED = 0.5
 """Metres per second for simulated moves."""
 CONTACT_STOP_FORCE = 30.0
 """Newtons: a descending gripper that pushes this hard on something stops, like a real arm's collision check."""
+RELEASE_CLEARANCE = 0.006
+"""On release each finger opens this much (m) beyond the block's face, not all the way."""
 RELEASE_GAP = 0.004
 """A placed block is let go this high above the surface beneath it."""
 
@@ -567,6 +569,7 @@ class BlockWorld:
         self._release()
         self._step(12)
         self._move_linear((x, y, float(self.robot.tcp_pose()[0][2]) + LIFT), angle)
+        self.robot.command_fingers(FINGER_OPEN, force=40.0)
         self._go_home(angle)
         self._settle()
         self._emit()
@@ -638,12 +641,19 @@ class BlockWorld:
         return float(np.linalg.norm(np.asarray(pos) - tcp_pos)) < BLOCK_SIZE
 
     def _release(self) -> None:
+        """Let go of the held block, opening the fingers only a little wider than the block.
+
+        A full opening (8 cm) would swing the pads into a neighbour standing
+        next to the block, so a release never knocks over a row being built.
+        The fingers open fully once the gripper is back in free space.
+        """
         if self._grip_constraint is not None:
             p.removeConstraint(self._grip_constraint, physicsClientId=self.client)
         self._grip_constraint = None
         self._held = None
         self._tcp_to_block = None
-        self.robot.command_fingers(FINGER_OPEN, force=40.0)
+        release = min(FINGER_OPEN, self.robot.finger_opening() / 2 + RELEASE_CLEARANCE)
+        self.robot.command_fingers(release, force=40.0)
 
     def _tcp_above_block_bottom(self) -> float:
         """Height of the TCP above the held block's lowest point."""

@@ -1,0 +1,217 @@
+"""The Transformer VGP model of Eq. (1) and App. A.1.
+
+The n x n image (colour + depth) is tiled into k x k patches; each patch's
+pixels are concatenated and linearly projected. Command tokens are embedded.
+Each sequence gets its own fixed sinusoidal positional encoding, and the
+concatenation [I; W] passes through a shared pre-norm Transformer encoder,
+then through two encoders with separate weights, one for grasping and one for
+placing. Per-patch heads give a 2-way mask logit (H_m) and a C-way state
+reconstruction logit (H_s), and R copies each patch's value to its pixels:
+
+    M^t = R(softmax(H_m^T f_t(f_shared([I; W]))_{0:L})),
+    S^t = R(softmax(H_s^T f_t(f_shared([I; W]))_{0:L})),  t in {grasp, place}.
+
+The layers are pre-norm with the scaled initialisation of Nguyen & Salazar
+(2019, "Transformers without Tears"): weights ~ N(0, 2 / (5 d)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclass(frozen=True)
+class TransformerConfig:
+    """Sizes of the Transformer masker."""
+
+    image_size: int = 112
+    """Side of the (downsampled) input image, in pixels."""
+    in_channels: int = 4
+    patch: int = 8
+    hidden: int = 64
+    ff: int = 128
+    heads: int = 4
+    shared_layers: int = 2
+    split_layers: int = 2
+    dropout: float = 0.1
+    num_classes: int = 9
+    """C: background plus one class per block colour."""
+    embed_dim: int = 64
+    """Width of the incoming token embeddings."""
+
+    @property
+    def grid(self) -> int:
+        return self.image_size // self.patch
+
+
+CPU_CONFIG = TransformerConfig()
+"""Chosen for a 2-core CPU: 112 x 112 input (4 mm per pixel), 8-pixel patches
+(14 x 14 = 196 patches, 3.2 cm each, so a 5 cm block spans 2 x 2 patches),
+width 64, 2 shared and 2 + 2 split layers."""
+
+PAPER_CONFIG = TransformerConfig(image_size=224, patch=8, hidden=256, ff=512, heads=8, shared_layers=2, split_layers=2)
+"""The paper's widths (hidden 256, feed-forward 512, App. A.2) at full resolution, for a GPU."""
+
+
+def sinusoidal_encoding(length: int, dim: int) -> torch.Tensor:
+    """The fixed sinusoidal positional encoding of Vaswani et al. (2017), ``(length, dim)``."""
+    position = torch.arange(length, dtype=torch.float32)[:, None]
+    freq = torch.exp(torch.arange(0, dim, 2, dtype=torch.float32) * (-math.log(10000.0) / dim))
+    enc = torch.zeros(length, dim)
+    enc[:, 0::2] = torch.sin(position * freq)
+    enc[:, 1::2] = torch.cos(position * freq[: (dim // 2)])
+    return enc
+
+
+def small_init_(module: nn.Module, dim: int) -> None:
+    """Nguyen & Salazar's scaled initialisation: every weight matrix ~ N(0, 2 / (5 d)), biases 0."""
+    std = math.sqrt(2.0 / (5.0 * dim))
+    for name, param in module.named_parameters():
+        if param.dim() >= 2:
+            nn.init.normal_(param, 0.0, std)
+        elif name.endswith("bias"):
+            nn.init.zeros_(param)
+
+
+class PreNormLayer(nn.Module):
+    """x + Attn(LN(x)), then x + FF(LN(x)): the pre-norm Transformer layer."""
+
+    def __init__(self, dim: int, ff: int, heads: int, dropout: float) -> None:
+        super().__init__()
+        self.norm1 = nn.LayerNorm(dim)
+        self.attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.norm2 = nn.LayerNorm(dim)
+        self.ff = nn.Sequential(nn.Linear(dim, ff), nn.ReLU(), nn.Dropout(dropout), nn.Linear(ff, dim))
+        self.drop = nn.Dropout(dropout)
+
+    def forward(self, x: torch.Tensor, padding: torch.Tensor | None) -> torch.Tensor:
+        h = self.norm1(x)
+        x = x + self.drop(self.attn(h, h, h, key_padding_mask=padding, need_weights=False)[0])
+        return x + self.drop(self.ff(self.norm2(x)))
+
+
+class Encoder(nn.Module):
+    """A stack of pre-norm layers with a final LayerNorm."""
+
+    def __init__(self, layers: int, dim: int, ff: int, heads: int, dropout: float) -> None:
+        super().__init__()
+        self.layers = nn.ModuleList(PreNormLayer(dim, ff, heads, dropout) for _ in range(layers))
+        self.norm = nn.LayerNorm(dim)
+
+    def forward(self, x: torch.Tensor, padding: torch.Tensor | None) -> torch.Tensor:
+        for layer in self.layers:
+            x = layer(x, padding)
+        return self.norm(x)
+
+
+def patchify(images: torch.Tensor, patch: int) -> torch.Tensor:
+    """(B, C, n, n) -> (B, L, C * k * k): non-overlapping k x k tiles, row by row (App. A.1)."""
+    b, c, n, _ = images.shape
+    g = n // patch
+    tiles = images.reshape(b, c, g, patch, g, patch).permute(0, 2, 4, 1, 3, 5)
+    return tiles.reshape(b, g * g, c * patch * patch)
+
+
+def unpatchify(values: torch.Tensor, grid: int, patch: int) -> torch.Tensor:
+    """R of Eq. (1): (B, L, D) per-patch values -> (B, D, n, n), each copied over its k x k pixels."""
+    b, _, d = values.shape
+    maps = values.transpose(1, 2).reshape(b, d, grid, grid)
+    return maps.repeat_interleave(patch, dim=2).repeat_interleave(patch, dim=3)
+
+
+class TransformerMasker(nn.Module):
+    """Image + command -> grasp and place mask logits and state-reconstruction logits (Eq. 1)."""
+
+    def __init__(self, config: TransformerConfig = CPU_CONFIG) -> None:
+        super().__init__()
+        c = config
+        self.config = c
+        self.patch_proj = nn.Linear(c.in_channels * c.patch * c.patch, c.hidden)
+        self.token_proj = nn.Linear(c.embed_dim, c.hidden)
+        self.register_buffer("patch_pos", sinusoidal_encoding(c.grid * c.grid, c.hidden), persistent=False)
+        self.register_buffer("token_pos", sinusoidal_encoding(256, c.hidden), persistent=False)
+        self.drop = nn.Dropout(c.dropout)
+        self.shared = Encoder(c.shared_layers, c.hidden, c.ff, c.heads, c.dropout)
+        self.split = nn.ModuleDict(
+            {t: Encoder(c.split_layers, c.hidden, c.ff, c.heads, c.dropout) for t in ("grasp", "place")}
+        )
+        self.mask_head = nn.ModuleDict({t: nn.Linear(c.hidden, 2) for t in ("grasp", "place")})
+        self.state_head = nn.ModuleDict({t: nn.Linear(c.hidden, c.num_classes) for t in ("grasp", "place")})
+        small_init_(self, c.hidden)
+
+    def forward(
+        self, images: torch.Tensor, tokens: torch.Tensor, padding: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
+        """``images`` (B, C, n, n); ``tokens`` (B, T, embed_dim); ``padding`` (B, T) True at pad tokens.
+
+        Returns patch-level logits ``{t}_mask`` (B, 2, g, g) and ``{t}_state`` (B, C, g, g) for t in
+        grasp, place; :func:`unpatchify` (R) or :func:`to_pixels` spreads them over the image.
+        """
+        c = self.config
+        b = images.shape[0]
+        if images.shape[1:] != (c.in_channels, c.image_size, c.image_size):
+            raise ValueError(
+                f"images have shape {tuple(images.shape[1:])}; expected ({c.in_channels}, {c.image_size}, "
+                f"{c.image_size})"
+            )
+        patches = self.patch_proj(patchify(images, c.patch)) + self.patch_pos
+        words = self.token_proj(tokens) + self.token_pos[: tokens.shape[1]]
+        x = self.drop(torch.cat([patches, words], dim=1))
+        pad = None
+        if padding is not None:
+            pad = torch.cat([torch.zeros(b, patches.shape[1], dtype=torch.bool, device=padding.device), padding], 1)
+        shared = self.shared(x, pad)
+        out = {}
+        length = patches.shape[1]
+        for t in ("grasp", "place"):
+            h = self.split[t](shared, pad)[:, :length]
+            out[f"{t}_mask"] = self.mask_head[t](h).transpose(1, 2).reshape(b, 2, c.grid, c.grid)
+            out[f"{t}_state"] = self.state_head[t](h).transpose(1, 2).reshape(b, c.num_classes, c.grid, c.grid)
+        return out
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    def describe(self) -> dict:
+        return asdict(self.config)
+
+
+def to_pixels(patch_logits: torch.Tensor, size: int) -> torch.Tensor:
+    """R for a (B, D, g, g) patch map: copy every value over its pixels of a ``size`` x ``size`` image."""
+    factor = size // patch_logits.shape[-1]
+    return patch_logits.repeat_interleave(factor, dim=2).repeat_interleave(factor, dim=3)
+
+
+def noam_lr(step: int, hidden: int, warmup: int, factor: float = 1.0) -> float:
+    """Vaswani et al.'s schedule: linear warmup for ``warmup`` steps, then decay as step^-0.5."""
+    step = max(step, 1)
+    return factor * hidden**-0.5 * min(step**-0.5, step * warmup**-1.5)
+
+
+def loss_eq2(
+    out: dict[str, torch.Tensor],
+    targets: dict[str, torch.Tensor],
+    reconstruction_weight: float = 0.1,
+    positive_weight: float = 5.0,
+) -> torch.Tensor:
+    """Eq. (2): per-pixel mask cross-entropy + lambda * state cross-entropy, summed over grasp and place.
+
+    ``targets`` holds ``{t}_mask`` (B, n, n) in {0, 1} and ``{t}_state`` (B, n, n) class ids, at the
+    resolution of the patch grid or any multiple of it. The rare positive pixels get ``positive_weight``.
+    """
+    total = 0.0
+    weight = torch.tensor([1.0, positive_weight])
+    for t in ("grasp", "place"):
+        mask_t = targets[f"{t}_mask"].long()
+        size = mask_t.shape[-1]
+        logits = to_pixels(out[f"{t}_mask"], size)
+        total = total + F.cross_entropy(logits, mask_t, weight=weight.to(logits.device))
+        if reconstruction_weight > 0:
+            state_logits = to_pixels(out[f"{t}_state"], size)
+            total = total + reconstruction_weight * F.cross_entropy(state_logits, targets[f"{t}_state"].long())
+    return total

@@ -113,6 +113,7 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
         from lgm_lite.spotq.checkpoint import save_checkpoint
 
         record = results_record(summary, args.seed, trainer.wall_seconds)
+        record["git_commit"] = trainer.git_commit  # the code that trained it, not the code at export time
         card = {"task": args.task, "train_config": asdict(config), **{k: record[k] for k in record if k != "metrics"}}
         path = save_checkpoint(trainer.net, args.export, card)
         write_results(RESULTS_DIR / f"{path.stem}_train.json", record)

@@ -139,6 +139,8 @@ class Trainer:
         self.pending: tuple[int, float] | None = None
         self.wall_seconds = 0.0
         """Training wall time, summed over resumed sessions."""
+        self.git_commit = git_commit()
+        """The commit the run started from (kept across resumes)."""
         self.world = BlockWorld(seed=0, num_blocks=1)
         if resume and (self.out / "checkpoint" / "state.json").is_file():
             self._load()
@@ -335,7 +337,7 @@ class Trainer:
             "rng": self.rng.bit_generator.state,
             "tag": tag,
             "wall_seconds": self.wall_seconds,
-            "git_commit": git_commit(),
+            "git_commit": self.git_commit,
         }
         atomic_write_text(folder / "state.json", json.dumps(state))
         for old in folder.glob("*_*.safetensors"):
@@ -352,6 +354,7 @@ class Trainer:
         self.actions = state["actions"]
         self.trials_done = state["trials_done"]
         self.wall_seconds = state.get("wall_seconds", 0.0)
+        self.git_commit = state.get("git_commit", self.git_commit)
         self.trial = TrialState(**state["trial"])
         self.rng.bit_generator.state = state["rng"]
         self.world.restore(state["world"])

@@ -126,3 +126,21 @@ def test_oracle_respects_its_action_budget(shared_world):
     assert len(result.actions) <= 2
     assert not result.success
     assert result.final == world.colors[:2]
+
+
+def test_oracle_gives_up_cleanly_on_a_block_pushed_out_of_view():
+    """A block still on the table but outside the camera's view cannot be reached by a pixel action."""
+    import pybullet as p
+
+    from lgm_lite.world.scene import BlockWorld
+
+    world = BlockWorld(seed=2, num_blocks=4)
+    moved = world.blocks[1]
+    ws = world.workspace
+    p.resetBasePositionAndOrientation(
+        moved.body_id, [ws.x_max + 0.03, ws.center_y, 0.025], [0, 0, 0, 1], physicsClientId=world.client
+    )
+    result = Oracle(world).build_stack(world.colors)
+    assert not result.success
+    assert all(a.color != moved.color for a in result.actions)
+    world.close()

@@ -32,6 +32,7 @@ def save_checkpoint(net: QNet, path: str | Path, card: dict) -> Path:
     tmp = path.with_name(f".{path.name}.tmp")
     state = {k: v.detach().contiguous() for k, v in net.state_dict().items()}
     save_file(state, str(tmp), metadata={"kind": KIND, "task": str(card.get("task"))})
+    tmp.chmod(0o644)
     tmp.replace(path)
     atomic_write_text(path.with_suffix(".json"), json.dumps({"kind": KIND, **card, "config": net.config}, indent=2))
     return path

@@ -114,6 +114,11 @@ class Oracle:
         self._record(result, place)
         return place.success
 
+    def _in_view(self, *colors: str) -> bool:
+        """Whether every named block is still where the camera (and so a pixel action) can reach it."""
+        ws = self.world.workspace
+        return all(ws.contains(*self.world.block_states()[self.world.block(c).index].position[:2]) for c in colors)
+
     def _budget_left(self, result: OracleResult) -> bool:
         return len(result.actions) + 2 <= self.max_actions
 
@@ -127,6 +132,8 @@ class Oracle:
             states = self.world.block_states()
             if tasks.off_table(states) or not self._stack_holds(states, order[:level]):
                 break
+            if not self._in_view(order[level], order[level - 1]):
+                break  # pushed out of the camera's view: no pixel can reach it
             base = states[self.world.block(order[level - 1]).index]
             self._move(result, order[level], base.position[:2], base.yaw)
             if self._stack_holds(self.world.block_states(), order[: level + 1]):
@@ -153,7 +160,7 @@ class Oracle:
         anchor = self.world.block_states()[self.world.block(sequence[0]).index]
         placed = 1 if math.dist(anchor.position[:2], slots[0]) < 0.01 else 0
         while placed < len(sequence) and self._budget_left(result):
-            if tasks.off_table(self.world.block_states()):
+            if tasks.off_table(self.world.block_states()) or not self._in_view(sequence[placed]):
                 break
             moved = self._move(result, sequence[placed], slots[placed], yaw, across=yaw)
             if moved and (placed == 0 or self._row_holds(sequence[: placed + 1])):

@@ -1,4 +1,4 @@
-"""Test configuration: everything under pytest runs at the quick run level.
+"""Test configuration (at the root, so it also applies to `pytest notebooks/...`): the quick run level.
 
 Setting ``LGM_QUICK`` here also reaches the notebooks that nbmake executes,
 because their kernels inherit this process's environment.

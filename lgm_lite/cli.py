@@ -206,6 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=cmd_spotq_eval)
 
+    from lgm_lite.commands.cli import add_parser as add_commands_parser  # it imports this module's helpers
+
+    add_commands_parser(stages)
+
     tables = stages.add_parser("tables", help="print every measured table from data/results")
     tables.add_argument("--update-readme", action="store_true", help="rewrite the README's tables from the results")
     tables.set_defaults(func=cmd_tables)

@@ -219,9 +219,9 @@ def show_q_maps(
     angles: Sequence[float],
     mask: np.ndarray | None = None,
     title: str = "Q per rotation",
-    alpha: float = 0.6,
+    alpha: float = 0.85,
 ) -> Figure:
-    """Pixel-wise Q maps, one panel per gripper rotation, as heatmaps over the colour image.
+    """Pixel-wise Q maps, one panel per gripper rotation, as heatmaps over the (greyed) colour image.
 
     ``q`` is ``(R, h, w)`` at any resolution that divides the image's (it is
     upsampled by repetition); ``angles`` are the finger directions in radians.
@@ -243,7 +243,7 @@ def show_q_maps(
         ax.axis("off")
         if k >= rotations:
             continue
-        ax.imshow(color, interpolation="nearest")
+        ax.imshow(color.mean(axis=2), cmap="gray", vmin=0, vmax=255, interpolation="nearest")
         image = ax.imshow(shown[k], cmap="viridis", alpha=alpha, vmin=vmin, vmax=vmax, interpolation="nearest")
         ax.set_title(f"{np.degrees(angles[k]):.1f} deg", fontsize=9)
         if k == best[0]:

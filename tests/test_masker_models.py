@@ -1,0 +1,123 @@
+"""The masker's building blocks: shapes, R, positional encodings, the loss, and the VGP metrics."""
+
+import numpy as np
+import pytest
+import torch
+
+from lgm_lite.masker.embeddings import CommandEncoder, Vocabulary, words
+from lgm_lite.masker.metrics import argmax_location, block_accuracy, chosen_block, ies
+from lgm_lite.masker.transformer import (
+    TransformerConfig,
+    TransformerMasker,
+    loss_eq2,
+    patchify,
+    sinusoidal_encoding,
+    to_pixels,
+    unpatchify,
+)
+from lgm_lite.masker.unet import UNetConfig, UNetMasker
+
+TINY = TransformerConfig(image_size=32, patch=8, hidden=32, ff=64, heads=4, shared_layers=1, split_layers=1,
+                         embed_dim=16, dropout=0.0)  # fmt: skip
+
+
+def test_transformer_output_shapes():
+    model = TransformerMasker(TINY)
+    out = model(torch.randn(3, 4, 32, 32), torch.randn(3, 5, 16), torch.zeros(3, 5, dtype=torch.bool))
+    assert out["grasp_mask"].shape == (3, 2, 4, 4)
+    assert out["place_state"].shape == (3, TINY.num_classes, 4, 4)
+
+
+def test_unet_output_shapes():
+    model = UNetMasker(UNetConfig(image_size=32, width=8, levels=3, lstm_hidden=8, embed_dim=16))
+    out = model(torch.randn(2, 4, 32, 32), torch.randn(2, 6, 16))
+    assert out["grasp_mask"].shape == (2, 2, 32, 32)
+    assert out["grasp_state"].shape == (2, 9, 32, 32)
+
+
+def test_wrong_image_shape_is_a_clear_error():
+    model = TransformerMasker(TINY)
+    with pytest.raises(ValueError, match=r"images have shape \(3, 32, 32\); expected \(4, 32, 32\)"):
+        model(torch.randn(1, 3, 32, 32), torch.randn(1, 5, 16))
+    with pytest.raises(ValueError, match=r"expected \(4, 32, 32\)"):
+        model(torch.randn(1, 4, 64, 64), torch.randn(1, 5, 16))
+
+
+def test_patchify_and_r_map_patches_to_their_pixels():
+    img = torch.arange(2 * 16 * 16, dtype=torch.float32).reshape(1, 2, 16, 16)
+    tiles = patchify(img, 4)
+    assert tiles.shape == (1, 16, 2 * 4 * 4)
+    # the second patch (row 0, col 1) holds pixels rows 0-3, cols 4-7 of each channel
+    assert torch.equal(tiles[0, 1, :16], img[0, 0, 0:4, 4:8].reshape(-1))
+    values = torch.arange(16, dtype=torch.float32).reshape(1, 16, 1)
+    full = unpatchify(values, grid=4, patch=4)
+    assert full.shape == (1, 1, 16, 16)
+    assert (full[0, 0, 0:4, 4:8] == 1).all() and (full[0, 0, 12:16, 12:16] == 15).all()
+    assert torch.equal(to_pixels(values.transpose(1, 2).reshape(1, 1, 4, 4), 16), full)
+
+
+def test_sinusoidal_encoding_is_bounded_distinct_and_fixed():
+    enc = sinusoidal_encoding(50, 32)
+    assert enc.shape == (50, 32)
+    assert enc.abs().max() <= 1.0 + 1e-6
+    assert torch.allclose(enc[0, 0::2], torch.zeros(16)) and torch.allclose(enc[0, 1::2], torch.ones(16))
+    assert len({tuple(r.round(decimals=4).tolist()) for r in enc}) == 50
+    assert torch.equal(enc, sinusoidal_encoding(50, 32))
+
+
+def test_loss_falls_on_a_tiny_batch():
+    torch.manual_seed(0)
+    model = TransformerMasker(TINY)
+    images, tokens = torch.randn(4, 4, 32, 32), torch.randn(4, 5, 16)
+    targets = {f"{t}_mask": torch.zeros(4, 32, 32) for t in ("grasp", "place")}
+    targets.update({f"{t}_state": torch.zeros(4, 32, 32, dtype=torch.long) for t in ("grasp", "place")})
+    targets["grasp_mask"][:, 8:16, 8:16] = 1
+    targets["place_mask"][:, 16:24, 0:8] = 1
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    first = None
+    for _ in range(60):
+        loss = loss_eq2(model(images, tokens), targets)
+        first = first if first is not None else loss.item()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert loss.item() < 0.3 * first
+
+
+# -- metrics -----------------------------------------------------------------------------------
+def test_block_accuracy_on_hand_made_masks():
+    ids = np.full((20, 20), -1)
+    ids[2:6, 2:6] = 0
+    ids[10:14, 10:14] = 1
+    scores = np.zeros((20, 20))
+    scores[0, 0] = 9.0  # the global maximum is on the table: it must be ignored
+    scores[11, 11] = 5.0
+    assert chosen_block(scores, ids) == 1
+    assert block_accuracy(scores, ids, 1) and not block_accuracy(scores, ids, 0)
+    tie = np.zeros((20, 20))
+    tie[4:8, 4:8] = 1.0  # a patch-sized tie, mostly over block 0
+    assert chosen_block(tie, ids) == 0
+
+
+def test_ies_on_hand_made_masks():
+    scores = np.zeros((224, 224))
+    scores[100:108, 100:108] = 1.0  # a patch: its centre is (103.5, 103.5)
+    assert argmax_location(scores) == (103.5, 103.5)
+    assert ies(scores, (103.5, 103.5)) == pytest.approx(0.0)
+    # 25 pixels (one block length at 2 mm/pixel) to the right
+    assert ies(scores, (103.5, 128.5)) == pytest.approx(1.0)
+    assert ies(scores, (103.5 + 15, 103.5 + 20)) == pytest.approx(1.0)
+
+
+# -- embeddings -----------------------------------------------------------------------------------
+def test_learned_vocabulary_counts_unknown_words_and_rejects_empty_commands():
+    vocab = Vocabulary.from_commands(["stack the red block on the blue block"])
+    ids = vocab.encode("stack the pink block on the blue block")
+    assert ids[2] == 1 and vocab.unknown["pink"] == 1
+    encoder = CommandEncoder("learned", vocab, dim=16)
+    x, pad = encoder(["stack the red block", "stack the red block on the blue block"])
+    assert x.shape == (2, 8, 16) and pad[0, 4:].all() and not pad[1].any()
+    with pytest.raises(ValueError, match="command '  ' is empty"):
+        words("  ")
+    with pytest.raises(ValueError, match="unknown embedding 'glove'"):
+        CommandEncoder("glove", vocab)

@@ -121,3 +121,35 @@ def test_learned_vocabulary_counts_unknown_words_and_rejects_empty_commands():
         words("  ")
     with pytest.raises(ValueError, match="unknown embedding 'glove'"):
         CommandEncoder("glove", vocab)
+
+
+def test_minilm_static_and_contextual_embeddings_load_offline():
+    static = CommandEncoder("static")
+    x, pad = static(["stack the red block on the blue block"])
+    assert x.shape[0] == 1 and x.shape[2] == 384 and not pad.any()
+    contextual = CommandEncoder("contextual")
+    a, _ = contextual(["stack the red block on the blue block"])
+    b, _ = contextual(["stack the blue block on the red block"])
+    assert a.shape == b.shape
+    # the same word in another context gets another vector: the encoder is contextual
+    assert not torch.allclose(a[0, 3], b[0, 6])
+
+
+def test_masker_trains_saves_and_loads_on_a_tiny_dataset(tmp_path):
+    from lgm_lite.commands.build import build_dataset
+    from lgm_lite.commands.dataset import load_split
+    from lgm_lite.masker.model import MaskerError, load_masker
+    from lgm_lite.masker.train import MaskerConfig, evaluate_masker, train_masker
+
+    data = tmp_path / "data"
+    build_dataset("stacks", data, seed=0, pairs=20, source="oracle", progress=False)
+    summary = train_masker(data, tmp_path / "m", MaskerConfig(epochs=1, max_steps=3, batch=4, threads=1),
+                           progress=False)  # fmt: skip
+    assert summary["steps"] == 3 and len(summary["history"]) == 1
+    masker, card = load_masker(tmp_path / "m")
+    assert card["model"] == "transformer" and card["vocabulary"][:2] == ["<pad>", "<unk>"]
+    metrics = evaluate_masker(masker, load_split(data, "test", augment=False))
+    assert 0.0 <= metrics["block_accuracy"] <= 1.0 and metrics["ies"] >= 0.0
+    (tmp_path / "m.safetensors").write_bytes(b"broken")
+    with pytest.raises(MaskerError, match="corrupt"):
+        load_masker(tmp_path / "m")

@@ -1,0 +1,112 @@
+"""A masker: command embeddings + a VGP network (Transformer or UNet), saved as safetensors + a JSON card.
+
+The dataset's 224 x 224 inputs are average-pooled to the network's resolution
+(112 x 112 in the CPU configs); targets are pooled to match (a pixel is
+positive if any of its 2 x 2 pixels is).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+from torch import nn
+
+from lgm_lite.masker.embeddings import CommandEncoder, Vocabulary, check_kind
+from lgm_lite.masker.transformer import CPU_CONFIG, PAPER_CONFIG, TransformerConfig, TransformerMasker, to_pixels
+from lgm_lite.masker.unet import UNetConfig, UNetMasker
+from lgm_lite.provenance import atomic_write_text
+
+MODELS = ("transformer", "unet")
+KIND = "masker"
+
+
+class MaskerError(ValueError):
+    """A masker checkpoint that is missing, corrupt or of another kind."""
+
+
+def build_network(model: str, config: str, embed_dim: int) -> nn.Module:
+    if model == "transformer":
+        base = PAPER_CONFIG if config == "paper" else CPU_CONFIG
+        return TransformerMasker(TransformerConfig(**{**base.__dict__, "embed_dim": embed_dim}))
+    if model == "unet":
+        return UNetMasker(UNetConfig(embed_dim=embed_dim))
+    raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
+
+
+class Masker(nn.Module):
+    """Image (B, 4, 224, 224) + commands -> grasp/place mask and state logits at the network's resolution."""
+
+    def __init__(self, model: str, embed: str, vocabulary: Vocabulary | None, config: str = "cpu") -> None:
+        super().__init__()
+        self.model_name, self.embed_kind, self.config_name = model, check_kind(embed), config
+        self.encoder = CommandEncoder(embed, vocabulary, dim=64)
+        self.net = build_network(model, config, self.encoder.dim)
+        self.size = self.net.config.image_size
+
+    def prepare(self, images: torch.Tensor) -> torch.Tensor:
+        if images.ndim != 4 or images.shape[1] != 4 or images.shape[2] != images.shape[3]:
+            raise ValueError(f"images have shape {tuple(images.shape)}; expected (B, 4, 224, 224) colour + depth")
+        factor = images.shape[-1] // self.size
+        return F.avg_pool2d(images, factor) if factor > 1 else images
+
+    def forward(self, images: torch.Tensor, commands: list[str]) -> dict[str, torch.Tensor]:
+        tokens, padding = self.encoder(commands)
+        out = self.net(self.prepare(images), tokens, padding)
+        return {k: to_pixels(v, self.size) for k, v in out.items()}
+
+    def card(self) -> dict:
+        vocab = self.encoder.vocabulary.itos if self.encoder.vocabulary is not None else None
+        return {"kind": KIND, "model": self.model_name, "embed": self.embed_kind, "config": self.config_name,
+                "vocabulary": vocab}  # fmt: skip
+
+
+def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:
+    """Targets at ``size`` x ``size``: masks by max-pooling, state maps by taking every k-th pixel."""
+    out = {}
+    for t in ("grasp", "place"):
+        mask = batch[f"{t}_mask"].float()
+        factor = mask.shape[-1] // size
+        out[f"{t}_mask"] = F.max_pool2d(mask[:, None], factor)[:, 0] if factor > 1 else mask
+        out[f"{t}_state"] = batch[f"{t}_state"][:, factor // 2 :: factor, factor // 2 :: factor]
+    return out
+
+
+def save_masker(masker: Masker, path: str | Path, extra: dict) -> Path:
+    path = Path(path).with_suffix(".safetensors")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    state = {k: v.detach().contiguous() for k, v in masker.state_dict().items()}
+    save_file(state, str(tmp), metadata={"kind": KIND})
+    tmp.chmod(0o644)
+    tmp.replace(path)
+    atomic_write_text(path.with_suffix(".json"), json.dumps({**masker.card(), **extra}, indent=2))
+    return path
+
+
+def load_masker(path: str | Path) -> tuple[Masker, dict]:
+    path = Path(path).with_suffix(".safetensors")
+    card_path = path.with_suffix(".json")
+    if not path.is_file() or not card_path.is_file():
+        raise MaskerError(f"masker checkpoint {path} (with its .json card) does not exist; run `masker train`")
+    try:
+        card = json.loads(card_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise MaskerError(f"checkpoint card {card_path} is not valid JSON ({exc.msg})") from None
+    if card.get("kind") != KIND:
+        raise MaskerError(f"{path} is a {card.get('kind')!r} checkpoint; expected a {KIND!r} one")
+    # the stored word list is <pad>, <unk>, then sorted words: rebuilding from it gives the same indices
+    vocab = Vocabulary(card["vocabulary"]) if card.get("vocabulary") else None
+    masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"))
+    try:
+        state = load_file(str(path))
+        masker.load_state_dict(state)
+    except (SafetensorError, OSError, RuntimeError) as exc:
+        reason = type(exc).__name__
+        raise MaskerError(f"masker checkpoint {path} is corrupt or does not fit its card ({reason})") from None
+    masker.eval()
+    return masker, card

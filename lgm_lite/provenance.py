@@ -46,15 +46,22 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+CODE_PATHS = ("lgm_lite", "requirements.txt", "pyproject.toml")
+"""What produces results: uncommitted changes here mark a commit ``-dirty`` (prose in the README does not)."""
+
+
 def git_commit() -> str:
-    """The current commit of the project's repository (with ``-dirty`` if it has changes), or ``unknown``."""
+    """The current commit (with ``-dirty`` if the code in :data:`CODE_PATHS` has changes), or ``unknown``."""
     root = Path(__file__).resolve().parent.parent
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True
+            ["git", "status", "--porcelain", "--untracked-files=normal", "--", *CODE_PATHS],
+            cwd=root,
+            capture_output=True,
+            text=True,
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

@@ -209,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     from lgm_lite.commands.cli import add_parser as add_commands_parser  # it imports this module's helpers
 
     add_commands_parser(stages)
+    from lgm_lite.masker.cli import add_parser as add_masker_parser
+
+    add_masker_parser(stages)
 
     tables = stages.add_parser("tables", help="print every measured table from data/results")
     tables.add_argument("--update-readme", action="store_true", help="rewrite the README's tables from the results")

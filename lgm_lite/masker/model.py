@@ -7,19 +7,16 @@ positive if any of its 2 x 2 pixels is).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import torch
 import torch.nn.functional as F
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
 from torch import nn
 
+from lgm_lite.checkpoints import read_checkpoint, write_checkpoint
 from lgm_lite.masker.embeddings import CommandEncoder, Vocabulary, check_kind
 from lgm_lite.masker.transformer import CPU_CONFIG, PAPER_CONFIG, TransformerConfig, TransformerMasker, to_pixels
 from lgm_lite.masker.unet import UNetConfig, UNetMasker
-from lgm_lite.provenance import atomic_write_text
 
 MODELS = ("transformer", "unet")
 KIND = "masker"
@@ -77,36 +74,19 @@ def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:
 
 
 def save_masker(masker: Masker, path: str | Path, extra: dict) -> Path:
-    path = Path(path).with_suffix(".safetensors")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    state = {k: v.detach().contiguous() for k, v in masker.state_dict().items()}
-    save_file(state, str(tmp), metadata={"kind": KIND})
-    tmp.chmod(0o644)
-    tmp.replace(path)
-    atomic_write_text(path.with_suffix(".json"), json.dumps({**masker.card(), **extra}, indent=2))
-    return path
+    return write_checkpoint(masker.state_dict(), path, {**masker.card(), **extra})
 
 
 def load_masker(path: str | Path) -> tuple[Masker, dict]:
-    path = Path(path).with_suffix(".safetensors")
-    card_path = path.with_suffix(".json")
-    if not path.is_file() or not card_path.is_file():
-        raise MaskerError(f"masker checkpoint {path} (with its .json card) does not exist; run `masker train`")
-    try:
-        card = json.loads(card_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise MaskerError(f"checkpoint card {card_path} is not valid JSON ({exc.msg})") from None
-    if card.get("kind") != KIND:
-        raise MaskerError(f"{path} is a {card.get('kind')!r} checkpoint; expected a {KIND!r} one")
+    """Load a masker and its card; a clear :class:`MaskerError` names what is wrong."""
+    state, card = read_checkpoint(path, KIND, MaskerError, "masker train")
     # the stored word list is <pad>, <unk>, then sorted words: rebuilding from it gives the same indices
     vocab = Vocabulary(card["vocabulary"]) if card.get("vocabulary") else None
     masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"))
     try:
-        state = load_file(str(path))
         masker.load_state_dict(state)
-    except (SafetensorError, OSError, RuntimeError) as exc:
-        reason = type(exc).__name__
-        raise MaskerError(f"masker checkpoint {path} is corrupt or does not fit its card ({reason})") from None
+    except RuntimeError as exc:
+        reason = str(exc).splitlines()[0]
+        raise MaskerError(f"masker checkpoint {path} does not fit its card ({reason})") from None
     masker.eval()
     return masker, card

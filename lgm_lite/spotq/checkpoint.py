@@ -9,13 +9,9 @@ that its tensors fit the network.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
-
-from lgm_lite.provenance import atomic_write_text
+from lgm_lite.checkpoints import read_checkpoint, write_checkpoint
 from lgm_lite.spotq.network import QNet
 
 KIND = "spotq"
@@ -27,40 +23,15 @@ class CheckpointError(ValueError):
 
 def save_checkpoint(net: QNet, path: str | Path, card: dict) -> Path:
     """Write ``path`` (.safetensors) and its card (.json) atomically."""
-    path = Path(path).with_suffix(".safetensors")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    state = {k: v.detach().contiguous() for k, v in net.state_dict().items()}
-    save_file(state, str(tmp), metadata={"kind": KIND, "task": str(card.get("task"))})
-    tmp.chmod(0o644)
-    tmp.replace(path)
-    atomic_write_text(path.with_suffix(".json"), json.dumps({"kind": KIND, **card, "config": net.config}, indent=2))
-    return path
+    return write_checkpoint(net.state_dict(), path, {"kind": KIND, **card, "config": net.config})
 
 
 def load_checkpoint(path: str | Path, task: str | None = None) -> tuple[QNet, dict]:
     """Load a Q-network and its card; a clear :class:`CheckpointError` names what is wrong."""
-    path = Path(path)
-    if path.suffix != ".safetensors":
-        path = path.with_suffix(".safetensors")
-    card_path = path.with_suffix(".json")
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint {path} does not exist; expected a .safetensors file from `spotq train`")
-    if not card_path.is_file():
-        raise CheckpointError(f"checkpoint card {card_path} is missing; expected it beside {path.name}")
-    try:
-        card = json.loads(card_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise CheckpointError(f"checkpoint card {card_path} is not valid JSON ({exc.msg})") from None
-    if card.get("kind") != KIND:
-        raise CheckpointError(f"{path} is a {card.get('kind')!r} checkpoint; expected a {KIND!r} one")
+    state, card = read_checkpoint(path, KIND, CheckpointError, "spotq train")
+    path = Path(path).with_suffix(".safetensors")
     if task is not None and card.get("task") != task:
         raise CheckpointError(f"{path} was trained for task {card.get('task')!r}; expected {task!r}")
-    try:
-        state = load_file(str(path))
-    except (SafetensorError, OSError, ValueError) as exc:
-        reason = f"{type(exc).__name__}: {exc}"
-        raise CheckpointError(f"checkpoint {path} is corrupt or truncated ({reason}); expected safetensors") from None
     net = QNet(**card.get("config", {}))
     expected = net.state_dict()
     if set(state) != set(expected):

@@ -15,7 +15,6 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
-from lgm_lite.spotq.train import TrainConfig
 from lgm_lite.world.errors import WorldError
 
 
@@ -97,13 +96,14 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
     from lgm_lite.spotq.train import TrainConfig, Trainer, training_summary
 
     blocks = args.blocks or ([4, 8] if args.task == "stack" else [4])
+    options = {"lr": args.lr} if args.lr is not None else {}
     config = TrainConfig(
         task=args.task,
         actions=args.actions,
         seed=args.seed,
         blocks=blocks,
         checkpoint_every=args.checkpoint_every,
-        lr=args.lr,
+        **options,
     )
     trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress)
     trainer.run()
@@ -190,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=_nonnegative_int, default=0)
     train.add_argument("--blocks", type=_block_counts, default=None, help="blocks per scene, e.g. 4,8")
     train.add_argument("--checkpoint-every", type=_positive_int, default=250)
-    train.add_argument("--lr", type=float, default=TrainConfig.lr, help="Adam learning rate")
+    train.add_argument("--lr", type=float, default=None, help="Adam learning rate (default: TrainConfig's, 3e-4)")
     train.add_argument("--export", default=None, help="write the final policy here (.safetensors + .json card)")
     train.add_argument("--json", action="store_true")
     train.add_argument("--no-progress", action="store_true")

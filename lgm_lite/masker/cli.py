@@ -14,8 +14,7 @@ import sys
 import time
 
 from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
-from lgm_lite.masker.embeddings import KINDS
-from lgm_lite.masker.model import MODELS, MaskerError
+from lgm_lite.masker import EMBEDDINGS, MODELS
 
 
 def _fail(exc: Exception) -> int:
@@ -47,7 +46,7 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
 def cmd_masker_eval(args: argparse.Namespace) -> int:
     from lgm_lite.commands.dataset import load_split
     from lgm_lite.commands.storage import DatasetError
-    from lgm_lite.masker.model import load_masker
+    from lgm_lite.masker.model import MaskerError, load_masker
     from lgm_lite.masker.train import evaluate_masker
     from lgm_lite.provenance import results_record, write_results
 
@@ -70,7 +69,7 @@ def add_parser(stages) -> None:
     train.add_argument("--model", choices=MODELS, required=True)
     train.add_argument("--data", required=True, help="a dataset folder from `commands build`")
     train.add_argument("--out", required=True, help="checkpoint path (.safetensors + .json)")
-    train.add_argument("--embed", choices=KINDS, default="learned")
+    train.add_argument("--embed", choices=EMBEDDINGS, default="learned")
     train.add_argument("--config", choices=("cpu", "paper"), default="cpu")
     train.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget")
     train.add_argument("--epochs", type=_positive_int, default=30)

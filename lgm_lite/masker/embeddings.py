@@ -20,7 +20,9 @@ from collections.abc import Iterable, Sequence
 import torch
 from torch import nn
 
-KINDS = ("learned", "static", "contextual")
+from lgm_lite.masker import EMBEDDINGS
+
+KINDS = EMBEDDINGS
 PAD, UNK = "<pad>", "<unk>"
 MINILM_DIM = 384
 

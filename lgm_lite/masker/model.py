@@ -14,11 +14,11 @@ import torch.nn.functional as F
 from torch import nn
 
 from lgm_lite.checkpoints import read_checkpoint, write_checkpoint
+from lgm_lite.masker import MODELS
 from lgm_lite.masker.embeddings import CommandEncoder, Vocabulary, check_kind
 from lgm_lite.masker.transformer import CPU_CONFIG, PAPER_CONFIG, TransformerConfig, TransformerMasker, to_pixels
 from lgm_lite.masker.unet import UNetConfig, UNetMasker
 
-MODELS = ("transformer", "unet")
 KIND = "masker"
 
 

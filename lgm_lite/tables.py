@@ -12,6 +12,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
+from lgm_lite.paper import GOOD_ROBOT_SPOTQ
 from lgm_lite.provenance import RESULTS_DIR, atomic_write_text, read_results
 
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -49,9 +50,9 @@ def world_bench_table(results_dir: Path = RESULTS_DIR) -> str:
 
 SPOTQ_EVALS = [
     # (results file, label, bar as text, the paper's / Good Robot's figure)
-    ("spotq_stack_eval", "stack, 4 blocks", ">= 0.90", "1.00 (Good Robot, <= 20k actions, GPU)"),
+    ("spotq_stack_eval", "stack, 4 blocks", ">= 0.90", GOOD_ROBOT_SPOTQ["stack"]),
     ("spotq_stack_eval_8blocks", "stack, 8 blocks, goal height 4", "reported", "-"),
-    ("spotq_row_eval", "row, 4 blocks", ">= 0.90", "0.99 (Good Robot, <= 20k actions, GPU)"),
+    ("spotq_row_eval", "row, 4 blocks", ">= 0.90", GOOD_ROBOT_SPOTQ["row"]),
 ]
 
 

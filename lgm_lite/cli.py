@@ -52,7 +52,7 @@ def cmd_world_bench(args: argparse.Namespace) -> int:
     from lgm_lite.world.bench import run_bench
 
     start = time.perf_counter()
-    metrics = run_bench(args.trials, args.seed, num_blocks=args.blocks, progress=not args.no_progress)
+    metrics = run_bench(args.trials, args.seed, num_blocks=args.blocks, progress=not args.no_progress, one_core=True)
     wall = time.perf_counter() - start
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, wall))

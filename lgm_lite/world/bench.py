@@ -48,9 +48,13 @@ def peak_rss_mb() -> float:
     return rss / 1024 if sys.platform != "darwin" else rss / 2**20
 
 
-def run_bench(trials: int, seed: int, num_blocks: int = 4, progress: bool = True) -> dict:
-    """Run ``trials`` oracle stacks and rows; return the bench metrics."""
-    pinned = pin_to_one_core()
+def run_bench(trials: int, seed: int, num_blocks: int = 4, progress: bool = True, one_core: bool = False) -> dict:
+    """Run ``trials`` oracle stacks and rows; return the bench metrics.
+
+    With ``one_core`` the whole process is pinned to one CPU core first (the
+    CLI does this; a notebook calling in should not have its kernel pinned).
+    """
+    pinned = pin_to_one_core() if one_core else False
     totals = BenchTotals()
     action_seconds: list[float] = []
     render_ms: list[float] = []

@@ -27,8 +27,7 @@ class BenchTotals:
     grasps: int = 0
     grasps_ok: int = 0
 
-    def add_grasps(self, actions) -> None:
-        grasps = [a for a in actions if a.kind == "grasp"]
+    def add_grasps(self, grasps: list) -> None:
         self.grasps += len(grasps)
         self.grasps_ok += sum(a.success for a in grasps)
 
@@ -71,7 +70,7 @@ def run_bench(trials: int, seed: int, num_blocks: int = 4, progress: bool = True
             else:
                 result = Oracle(world).build_row(world.colors)
                 totals.row_ok += result.success
-            totals.add_grasps(result.actions)
+            totals.add_grasps(result.grasps)
             action_seconds.extend(a.wall_seconds for a in result.actions)
     world.close()
     return {

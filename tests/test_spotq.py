@@ -21,7 +21,7 @@ from lgm_lite.spotq.network import (
     rotate_into_gripper_frame,
     rotation_angles,
 )
-from lgm_lite.spotq.policy import SpotQPolicy
+from lgm_lite.spotq.policy import SpotQPolicy, exploration_region, small_mask
 from lgm_lite.spotq.train import TrainConfig, Trainer, _Examples
 
 
@@ -55,7 +55,7 @@ def test_masks_follow_the_common_sense_rules():
     depth[100:125, 100:125] = 0.05
     assert grasp_mask(depth).sum() == 625
     assert place_mask(depth, "stack").sum() == 625
-    assert place_mask(depth, "row").all()
+    assert (place_mask(depth, "row") == ~place_mask(depth, "stack")).all()
     assert action_mask(depth, "grasp", "row").sum() == 625
     with pytest.raises(ValueError, match="unknown task 'tower'"):
         place_mask(depth, "tower")
@@ -190,3 +190,17 @@ def test_training_is_reproducible_for_a_seed(tmp_path):
         rows = (tmp_path / name / "actions.csv").read_text().splitlines()
         logs.append([",".join(r.split(",")[:-1]) for r in rows])  # every column but the wall time
     assert logs[0] == logs[1]
+
+
+def test_row_exploration_draws_places_from_the_band_beside_blocks():
+    depth = np.zeros((224, 224), np.float32)
+    depth[100:125, 100:125] = 0.05  # one 5 cm block, centre near pixel (112, 112)
+    mask = small_mask(depth, "place", "row")
+    region = exploration_region(depth, mask, "place", "row")
+    rows, cols = np.nonzero(region)
+    assert len(rows) > 0
+    centre_m = np.hypot(rows * 4 + 2 - 112, cols * 4 + 2 - 112) * 0.002
+    assert centre_m.min() >= 0.055 and centre_m.max() <= 0.085
+    assert not (region & ~mask).any()  # never on the block itself
+    assert (exploration_region(depth, mask, "place", "stack") == mask).all()
+    assert (exploration_region(depth, mask, "grasp", "row") == mask).all()

@@ -2,7 +2,9 @@
 
 Actions that cannot succeed are masked out of the argmax: a grasp must land on
 a block, and when stacking so must a place; when making rows a place may go
-anywhere in the workspace. The masks are computed from the heightmap alone.
+to any empty location (App. B.1), i.e. anywhere not on a block, since a block
+set down on another can only start a stack. The masks are computed from the
+heightmap alone.
 """
 
 from __future__ import annotations
@@ -31,10 +33,10 @@ def grasp_mask(depth: np.ndarray) -> np.ndarray:
 
 
 def place_mask(depth: np.ndarray, task: str) -> np.ndarray:
-    """Where a place may succeed: on a block for stacks, anywhere for rows."""
+    """Where a place may succeed: on a block for stacks, on an empty location for rows (App. B.1)."""
     if check_task(task) == "stack":
         return block_mask(depth)
-    return np.ones_like(depth, dtype=bool)
+    return ~block_mask(depth)
 
 
 def action_mask(depth: np.ndarray, primitive: str, task: str) -> np.ndarray:

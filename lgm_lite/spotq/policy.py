@@ -38,34 +38,36 @@ class Action:
         return self.row * DOWNSAMPLE + DOWNSAMPLE // 2, self.col * DOWNSAMPLE + DOWNSAMPLE // 2
 
 
-EXPLORE_RADIUS = 0.055
-"""Row places explored at random fall within this distance (m) of some block's edge, i.e. at most
-about 8 cm centre to centre: where a place can extend a row."""
+ROW_GAP_BAND = (0.035, 0.05)
+"""Row places explored at random put the block's centre this far (m) from the nearest pixel of
+another block: about 6 to 7.5 cm centre to centre along a side, the band in which a set-down
+block neither lands on its neighbour nor falls outside the 8 cm row separation."""
+
+
+def distance_to_blocks(blocks: np.ndarray) -> np.ndarray:
+    """Distance (m) from each cell of a network-resolution mask to the nearest block cell."""
+    rows, cols = np.nonzero(blocks)
+    if not len(rows):
+        return np.full(blocks.shape, np.inf)
+    rr, cc = np.indices(blocks.shape)
+    d2 = (rr[..., None] - rows) ** 2 + (cc[..., None] - cols) ** 2
+    return np.sqrt(d2.min(axis=-1)) * PIXEL_SIZE * DOWNSAMPLE
 
 
 def exploration_region(depth: np.ndarray, mask: np.ndarray, primitive: str, task: str) -> np.ndarray:
-    """Where a random (epsilon) action may fall: the mask, narrowed for row places to near blocks.
+    """Where a random (epsilon) action may fall: the mask, narrowed for row places to beside blocks.
 
-    The common-sense mask lets a row place go anywhere, and it still may when
-    acting greedily; but a random place far from every block can never extend
-    a row, so exploration draws row places from within :data:`EXPLORE_RADIUS`
-    of a block. This is lgm_lite's addition to Good Robot's uniform exploration.
+    The common-sense mask lets a row place go to any empty location, and it
+    still may when acting greedily; but a random place that is not beside some
+    block can never extend a row, so exploration draws row places from the
+    band :data:`ROW_GAP_BAND` around the blocks. This is lgm_lite's addition to
+    Good Robot's uniform exploration: it only chooses which actions are tried,
+    and the policy must still learn which of them extend the row.
     """
     if not (task == "row" and primitive == "place"):
         return mask
-    blocks = small_mask(depth, "grasp", task)
-    if not blocks.any():
-        return mask
-    radius = int(round(EXPLORE_RADIUS / (PIXEL_SIZE * DOWNSAMPLE)))
-    near = np.zeros_like(blocks)
-    rows, cols = np.nonzero(blocks)
-    for dr in range(-radius, radius + 1):
-        for dc in range(-radius, radius + 1):
-            if dr * dr + dc * dc <= radius * radius:
-                rr, cc = rows + dr, cols + dc
-                ok = (rr >= 0) & (rr < near.shape[0]) & (cc >= 0) & (cc < near.shape[1])
-                near[rr[ok], cc[ok]] = True
-    region = near & mask & ~blocks
+    distance = distance_to_blocks(small_mask(depth, "grasp", task))
+    region = (distance >= ROW_GAP_BAND[0]) & (distance <= ROW_GAP_BAND[1]) & mask
     return region if region.any() else mask
 
 

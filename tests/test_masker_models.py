@@ -84,6 +84,23 @@ def test_loss_falls_on_a_tiny_batch():
     assert loss.item() < 0.3 * first
 
 
+def test_patch_level_loss_equals_the_pixel_level_loss_of_eq2():
+    torch.manual_seed(1)
+    out = {f"{t}_mask": torch.randn(2, 2, 4, 4) for t in ("grasp", "place")}
+    out.update({f"{t}_state": torch.randn(2, 9, 4, 4) for t in ("grasp", "place")})
+    targets = {f"{t}_mask": (torch.rand(2, 32, 32) > 0.8).long() for t in ("grasp", "place")}
+    targets.update({f"{t}_state": torch.randint(0, 9, (2, 32, 32)) for t in ("grasp", "place")})
+    per_pixel = {k: to_pixels(v, 32) for k, v in out.items()}
+    assert loss_eq2(out, targets, 0.1, 5.0).item() == pytest.approx(loss_eq2(per_pixel, targets, 0.1, 5.0).item())
+    # and the pixel-level value is torch's weighted cross-entropy
+    reference = sum(
+        torch.nn.functional.cross_entropy(per_pixel[f"{t}_mask"], targets[f"{t}_mask"], weight=torch.tensor([1.0, 5.0]))
+        + 0.1 * torch.nn.functional.cross_entropy(per_pixel[f"{t}_state"], targets[f"{t}_state"])
+        for t in ("grasp", "place")
+    )
+    assert loss_eq2(per_pixel, targets, 0.1, 5.0).item() == pytest.approx(reference.item(), rel=1e-5)
+
+
 # -- metrics -----------------------------------------------------------------------------------
 def test_block_accuracy_on_hand_made_masks():
     ids = np.full((20, 20), -1)
@@ -153,3 +170,26 @@ def test_masker_trains_saves_and_loads_on_a_tiny_dataset(tmp_path):
     (tmp_path / "m.safetensors").write_bytes(b"broken")
     with pytest.raises(MaskerError, match="corrupt"):
         load_masker(tmp_path / "m")
+
+
+def test_training_batches_match_the_datasets_pooled_samples(tmp_path):
+    import torch.nn.functional as F
+
+    from lgm_lite.commands.build import build_dataset
+    from lgm_lite.commands.dataset import load_split
+    from lgm_lite.masker.data import TrainingSet
+
+    data = tmp_path / "data"
+    build_dataset("rows", data, seed=0, pairs=12, source="oracle", progress=False)
+    split = load_split(data, "train")
+    train = TrainingSet([split], 112)
+    assert len(train) == len(split)
+    generator = torch.Generator().manual_seed(0)
+    for index in range(0, len(split), split.copies):  # every flip of every example, clean copy
+        sample, batch = split[index], train.batch([index], generator)
+        assert batch["command"][0] == sample["command"]
+        assert torch.allclose(batch["input"][0], F.avg_pool2d(sample["input"][None], 2)[0], atol=1e-6)
+        for key in ("grasp_mask", "place_mask", "grasp_state", "place_state"):
+            assert torch.equal(batch[key][0], sample[key].long()), key
+    noisy = train.batch([1], generator)["input"][0] - train.batch([0], generator)["input"][0]
+    assert 0.015 < float(noisy.std()) < 0.035  # sigma 0.05 at 224 px is 0.025 after 2 x 2 pooling

@@ -51,10 +51,14 @@ class Masker(nn.Module):
         factor = images.shape[-1] // self.size
         return F.avg_pool2d(images, factor) if factor > 1 else images
 
-    def forward(self, images: torch.Tensor, commands: list[str]) -> dict[str, torch.Tensor]:
+    def logits(self, images: torch.Tensor, commands: list[str]) -> dict[str, torch.Tensor]:
+        """The network's own outputs: per patch for the Transformer, per pixel for the UNet (for the loss)."""
         tokens, padding = self.encoder(commands)
-        out = self.net(self.prepare(images), tokens, padding)
-        return {k: to_pixels(v, self.size) for k, v in out.items()}
+        return self.net(self.prepare(images), tokens, padding)
+
+    def forward(self, images: torch.Tensor, commands: list[str]) -> dict[str, torch.Tensor]:
+        """Mask and state logits per pixel at the network's resolution (R applied for the Transformer)."""
+        return {k: to_pixels(v, self.size) for k, v in self.logits(images, commands).items()}
 
     def card(self) -> dict:
         vocab = self.encoder.vocabulary.itos if self.encoder.vocabulary is not None else None

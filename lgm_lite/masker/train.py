@@ -9,8 +9,10 @@ a constant Adam rate.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -19,7 +21,8 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from lgm_lite.commands.dataset import load_split
+from lgm_lite.commands.dataset import CommandDataset, load_split
+from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.metrics import argmax_location, chosen_block
 from lgm_lite.masker.model import Masker, pool_targets, save_masker
@@ -85,48 +88,74 @@ def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
             "examples": len(correct)}  # fmt: skip
 
 
-def train_masker(data: str | Path, out: str | Path, config: MaskerConfig, train_split: str = "train",
-                 dev_split: str = "dev", progress: bool = True) -> dict:  # fmt: skip
-    """Train on ``data``'s train split; writes ``out``.safetensors/.json (the best on dev). Returns a summary."""
+def _dev_metrics(masker: Masker, devs: dict[str, CommandDataset]) -> dict:
+    """Dev metrics per task and their mean (the selection key when training on both tasks)."""
+    per_task = {task: evaluate_masker(masker, d) for task, d in devs.items()}
+    mean = {k: float(np.mean([m[k] for m in per_task.values()])) for k in ("block_accuracy", "ies")}
+    return {**mean, "per_task": {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in per_task.items()}}
+
+
+def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, config: MaskerConfig,
+                 train_split: str = "train", dev_split: str = "dev", progress: bool = True) -> dict:  # fmt: skip
+    """Train on the train split of each dataset folder in ``data`` (one per task); keep the best on dev.
+
+    Writes ``out``.safetensors/.json whenever the mean dev block accuracy (then IES) improves, and
+    returns a summary: the per-epoch dev history, steps, wall seconds and unknown words.
+    """
+    folders = [data] if isinstance(data, (str, Path)) else list(data)
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
     torch.set_flush_denormal(True)
-    train = load_split(data, train_split)
-    dev = load_split(data, dev_split, augment=False)
-    vocab = Vocabulary.from_commands(train.examples["command"].tolist()) if config.embed == "learned" else None
+    splits = [load_split(f, train_split) for f in folders]
+    devs = {}
+    for f in folders:
+        dev = load_split(f, dev_split, augment=False)
+        devs[dev.task] = dev
+    commands = [c for s in splits for ex in range(s.base_size) for c in [str(s.examples["command"][ex])]]
+    vocab = Vocabulary.from_commands(commands) if config.embed == "learned" else None
     masker = Masker(config.model, config.embed, vocab, config.config)
+    train = TrainingSet(splits, masker.size)
+    if vocab is not None:  # flipped commands may hold direction words that the base commands lack
+        vocab = Vocabulary.from_commands([c for variants in train.commands for c in variants])
+        masker = Masker(config.model, config.embed, vocab, config.config)
     params = [p for p in masker.parameters() if p.requires_grad]
     base_lr = 1.0 if config.model == "transformer" else config.unet_lr
     optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.98))
     generator = torch.Generator().manual_seed(config.seed)
-    loader = DataLoader(train, batch_size=config.batch, shuffle=True, collate_fn=collate, generator=generator)
     start, step, best, history = time.perf_counter(), 0, None, []
     budget = config.minutes * 60
+    steps_per_epoch = math.ceil(len(train) / config.batch)
+
+    def out_of_time() -> bool:
+        return time.perf_counter() - start > budget or bool(config.max_steps and step >= config.max_steps)
+
     for epoch in range(config.epochs):
         masker.train()
-        bar = tqdm(loader, desc=f"{config.model} epoch {epoch}", disable=not progress, file=sys.stderr, leave=False)
+        bar = tqdm(train.epoch(config.batch, generator), total=steps_per_epoch, desc=f"{config.model} epoch {epoch}",
+                   disable=not progress, file=sys.stderr, leave=False)  # fmt: skip
         for b in bar:
             step += 1
             if config.model == "transformer":
                 for g in optimizer.param_groups:
                     g["lr"] = noam_lr(step, masker.net.config.hidden, config.warmup, config.noam_factor)
-            loss = loss_eq2(masker(b["input"], b["command"]), pool_targets(b, masker.size),
-                            config.reconstruction_weight, config.positive_weight)  # fmt: skip
+            loss = loss_eq2(masker.logits(b["input"], b["command"]), b, config.reconstruction_weight,
+                            config.positive_weight)  # fmt: skip
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
             bar.set_postfix(loss=round(loss.item(), 4))
-            if time.perf_counter() - start > budget or (config.max_steps and step >= config.max_steps):
+            if out_of_time():
                 break
-        metrics = evaluate_masker(masker, dev)
+        metrics = _dev_metrics(masker, devs)
         history.append({"epoch": epoch, "step": step, **metrics, "seconds": round(time.perf_counter() - start, 1)})
         key = (metrics["block_accuracy"], -metrics["ies"])
         if best is None or key > best:
             best = key
-            save_masker(masker, out, {"train_config": asdict(config), "data": str(data), "epoch": epoch})
-        print(f"epoch {epoch}: dev block accuracy {metrics['block_accuracy']:.3f}, IES {metrics['ies']:.2f}",
-              file=sys.stderr)  # fmt: skip
-        if time.perf_counter() - start > budget or (config.max_steps and step >= config.max_steps):
+            save_masker(masker, out, {"train_config": asdict(config), "data": [str(f) for f in folders],
+                                      "tasks": sorted(devs), "epoch": epoch, "step": step})  # fmt: skip
+        print(f"epoch {epoch} (step {step}): dev block accuracy {metrics['block_accuracy']:.3f}, "
+              f"IES {metrics['ies']:.2f}", file=sys.stderr)  # fmt: skip
+        if out_of_time():
             break
     return {"history": history, "steps": step, "wall_seconds": time.perf_counter() - start,
             "unknown_words": dict(vocab.unknown) if vocab else {}}  # fmt: skip

@@ -39,6 +39,11 @@ class TransformerConfig:
     shared_layers: int = 2
     split_layers: int = 2
     dropout: float = 0.1
+    """Dropout on the embeddings, the residual branches and inside the feed-forward blocks."""
+    attention_dropout: float = 0.0
+    """Dropout on the attention weights. Off in the CPU config: drawing a mask over every (B, heads,
+    L, L) attention map cost more than half of a training step on the CPU, and forces the slow
+    attention kernel."""
     num_classes: int = 9
     """C: background plus one class per block colour."""
     embed_dim: int = 64
@@ -81,10 +86,10 @@ def small_init_(module: nn.Module, dim: int) -> None:
 class PreNormLayer(nn.Module):
     """x + Attn(LN(x)), then x + FF(LN(x)): the pre-norm Transformer layer."""
 
-    def __init__(self, dim: int, ff: int, heads: int, dropout: float) -> None:
+    def __init__(self, dim: int, ff: int, heads: int, dropout: float, attention_dropout: float = 0.0) -> None:
         super().__init__()
         self.norm1 = nn.LayerNorm(dim)
-        self.attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.attn = nn.MultiheadAttention(dim, heads, dropout=attention_dropout, batch_first=True)
         self.norm2 = nn.LayerNorm(dim)
         self.ff = nn.Sequential(nn.Linear(dim, ff), nn.ReLU(), nn.Dropout(dropout), nn.Linear(ff, dim))
         self.drop = nn.Dropout(dropout)
@@ -98,9 +103,9 @@ class PreNormLayer(nn.Module):
 class Encoder(nn.Module):
     """A stack of pre-norm layers with a final LayerNorm."""
 
-    def __init__(self, layers: int, dim: int, ff: int, heads: int, dropout: float) -> None:
+    def __init__(self, layers: int, dim: int, ff: int, heads: int, dropout: float, attention_dropout: float = 0.0):
         super().__init__()
-        self.layers = nn.ModuleList(PreNormLayer(dim, ff, heads, dropout) for _ in range(layers))
+        self.layers = nn.ModuleList(PreNormLayer(dim, ff, heads, dropout, attention_dropout) for _ in range(layers))
         self.norm = nn.LayerNorm(dim)
 
     def forward(self, x: torch.Tensor, padding: torch.Tensor | None) -> torch.Tensor:
@@ -136,10 +141,11 @@ class TransformerMasker(nn.Module):
         self.register_buffer("patch_pos", sinusoidal_encoding(c.grid * c.grid, c.hidden), persistent=False)
         self.register_buffer("token_pos", sinusoidal_encoding(256, c.hidden), persistent=False)
         self.drop = nn.Dropout(c.dropout)
-        self.shared = Encoder(c.shared_layers, c.hidden, c.ff, c.heads, c.dropout)
+        self.shared = Encoder(c.shared_layers, c.hidden, c.ff, c.heads, c.dropout, c.attention_dropout)
         self.split = nn.ModuleDict(
-            {t: Encoder(c.split_layers, c.hidden, c.ff, c.heads, c.dropout) for t in ("grasp", "place")}
-        )
+            {t: Encoder(c.split_layers, c.hidden, c.ff, c.heads, c.dropout, c.attention_dropout)
+             for t in ("grasp", "place")}
+        )  # fmt: skip
         self.mask_head = nn.ModuleDict({t: nn.Linear(c.hidden, 2) for t in ("grasp", "place")})
         self.state_head = nn.ModuleDict({t: nn.Linear(c.hidden, c.num_classes) for t in ("grasp", "place")})
         small_init_(self, c.hidden)
@@ -193,6 +199,33 @@ def noam_lr(step: int, hidden: int, warmup: int, factor: float = 1.0) -> float:
     return factor * hidden**-0.5 * min(step**-0.5, step * warmup**-1.5)
 
 
+def _patch_fractions(target: torch.Tensor, grid: int, classes: int) -> torch.Tensor:
+    """(B, n, n) class ids -> (B, classes, g, g): the share of each class among each patch's pixels."""
+    b, n, _ = target.shape
+    factor = n // grid
+    cell = torch.arange(n, device=target.device) // factor
+    patch = (cell[:, None] * grid + cell[None, :]).view(1, n, n)
+    sample = torch.arange(b, device=target.device).view(b, 1, 1)
+    index = (sample * classes + target.long()) * (grid * grid) + patch
+    counts = torch.bincount(index.reshape(-1), minlength=b * classes * grid * grid)
+    return counts.view(b, classes, grid, grid).float() / (factor * factor)
+
+
+def soft_cross_entropy(
+    logits: torch.Tensor, fractions: torch.Tensor, weight: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Pixel-wise cross-entropy of Eq. (2), computed once per patch.
+
+    Every pixel of a patch shares the patch's logits (R copies them), so the
+    mean over pixels of the (class-weighted) cross-entropy equals a per-patch
+    cross-entropy against the patch's class shares ``fractions``, with the
+    same class weights. ``weight``: one per class; the mean is normalised by the
+    summed weights of the targets, as :func:`torch.nn.functional.cross_entropy` does.
+    """
+    w = fractions if weight is None else fractions * weight.view(1, -1, 1, 1)
+    return -(w * F.log_softmax(logits, 1)).sum() / w.sum()
+
+
 def loss_eq2(
     out: dict[str, torch.Tensor],
     targets: dict[str, torch.Tensor],
@@ -201,17 +234,18 @@ def loss_eq2(
 ) -> torch.Tensor:
     """Eq. (2): per-pixel mask cross-entropy + lambda * state cross-entropy, summed over grasp and place.
 
-    ``targets`` holds ``{t}_mask`` (B, n, n) in {0, 1} and ``{t}_state`` (B, n, n) class ids, at the
-    resolution of the patch grid or any multiple of it. The rare positive pixels get ``positive_weight``.
+    ``out`` holds logits ``{t}_mask`` (B, 2, g, g) and ``{t}_state`` (B, C, g, g), per patch or per
+    pixel; ``targets`` holds ``{t}_mask`` (B, n, n) in {0, 1} and ``{t}_state`` (B, n, n) class ids at a
+    resolution that is a multiple of g. The rare positive pixels get ``positive_weight``. The value
+    is the per-pixel loss at the targets' resolution (see :func:`soft_cross_entropy`).
     """
     total = 0.0
-    weight = torch.tensor([1.0, positive_weight])
     for t in ("grasp", "place"):
-        mask_t = targets[f"{t}_mask"].long()
-        size = mask_t.shape[-1]
-        logits = to_pixels(out[f"{t}_mask"], size)
-        total = total + F.cross_entropy(logits, mask_t, weight=weight.to(logits.device))
+        logits = out[f"{t}_mask"]
+        weight = torch.tensor([1.0, positive_weight], device=logits.device)
+        total = total + soft_cross_entropy(logits, _patch_fractions(targets[f"{t}_mask"], logits.shape[-1], 2), weight)
         if reconstruction_weight > 0:
-            state_logits = to_pixels(out[f"{t}_state"], size)
-            total = total + reconstruction_weight * F.cross_entropy(state_logits, targets[f"{t}_state"].long())
+            state = out[f"{t}_state"]
+            fractions = _patch_fractions(targets[f"{t}_state"], state.shape[-1], state.shape[1])
+            total = total + reconstruction_weight * soft_cross_entropy(state, fractions)
     return total

@@ -10,3 +10,25 @@ GOOD_ROBOT_SPOTQ = {
 }
 """Trial success of SPOT-Q in simulation, 4 blocks."""
 
+
+PAPER_TABLE1 = {
+    # (model, train, test): (block accuracy, IES in block lengths)
+    ("unet", "rows", "rows"): (0.571, 2.4),
+    ("transformer", "rows", "rows"): (0.848, 0.9),
+    ("unet", "both", "rows"): (0.665, 1.2),
+    ("transformer", "both", "rows"): (0.913, 0.6),
+    ("unet", "stacks", "stacks"): (0.279, 1.0),
+    ("transformer", "stacks", "stacks"): (0.815, 0.4),
+    ("unet", "both", "stacks"): (0.752, 0.6),
+    ("transformer", "both", "stacks"): (0.904, 0.4),
+}
+"""Table 1: VGP metrics for models trained on one task or both (§5.1)."""
+
+PAPER_TABLE3 = {
+    # (task, split design): (block accuracy, IES)
+    ("stacks", "random"): (0.857, 0.4),
+    ("rows", "random"): (0.891, 1.7),
+    ("stacks", "unseen"): (0.848, 0.6),
+    ("rows", "unseen"): (0.843, 1.3),
+}
+"""Table 3: TFMR on held-out (unseen) colour pairs against a random split of the same size (§4.3, §5.1)."""

@@ -12,7 +12,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from lgm_lite.paper import GOOD_ROBOT_SPOTQ
+from lgm_lite.paper import GOOD_ROBOT_SPOTQ, PAPER_TABLE1, PAPER_TABLE3
 from lgm_lite.provenance import RESULTS_DIR, atomic_write_text, read_results
 
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -86,7 +86,90 @@ def spotq_table(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines + [""] + [f"* {n}" for n in notes])
 
 
-SECTIONS: dict[str, Callable[[], str]] = {"world_bench": world_bench_table, "spotq": spotq_table}
+MODEL_LABEL = {"unet": "UNet", "transformer": "TFMR"}
+TABLE1_BARS = {("both", "stacks"): (0.95, 0.4), ("both", "rows"): (0.95, 0.6)}
+"""TFMR trained on both tasks: (block accuracy at least, IES at most)."""
+
+
+def _provenance(rec: dict) -> str:
+    return f"`{rec['command']}`, seed {rec['seed']}, commit `{rec['git_commit'][:12]}`, {rec['machine']}"
+
+
+def masker_table1(results_dir: Path = RESULTS_DIR) -> str:
+    """Table 1 (§5.1) from ``masker_table1.json``: VGP metrics by training and test task, beside the paper's."""
+    path = results_dir / "masker_table1.json"
+    if not path.is_file():
+        return "Table 1 not yet run (`python -m lgm_lite masker table1`)."
+    rec = read_results(path)
+    cells = rec["metrics"]["cells"]
+    lines = ["| model | train | test | block acc. | IES | paper block acc. | paper IES | bar | met |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    unet = {(c["train"], c["test"]): c["block_accuracy"] for c in cells if c["model"] == "unet"}
+    for c in cells:
+        paper_acc, paper_ies = PAPER_TABLE1[(c["model"], c["train"], c["test"])]
+        bar, met = "", ""
+        if c["model"] == "transformer":
+            baseline = unet[(c["train"], c["test"])]
+            parts, ok = [f"> UNet ({baseline:.3f})"], c["block_accuracy"] > baseline
+            if (c["train"], c["test"]) in TABLE1_BARS:
+                acc, ies = TABLE1_BARS[(c["train"], c["test"])]
+                parts.insert(0, f"acc >= {acc}, IES <= {ies}")
+                ok = ok and c["block_accuracy"] >= acc and c["ies"] <= ies
+            bar, met = "; ".join(parts), "yes" if ok else "no"
+        lines.append(
+            f"| {MODEL_LABEL[c['model']]} | {c['train']} | {c['test']} | {c['block_accuracy']:.3f} | {c['ies']:.2f} | "
+            f"{paper_acc:.3f} | {paper_ies:.1f} | {bar} | {met} |"
+        )
+    runs = rec["metrics"]["runs"]
+    longest = max(runs, key=lambda r: r["seconds"])
+    ms = max(c["ms_per_example"] for c in cells if c["model"] == "transformer")
+    steps = sorted({r["steps"] for r in runs})
+    lines += ["", f"* {len(runs)} training runs of {', '.join(map(str, steps))} steps (batch 16), "
+              f"{rec['metrics']['jobs']} at a time, one thread each; the whole table took "
+              f"{rec['metrics']['table_minutes']:.1f} min; the longest run ({longest['name']}) "
+              f"{longest['seconds'] / 60:.1f} min, training and testing.",
+              f"* TFMR inference at batch 1: at most {ms:.1f} ms per example.",
+              f"* {_provenance(rec)}."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def masker_table3(results_dir: Path = RESULTS_DIR) -> str:
+    """Table 3 (§4.3) from ``masker_table3.json``: unseen colour pairs against random splits, fold means."""
+    path = results_dir / "masker_table3.json"
+    if not path.is_file():
+        return "Table 3 not yet run (`python -m lgm_lite masker table3`)."
+    rec = read_results(path)
+    cells = {(c["task"], c["design"]): c for c in rec["metrics"]["cells"]}
+    lines = ["| task | split | folds | block acc. | IES | paper block acc. | paper IES |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for task in ("stacks", "rows"):
+        for design in ("random", "unseen"):
+            c = cells.get((task, design))
+            acc, ies = PAPER_TABLE3[(task, design)]
+            if c is None:
+                lines.append(f"| {task} | {design} | not yet run | | | {acc:.3f} | {ies:.1f} |")
+                continue
+            lines.append(f"| {task} | {design} | {c['folds']} | {c['block_accuracy']:.3f} | {c['ies']:.2f} | "
+                         f"{acc:.3f} | {ies:.1f} |")  # fmt: skip
+    notes = []
+    for task in ("stacks", "rows"):
+        if (task, "random") in cells and (task, "unseen") in cells:
+            gap = cells[(task, "random")]["block_accuracy"] - cells[(task, "unseen")]["block_accuracy"]
+            notes.append(f"* {task}: unseen is {100 * gap:.1f} points below random (bar: at most 5): "
+                         f"{'met' if gap <= 0.05 else 'not met'}.")  # fmt: skip
+    runs = rec["metrics"]["runs"]
+    notes.append(f"* {len(runs)} TFMR runs of {runs[0]['steps']} steps, {rec['metrics']['jobs']} at a time; "
+                 f"the whole table took {rec['metrics']['table_minutes']:.1f} min.")  # fmt: skip
+    notes.append(f"* {_provenance(rec)}.")
+    return "\n".join(lines + [""] + notes)
+
+
+SECTIONS: dict[str, Callable[[], str]] = {
+    "world_bench": world_bench_table,
+    "spotq": spotq_table,
+    "masker_table1": masker_table1,
+    "masker_table3": masker_table3,
+}
 
 
 def render_sections(text: str) -> str:

@@ -10,11 +10,16 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
+from pathlib import Path
 
 from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
 from lgm_lite.masker import EMBEDDINGS, MODELS
+
+DATA_HELP = ("a folder holding one `commands build` per task (DIR/rows, DIR/stacks), or one build; "
+             "default: the cached builds, made first if needed")
 
 
 def _fail(exc: Exception) -> int:
@@ -24,14 +29,16 @@ def _fail(exc: Exception) -> int:
 
 def cmd_masker_train(args: argparse.Namespace) -> int:
     from lgm_lite.commands.storage import DatasetError
+    from lgm_lite.masker.experiments import dataset_folders, tasks_of
     from lgm_lite.masker.train import MaskerConfig, train_masker
     from lgm_lite.provenance import results_record, write_results
 
     config = MaskerConfig(model=args.model, embed=args.embed, config=args.config, minutes=args.minutes,
-                          epochs=args.epochs, seed=args.seed)  # fmt: skip
+                          epochs=args.epochs, seed=args.seed, max_steps=args.steps, threads=args.threads)  # fmt: skip
     start = time.perf_counter()
     try:
-        summary = train_masker(args.data, args.out, config, progress=not args.no_progress)
+        folders = dataset_folders(args.data, tasks_of(args.train_on), progress=not args.no_progress)
+        summary = train_masker(list(folders.values()), args.out, config, progress=not args.no_progress)
     except (DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
     if args.results:
@@ -43,18 +50,39 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_masker_eval(args: argparse.Namespace) -> int:
+def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str | None) -> dict:
+    """Block accuracy, IES and ms per example of a checkpoint on ``split`` of each task it is asked about.
+
+    One task gives flat metrics; several give their means plus ``per_task``.
+    """
+    import numpy as np
+
     from lgm_lite.commands.dataset import load_split
-    from lgm_lite.commands.storage import DatasetError
-    from lgm_lite.masker.model import MaskerError, load_masker
+    from lgm_lite.masker.experiments import dataset_folders
+    from lgm_lite.masker.model import load_masker
     from lgm_lite.masker.train import evaluate_masker
+
+    masker, card = load_masker(checkpoint)
+    tasks = [task] if task else list(card.get("tasks") or ["rows", "stacks"])
+    if data is not None and task is None and (Path(data) / "build.json").is_file():
+        tasks = [json.loads((Path(data) / "build.json").read_text())["metrics"]["task"]]
+    folders = dataset_folders(data, tasks)
+    per_task = {t: evaluate_masker(masker, load_split(f, split, augment=False)) for t, f in folders.items()}
+    if len(per_task) == 1:
+        return {"task": tasks[0], **next(iter(per_task.values()))}
+    mean = {k: float(np.mean([m[k] for m in per_task.values()])) for k in ("block_accuracy", "ies", "ms_per_example")}
+    return {**mean, "per_task": per_task}
+
+
+def cmd_masker_eval(args: argparse.Namespace) -> int:
+    from lgm_lite.commands.storage import DatasetError
+    from lgm_lite.masker.model import MaskerError
     from lgm_lite.provenance import results_record, write_results
 
     start = time.perf_counter()
     try:
-        masker, _ = load_masker(args.checkpoint)
-        metrics = evaluate_masker(masker, load_split(args.data, args.split, augment=False))
-    except (MaskerError, DatasetError, OSError) as exc:
+        metrics = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.task)
+    except (MaskerError, DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
     if args.results:
         write_results(args.results, results_record(metrics, None, time.perf_counter() - start))
@@ -62,26 +90,93 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_masker_table(args: argparse.Namespace) -> int:
+    """``masker table1`` / ``masker table3``: every run of the table, then one results file."""
+    from lgm_lite.commands.storage import DatasetError
+    from lgm_lite.masker import experiments as ex
+    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, results_record, write_results
+
+    start = time.perf_counter()
+    try:
+        folders = ex.dataset_folders(args.data, list(ex.TASKS), progress=not args.no_progress)
+    except (DatasetError, ValueError, OSError) as exc:
+        return _fail(exc)
+    if args.verb == "table1":
+        runs = ex.table1_runs(args.steps, args.minutes, args.seed)
+    else:
+        runs = ex.table3_runs(args.steps, args.minutes, args.seed, args.folds)
+    if args.only:
+        runs = [r for r in runs if r.name in args.only]
+    results = ex.run_table(runs, folders, Path(args.out), jobs=args.jobs)
+    cells = ex.table1_cells(results) if args.verb == "table1" else ex.table3_cells(results)
+    wall = time.perf_counter() - start
+    metrics = {"cells": cells, "runs": results, "jobs": args.jobs, "data": ex.describe_data(folders),
+               "table_minutes": round(wall / 60, 1)}  # fmt: skip
+    results_path = Path(args.results) if args.results else RESULTS_DIR / f"masker_{args.verb}.json"
+    write_results(results_path, results_record(metrics, args.seed, wall))
+    if args.verb == "table1" and args.ship:
+        _ship_both_task_checkpoints(results, CHECKPOINTS_DIR)
+    summary = {"cells": cells, "table_minutes": metrics["table_minutes"], "results": str(results_path)}
+    _emit_json(summary) if args.json else print(json.dumps(summary, indent=1))
+    return 0
+
+
+def _ship_both_task_checkpoints(results: list[dict], folder: Path) -> None:
+    """Copy the both-task UNet and TFMR checkpoints to ``data/checkpoints/masker_{model}``."""
+    from lgm_lite.provenance import atomic_write_bytes
+
+    for r in results:
+        if r["name"] in ("unet_both", "transformer_both"):
+            for suffix in (".safetensors", ".json"):
+                src = Path(r["checkpoint"] + suffix)
+                atomic_write_bytes(folder / f"masker_{r['model']}{suffix}", src.read_bytes())
+
+
 def add_parser(stages) -> None:
     masker = stages.add_parser("masker", help="the masker: where to act, from image + command")
     verbs = masker.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     train = verbs.add_parser("train", help="train a Transformer or UNet masker")
     train.add_argument("--model", choices=MODELS, required=True)
-    train.add_argument("--data", required=True, help="a dataset folder from `commands build`")
+    train.add_argument("--train-on", choices=("rows", "stacks", "both"), required=True)
+    train.add_argument("--data", default=None, help=DATA_HELP)
     train.add_argument("--out", required=True, help="checkpoint path (.safetensors + .json)")
     train.add_argument("--embed", choices=EMBEDDINGS, default="learned")
     train.add_argument("--config", choices=("cpu", "paper"), default="cpu")
+    train.add_argument("--steps", type=_positive_int, default=None, help="stop after this many steps")
     train.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget")
     train.add_argument("--epochs", type=_positive_int, default=30)
     train.add_argument("--seed", type=_nonnegative_int, default=0)
+    train.add_argument("--threads", type=_positive_int, default=2, help="torch threads")
     train.add_argument("--results", default=None)
     train.add_argument("--json", action="store_true")
     train.add_argument("--no-progress", action="store_true")
     train.set_defaults(func=cmd_masker_train)
     ev = verbs.add_parser("eval", help="block accuracy, IES and inference time on a split")
     ev.add_argument("--checkpoint", required=True)
-    ev.add_argument("--data", required=True)
+    ev.add_argument("--data", default=None, help=DATA_HELP)
     ev.add_argument("--split", default="test")
+    ev.add_argument("--task", choices=("rows", "stacks"), default=None,
+                    help="the task to test on (default: the checkpoint's training tasks)")
     ev.add_argument("--results", default=None)
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=cmd_masker_eval)
+    for verb, steps, what in (("table1", 2000, "Table 1: UNet and TFMR trained on rows, stacks and both"),
+                              ("table3", 800, "Table 3: TFMR on unseen colour pairs vs random splits")):  # fmt: skip
+        table = verbs.add_parser(verb, help=what)
+        table.add_argument("--data", default=None, help=DATA_HELP)
+        table.add_argument("--out", default=f"runs/masker_{verb}", help="folder for the runs' checkpoints")
+        table.add_argument("--steps", type=_positive_int, default=steps, help="training steps per run")
+        table.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per run")
+        table.add_argument("--jobs", type=_positive_int, default=2, help="runs trained at once (1 thread each)")
+        table.add_argument("--seed", type=_nonnegative_int, default=0)
+        table.add_argument("--only", nargs="+", default=None, help="run only these runs (by name)")
+        table.add_argument("--results", default=None, help=f"default: data/results/masker_{verb}.json")
+        if verb == "table1":
+            table.add_argument("--folds", type=_positive_int, default=None, help=argparse.SUPPRESS)
+            table.add_argument("--ship", action="store_true",
+                               help="copy the both-task checkpoints to data/checkpoints/masker_{model}")
+        else:
+            table.add_argument("--folds", type=_positive_int, default=4, help="compositional folds to run")
+        table.add_argument("--json", action="store_true")
+        table.add_argument("--no-progress", action="store_true")
+        table.set_defaults(func=cmd_masker_table)

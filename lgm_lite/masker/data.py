@@ -3,7 +3,7 @@
 :class:`~lgm_lite.commands.dataset.CommandDataset` serves full-resolution
 samples one at a time, which is right for inspection and evaluation but
 wasteful for training: every sample would be re-encoded, flipped and noised at
-224 x 224 and then pooled to the network's 112 x 112. :class:`TrainingSet`
+224 x 224 and then pooled to the network's side (112 or 56). :class:`TrainingSet`
 does the expensive part once per base example:
 
 * the input is encoded and average-pooled to the network's side;

@@ -1,7 +1,7 @@
 """A masker: command embeddings + a VGP network (Transformer or UNet), saved as safetensors + a JSON card.
 
 The dataset's 224 x 224 inputs are average-pooled to the network's resolution
-(112 x 112 in the CPU configs); targets are pooled to match (a pixel is
+(112 x 112 for the CPU Transformer, 56 x 56 for the UNet); targets are pooled to match (a pixel is
 positive if any of its 2 x 2 pixels is).
 """
 

@@ -20,7 +20,11 @@ from torch import nn
 
 @dataclass(frozen=True)
 class UNetConfig:
-    image_size: int = 112
+    """Sizes of the UNet baseline. The CPU config sees the heightmap at 56 x 56 (8 mm per pixel) and
+    predicts per pixel, still 4 times finer than the Transformer's 14 x 14 patches; at 112 x 112 a
+    training step costs 4 times as long."""
+
+    image_size: int = 56
     in_channels: int = 4
     width: int = 16
     levels: int = 3

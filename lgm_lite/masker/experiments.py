@@ -1,0 +1,196 @@
+"""The masker's experiments: Table 1 (train on one task or both, §5.1) and Table 3 (unseen colour pairs, §4.3).
+
+Each table is a list of training runs and the evaluations that read them:
+
+* **Table 1**: UNet and TFMR, each trained on rows, on stacks and on both;
+  the row models are tested on the rows test split, the stack models on the
+  stacks test split, and the both-task models on each.
+* **Table 3**: TFMR trained on every compositional fold's ``unseen{k}_train``
+  and on its random control ``random{k}_train`` (same size, all colour pairs
+  seen), tested on the matching test split; block accuracy and IES are
+  averaged over the folds, per task.
+
+Runs are independent, so :func:`run_table` can train two at a time (one
+thread each), which on a 2-core machine finishes a table in about half the
+wall time. Every run trains for a fixed number of steps (a minutes cap
+guards the budget), so the same seed repeats the same table; the per-run
+wall time is recorded beside the metrics.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field, replace
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from lgm_lite.commands.splits import NUM_FOLDS
+from lgm_lite.masker.train import MaskerConfig
+
+TASKS = ("rows", "stacks")
+TRAIN_ON = ("rows", "stacks", "both")
+
+
+def tasks_of(train_on: str) -> list[str]:
+    """The tasks a ``--train-on`` value names."""
+    if train_on not in TRAIN_ON:
+        raise ValueError(f"unknown --train-on {train_on!r}; expected one of {', '.join(TRAIN_ON)}")
+    return list(TASKS) if train_on == "both" else [train_on]
+
+
+def dataset_folders(data: str | Path | None, tasks: list[str], progress: bool = True) -> dict[str, Path]:
+    """The dataset folder of each task.
+
+    ``data`` is a folder holding one `commands build` per task (``DIR/rows``,
+    ``DIR/stacks``), or a single build (its task must be the only one asked
+    for). ``None`` uses the cached default builds, building them first if needed.
+    """
+    from lgm_lite.commands.build import MANIFEST, ensure_dataset
+    from lgm_lite.commands.storage import DatasetError
+
+    if data is None:
+        return {t: ensure_dataset(t, progress=progress) for t in tasks}
+    root = Path(data)
+    if (root / MANIFEST).is_file():
+        task = json.loads((root / MANIFEST).read_text())["metrics"]["task"]
+        if tasks != [task]:
+            raise DatasetError(f"{root} is a {task} dataset; expected a folder holding {' and '.join(tasks)}")
+        return {task: root}
+    folders = {t: root / t for t in tasks}
+    for task, folder in folders.items():
+        if not (folder / MANIFEST).is_file():
+            raise DatasetError(f"{folder} is not a `commands build` folder; expected {root}/{task} for {task}")
+    return folders
+
+
+def describe_data(folders: dict[str, Path]) -> dict[str, dict]:
+    """Each dataset's folder and the `commands build` command that regenerates it byte for byte."""
+    out = {}
+    for task, folder in folders.items():
+        build = json.loads((Path(folder) / "build.json").read_text())
+        out[task] = {"folder": str(folder), "command": build["metrics"].get("command"),
+                     "source": build["metrics"].get("source"), "seed": build["metrics"].get("seed")}  # fmt: skip
+    return out
+
+
+@dataclass
+class Run:
+    """One training run and the test splits it is evaluated on."""
+
+    name: str
+    model: str
+    tasks: list[str]
+    train_split: str = "train"
+    dev_split: str = "dev"
+    test_split: str = "test"
+    config: MaskerConfig = field(default_factory=MaskerConfig)
+
+
+def table1_runs(steps: int, minutes: float, seed: int = 0) -> list[Run]:
+    """Table 1's six trainings: UNet and TFMR on rows, stacks and both."""
+    runs = []
+    for train_on in TRAIN_ON:
+        for model in ("unet", "transformer"):
+            cfg = MaskerConfig(model=model, seed=seed, minutes=minutes, max_steps=steps, epochs=1000, threads=1)
+            runs.append(Run(f"{model}_{train_on}", model, tasks_of(train_on), config=cfg))
+    return runs
+
+
+def table3_runs(steps: int, minutes: float, seed: int = 0, folds: int = NUM_FOLDS) -> list[Run]:
+    """Table 3's trainings: TFMR on every fold's unseen split and its random control, per task."""
+    runs = []
+    for task in TASKS:
+        for k in range(folds):
+            for design in ("unseen", "random"):
+                cfg = MaskerConfig(model="transformer", seed=seed, minutes=minutes, max_steps=steps, epochs=1000,
+                                   threads=1)  # fmt: skip
+                runs.append(Run(f"transformer_{task}_{design}{k}", "transformer", [task], f"{design}{k}_train",
+                                f"{design}{k}_dev", f"{design}{k}_test", cfg))  # fmt: skip
+    return runs
+
+
+def execute(run: Run, folders: dict[str, Path], out_dir: Path) -> dict:
+    """Train ``run``, then evaluate its best checkpoint on each of its tasks' test split."""
+    import torch
+
+    from lgm_lite.commands.dataset import load_split
+    from lgm_lite.masker.model import load_masker
+    from lgm_lite.masker.train import evaluate_masker, train_masker
+
+    torch.set_num_threads(run.config.threads)
+    path = out_dir / run.name
+    start = time.perf_counter()
+    summary = train_masker([folders[t] for t in run.tasks], path, run.config, run.train_split, run.dev_split,
+                           progress=False)  # fmt: skip
+    masker, card = load_masker(path)
+    tests = {t: evaluate_masker(masker, load_split(folders[t], run.test_split, augment=False)) for t in run.tasks}
+    return {
+        "name": run.name, "model": run.model, "train_on": run.tasks, "train_split": run.train_split,
+        "test_split": run.test_split, "steps": summary["steps"], "best_epoch": card["epoch"],
+        "best_step": card["step"], "train_seconds": round(summary["wall_seconds"], 1),
+        "seconds": round(time.perf_counter() - start, 1), "test": tests, "checkpoint": str(path),
+        "config": asdict(run.config),
+    }  # fmt: skip
+
+
+def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jobs: int = 2) -> list[dict]:
+    """Execute ``runs``, ``jobs`` at a time, in a fresh process each; results in the order of ``runs``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if jobs <= 1:
+        results = []
+        for i, run in enumerate(runs):
+            results.append(execute(run, folders, out))
+            _report(i, len(runs), results[-1])
+        return results
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(execute, run, folders, out) for run in runs]
+        results = []
+        for i, fut in enumerate(futures):
+            results.append(fut.result())
+            _report(i, len(runs), results[-1])
+    return results
+
+
+def _report(i: int, total: int, result: dict) -> None:
+    scores = ", ".join(f"{t} {m['block_accuracy']:.3f} / IES {m['ies']:.2f}" for t, m in result["test"].items())
+    print(f"[{i + 1}/{total}] {result['name']}: {scores} ({result['seconds']:.0f} s)", file=sys.stderr, flush=True)
+
+
+def table1_cells(results: list[dict]) -> list[dict]:
+    """Table 1's rows, in the paper's order: (model, train, test) with block accuracy and IES."""
+    by_name = {r["name"]: r for r in results}
+    cells = []
+    for test in TASKS:
+        for train_on in (test, "both"):
+            for model in ("unet", "transformer"):
+                r = by_name[f"{model}_{train_on}"]
+                m = r["test"][test]
+                cells.append({"model": model, "train": train_on, "test": test,
+                              "block_accuracy": m["block_accuracy"], "ies": m["ies"],
+                              "ms_per_example": m["ms_per_example"], "seconds": r["seconds"]})  # fmt: skip
+    return cells
+
+
+def table3_cells(results: list[dict]) -> list[dict]:
+    """Table 3's rows: per task and design (random, unseen), fold means of block accuracy and IES."""
+    cells = []
+    for task in TASKS:
+        for design in ("random", "unseen"):
+            rs = [r for r in results if r["train_on"] == [task] and r["train_split"].startswith(design)]
+            if not rs:
+                continue
+            acc = [r["test"][task]["block_accuracy"] for r in rs]
+            ies = [r["test"][task]["ies"] for r in rs]
+            cells.append({"task": task, "design": design, "folds": len(rs), "block_accuracy": float(np.mean(acc)),
+                          "ies": float(np.mean(ies)), "block_accuracy_per_fold": acc, "ies_per_fold": ies})  # fmt: skip
+    return cells
+
+
+def with_threads(runs: list[Run], threads: int) -> list[Run]:
+    return [replace(r, config=replace(r.config, threads=threads)) for r in runs]

@@ -215,6 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_masker_parser(stages)
 
+    from lgm_lite.bisk.cli import add_parser as add_bisk_parser
+
+    add_bisk_parser(stages)
+
     tables = stages.add_parser("tables", help="print every measured table from data/results")
     tables.add_argument("--update-readme", action="store_true", help="rewrite the README's tables from the results")
     tables.set_defaults(func=cmd_tables)

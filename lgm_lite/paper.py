@@ -32,3 +32,13 @@ PAPER_TABLE3 = {
     ("rows", "unseen"): (0.843, 1.3),
 }
 """Table 3: TFMR on held-out (unseen) colour pairs against a random split of the same size (§4.3, §5.1)."""
+
+BISK_TABLE6 = {
+    # set: configurations, word types, tokens, utterances, mean utterance length (tokens)
+    "bisk": {"configs": 100, "types": 1820, "tokens": 233544, "utterances": 12975, "mean_length": 18.0},
+    "feasible": {"configs": 100, "types": 1434, "tokens": 133083, "utterances": 7398, "mean_length": 18.0},
+}
+"""Table 6 (App. C.2): the Bisk et al. data and its physically feasible subset; the filter removes
+49.34%, 43.93% and 38.23% of train, dev and test (§4.4)."""
+BISK_REMOVED = {"train": 0.4934, "dev": 0.4393, "test": 0.3823}
+"""Fraction of each split the paper's feasibility filter removes (§4.4)."""

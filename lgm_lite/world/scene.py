@@ -309,6 +309,55 @@ class BlockWorld:
             states.append(BlockState(b.color, tuple(pos), tuple(orn)))
         return states
 
+    def place_blocks(
+        self,
+        positions: Sequence[Sequence[float]],
+        orientations: Sequence[Sequence[float]],
+        names: Sequence[str] | None = None,
+        rgba: Sequence[Sequence[float]] | None = None,
+        size: float = BLOCK_SIZE,
+    ) -> None:
+        """Put blocks at given poses (centres in metres, quaternions ``(x, y, z, w)``), without stepping physics.
+
+        With ``names`` (and their ``rgba`` colours), the scene's blocks are
+        replaced by ``len(names)`` cubes of edge ``size``, block ``i`` named
+        ``names[i]``; without, the existing blocks are moved, and come to rest.
+        For layouts that come from a data set, such as the Bisk et al. states of
+        §4.4; :meth:`snapshot` and :meth:`restore` cover only seeded scenes.
+        """
+        c = self.client
+        if names is not None:
+            if self._held is not None:
+                self._release()
+            rgba = list(rgba) if rgba is not None else [(*COLORS[COLOR_NAMES[0]], 1.0)] * len(names)
+            if len(rgba) != len(names):
+                raise WorldError(f"{len(rgba)} colours for {len(names)} blocks; expected one colour per block")
+            for b in self._blocks:
+                p.removeBody(b.body_id, physicsClientId=c)
+            shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[size / 2] * 3, physicsClientId=c)
+            self._blocks = []
+            for i, (name, colour) in enumerate(zip(names, rgba)):
+                vis = p.createVisualShape(
+                    p.GEOM_BOX, halfExtents=[size / 2] * 3, rgbaColor=list(colour), physicsClientId=c
+                )
+                body = p.createMultiBody(BLOCK_MASS, shape, vis, [0, 0, -1.0 - i], physicsClientId=c)
+                p.changeDynamics(body, -1, lateralFriction=BLOCK_FRICTION, physicsClientId=c)
+                self._blocks.append(Block(index=i, color=str(name), body_id=body))
+            self._body_to_block = {b.body_id: b.index for b in self._blocks}
+        if len(positions) != len(self._blocks) or len(orientations) != len(self._blocks):
+            raise WorldError(
+                f"{len(positions)} positions and {len(orientations)} orientations for {len(self._blocks)} blocks; "
+                "expected one pose per block"
+            )
+        for b, pos, orn in zip(self._blocks, positions, orientations):
+            p.resetBasePositionAndOrientation(b.body_id, list(pos), list(orn), physicsClientId=c)
+            p.resetBaseVelocity(b.body_id, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        self._emit()
+
+    def step_physics(self, steps: int) -> int:
+        """Step the simulation ``steps`` times (1/240 s each) with nothing commanded; returns the steps taken."""
+        return self._step(int(steps))
+
     @property
     def held(self) -> Block | None:
         """The block in the gripper, if any."""

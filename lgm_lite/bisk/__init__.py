@@ -1,0 +1,10 @@
+"""The Bisk et al. (AAAI-18) blocks data, as the paper uses it (§4.4, §5.2, App. C).
+
+* :mod:`~lgm_lite.bisk.loader`: the v2 files (``{train,dev,test}set_v2.json.gz``), found, downloaded and checked;
+* :mod:`~lgm_lite.bisk.examples`: one example per (move, instruction), moves of several blocks skipped (App. C.1);
+* :mod:`~lgm_lite.bisk.grid`: the 64 x 64 top-down state grids and the grasp/place masks (§4.4);
+* :mod:`~lgm_lite.bisk.port`: the states placed in the PyBullet world and rendered from above (§4.4, App. C.2);
+* :mod:`~lgm_lite.bisk.feasibility`: the physical-feasibility filter (§4.4, App. C.2) and Table 6;
+* :mod:`~lgm_lite.bisk.dataset`: :func:`load_bisk`, the samples the masker trains on (§5.2);
+* :mod:`~lgm_lite.bisk.report`: Table 6 beside the paper's.
+"""

@@ -42,3 +42,19 @@ BISK_TABLE6 = {
 49.34%, 43.93% and 38.23% of train, dev and test (§4.4)."""
 BISK_REMOVED = {"train": 0.4934, "dev": 0.4393, "test": 0.3823}
 """Fraction of each split the paper's feasibility filter removes (§4.4)."""
+
+PAPER_TABLE2 = {
+    # (task, model): (task success, colour success, mean actions over successful trials; None for NaN)
+    ("rows", "rl-only"): (0.10, 0.312, 15.3),
+    ("rows", "unet"): (0.10, 0.325, 19.2),
+    ("rows", "transformer"): (0.53, 0.767, 12.3),
+    ("stacks", "rl-only"): (0.00, 0.130, None),
+    ("stacks", "unet"): (0.00, 0.152, None),
+    ("stacks", "transformer"): (0.29, 0.786, 11.6),
+}
+"""Table 2: simulation metrics of the guided policy, 100 trials per cell (§5.1); "Actions" is NaN
+where no trial succeeded."""
+PAPER_B3_FAILURES = {"timeout after 30 actions": 0.6197, "toppled stack": 0.0704, "incorrect block ordering": 0.3099}
+"""App. B.3: the causes of the TFMR stacking failures, as shares of the failed trials."""
+PAPER_B3_WRONG_GRASPS = 0.2142
+"""App. B.3: the share of TFMR stacking grasps that picked up the wrong block."""

@@ -1,0 +1,161 @@
+"""The language-guided agent: one command, one primitive at a time (§5.1, Fig. 1).
+
+With nothing in the gripper the agent grasps, otherwise it places. Before a
+grasp the mask source predicts both masks from the current image and the
+command, as the masker was trained (its inputs are the scene before the grasp);
+the place that follows uses that prediction's place mask, with the
+common-sense mask and the block segments of the scene as it is after the grasp.
+SPOT-Q (trained without language) supplies Q, and :func:`~lgm_lite.guide.fusion.fuse`
+picks the action from Q' = M ⊙ Q.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lgm_lite.commands.templates import SPOTQ_TASK
+from lgm_lite.guide.commands import check_in_scene
+from lgm_lite.guide.fusion import Fusion, fuse
+from lgm_lite.guide.maskers import MaskSource, PredictedMasks
+from lgm_lite.world import tasks
+from lgm_lite.world.camera import Observation
+from lgm_lite.world.scene import ActionResult, BlockWorld
+
+DEFAULT_SPOTQ = {
+    "stacks": Path("data/checkpoints/spotq_stack.safetensors"),
+    "rows": Path("data/checkpoints/spotq_row.safetensors"),
+}
+"""The shipped SPOT-Q policies (relative to the repository root), one per task."""
+NEXT_TO = 0.09
+"""A placed block is reported "next to" the nearest other block when their centres are this close (m)."""
+
+
+def load_policies(paths: dict[str, str | Path] | None = None, tasks_needed: tuple[str, ...] = ("stacks", "rows")):
+    """SPOT-Q policies per dataset task (``"stacks"``, ``"rows"``); a missing file raises ``CheckpointError``."""
+    from lgm_lite.provenance import DATA_DIR
+    from lgm_lite.spotq.checkpoint import load_checkpoint
+    from lgm_lite.spotq.policy import SpotQPolicy
+
+    root = DATA_DIR.parent
+    policies = {}
+    for task in tasks_needed:
+        path = Path((paths or {}).get(task) or root / DEFAULT_SPOTQ[task])
+        net, _ = load_checkpoint(path, SPOTQ_TASK[task])
+        policies[task] = SpotQPolicy(net, SPOTQ_TASK[task])
+    return policies
+
+
+@dataclass
+class Step:
+    """One guided action: the command, what the masks and Q said, and what the world did."""
+
+    command: str
+    task: str
+    primitive: str
+    observation: Observation
+    """The scene the action was chosen in."""
+    masks: PredictedMasks | None
+    fusion: Fusion
+    result: ActionResult
+    placed_on: str | None = None
+    """For a place: the colour of the block the placed block rests on (stacks) or stands next to (rows),
+    or ``"table"``; None for a grasp."""
+    extra: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The step as plain data (for ``--json`` and the demo)."""
+        return {
+            "command": self.command,
+            "primitive": self.primitive,
+            "color": self.result.color,
+            "placed_on": self.placed_on,
+            "success": bool(self.result.success),
+            "pixel": list(self.result.pixel),
+            "angle": round(float(self.result.angle), 4),
+        }
+
+
+def placed_on(world: BlockWorld, task: str, color: str) -> str:
+    """The block a just-placed ``color`` block rests on (stacks) or stands next to (rows), else ``"table"``."""
+    states = world.block_states()
+    index = world.block(color).index
+    if task == "stacks":
+        for column in tasks.stacks(states):
+            if index in column[1:]:
+                return states[column[column.index(index) - 1]].color
+        return "table"
+    here = states[index].position[:2]
+    near = [(math.dist(s.position[:2], here), s.color) for i, s in enumerate(states) if i != index]
+    distance, name = min(near, default=(math.inf, "table"))
+    return name if distance <= NEXT_TO else "table"
+
+
+class GuidedAgent:
+    """SPOT-Q policies plus a mask source, acting in a :class:`BlockWorld` on template commands.
+
+    ``masks`` is a :class:`~lgm_lite.guide.maskers.MaskSource`, or None for RL only.
+    """
+
+    def __init__(self, world: BlockWorld, policies: dict, masks: MaskSource | None) -> None:
+        self.world = world
+        self.policies = policies
+        self.masks = masks
+        self._prediction: tuple[str, PredictedMasks | None] | None = None
+
+    def forget(self) -> None:
+        """Drop the stored prediction (after a reset, say)."""
+        self._prediction = None
+
+    def predict(self, obs: Observation, command: str) -> PredictedMasks | None:
+        """Both masks for ``command`` on ``obs`` (None for RL only), kept for the place that follows."""
+        masks = None if self.masks is None else self.masks(obs, command)
+        self._prediction = (command, masks)
+        return masks
+
+    def plan(
+        self, command: str, obs: Observation | None = None
+    ) -> tuple[str, Observation, PredictedMasks | None, Fusion]:
+        """Choose the next action for ``command`` without taking it: (task, observation, masks, fusion).
+
+        A bad command or a colour not in the scene raises :class:`~lgm_lite.guide.commands.GuideError`
+        before anything happens.
+        """
+        task, _, _ = check_in_scene(command, self.world.colors)
+        obs = obs if obs is not None else self.world.observe()
+        primitive = "place" if self.world.held is not None else "grasp"
+        if primitive == "grasp" or self._prediction is None or self._prediction[0] != command:
+            masks = self.predict(obs, command)
+        else:
+            masks = self._prediction[1]
+        policy = self.policies[task]
+        predicted = None if masks is None else getattr(masks, primitive)
+        q = policy.q_maps(obs)
+        fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy())
+        return task, obs, masks, fusion
+
+    def step(self, command: str) -> Step:
+        """Take one action (a grasp, or with a block in hand a place) towards ``command``."""
+        task, obs, masks, fusion = self.plan(command)
+        action = fusion.action
+        result = getattr(self.world, fusion.primitive)(action.pixel, action.angle)
+        on = placed_on(self.world, task, result.color) if fusion.primitive == "place" else None
+        return Step(command, task, fusion.primitive, obs, masks, fusion, result, on)
+
+
+def scene_colors_for(commands: list[str], num_blocks: int, seed: int) -> list[str]:
+    """A scene for ad-hoc commands: the colours they name, then seeded others up to ``num_blocks``."""
+    from lgm_lite.guide.commands import parse_guide_command
+    from lgm_lite.world.colors import COLOR_NAMES
+
+    named: list[str] = []
+    for command in commands:
+        for name in parse_guide_command(command)[1:]:
+            if name not in named:
+                named.append(name)
+    rng = np.random.default_rng([int(seed), 5])
+    others = [c for c in rng.permutation(COLOR_NAMES).tolist() if c not in named]
+    return (named + others)[: max(num_blocks, len(named))]

@@ -1,0 +1,198 @@
+"""``python -m lgm_lite guide``: language-guided trials (Table 2) and ad-hoc commands (§5.1).
+
+* ``guide --task {stacks,rows} --model {rl-only,unet,transformer,reference} --trials 100 --seed S --json
+  [--results PATH]`` runs the guided trials and prints ``task_success``, ``color_success``,
+  ``mean_actions`` and ``failure_causes``.
+* ``guide --command "stack the red block on the blue block" [--command ...] [--colors red,blue,...]
+  --seed S --json`` builds one seeded scene (the colours given, or those the commands name plus
+  seeded others) and carries out each command in order, reporting every action.
+
+A bad command, an unknown colour or a missing checkpoint exits with code 2 and one line naming
+the value and what was expected. Building the parser imports no torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from lgm_lite.cli import _emit_json, _nonnegative_int, _positive_int
+from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
+
+MAX_ACTIONS_PER_COMMAND = 6
+"""Ad-hoc commands: actions (grasps and places) tried for one command before moving on."""
+
+
+def _fail(exc: Exception) -> int:
+    print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
+    return 2
+
+
+def _colors(text: str) -> list[str]:
+    from lgm_lite.world.colors import check_colors
+    from lgm_lite.world.errors import WorldError
+
+    names = [c.strip() for c in text.split(",") if c.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"{text!r} names no colour; expected e.g. red,blue,green")
+    try:
+        return check_colors(names)
+    except WorldError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _errors() -> tuple[type[Exception], ...]:
+    from lgm_lite.guide.commands import GuideError
+    from lgm_lite.masker.model import MaskerError
+    from lgm_lite.spotq.checkpoint import CheckpointError
+    from lgm_lite.world.errors import WorldError
+
+    return GuideError, MaskerError, CheckpointError, WorldError, FileNotFoundError
+
+
+def _build_agent(args: argparse.Namespace, world, tasks_needed: tuple[str, ...]):
+    from lgm_lite.guide.agent import GuidedAgent, load_policies
+    from lgm_lite.guide.maskers import load_mask_source
+
+    policies = load_policies({"stacks": args.spotq_stack, "rows": args.spotq_row}, tasks_needed)
+    return GuidedAgent(world, policies, load_mask_source(args.model, world, args.masker))
+
+
+def cmd_guide_trials(args: argparse.Namespace) -> int:
+    import torch
+
+    from lgm_lite.guide.trials import TASK_BLOCKS, evaluate_guided
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.world.scene import BlockWorld
+
+    torch.set_num_threads(args.threads)
+    start = time.perf_counter()
+    world = BlockWorld(seed=args.seed, num_blocks=TASK_BLOCKS[args.task])
+    try:
+        agent = _build_agent(args, world, (args.task,))
+    except _errors() as exc:
+        world.close()
+        return _fail(exc)
+    metrics = evaluate_guided(agent, args.task, args.trials, args.seed, progress=not args.no_progress,
+                              label=args.model)  # fmt: skip
+    world.close()
+    metrics = {"model": args.model, **metrics, "checkpoints": _checkpoints(args)}
+    if args.results:
+        write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
+        print(f"wrote {args.results}", file=sys.stderr)
+    shown = {k: metrics[k] for k in ("model", "task", "trials", "task_success", "color_success", "mean_actions",
+                                     "failure_causes", "seconds_per_action")}  # fmt: skip
+    if args.json:
+        _emit_json(shown)
+    else:
+        for key, value in shown.items():
+            print(f"{key:20s} {value}")
+    return 0
+
+
+def _checkpoints(args: argparse.Namespace) -> dict:
+    """The checkpoints a run used, as given or the shipped defaults."""
+    from lgm_lite.guide.agent import DEFAULT_SPOTQ
+    from lgm_lite.guide.maskers import DEFAULT_MASKERS
+
+    used = {"spotq": str(args.spotq_stack or DEFAULT_SPOTQ["stacks"]) if args.task == "stacks"
+            else str(args.spotq_row or DEFAULT_SPOTQ["rows"])}  # fmt: skip
+    if args.model in DEFAULT_MASKERS:
+        used["masker"] = str(args.masker or DEFAULT_MASKERS[args.model])
+    return used
+
+
+def run_commands(agent, commands: list[str], max_actions: int = MAX_ACTIONS_PER_COMMAND, on_step=None) -> list[dict]:
+    """Carry out each command in order: grasp and place until it is done or ``max_actions`` are used."""
+    from lgm_lite.guide.commands import parse_guide_command
+
+    report = []
+    for command in commands:
+        _, a, b = parse_guide_command(command)
+        steps, done = [], False
+        while len(steps) < max_actions and not done:
+            step = agent.step(command)
+            steps.append(step.summary())
+            if on_step is not None:
+                on_step(step)
+            done = step.primitive == "place" and step.result.color == a and step.placed_on == b
+        report.append({"command": command, "done": done, "actions": steps})
+    return report
+
+
+def cmd_guide_commands(args: argparse.Namespace) -> int:
+    import torch
+
+    from lgm_lite.guide.agent import scene_colors_for
+    from lgm_lite.guide.commands import check_in_scene, parse_guide_command
+    from lgm_lite.guide.trials import TASK_BLOCKS
+    from lgm_lite.world.scene import BlockWorld
+
+    torch.set_num_threads(args.threads)
+    start = time.perf_counter()
+    try:
+        needed = tuple(sorted({parse_guide_command(c)[0] for c in args.command}))
+        colors = args.colors or scene_colors_for(args.command, TASK_BLOCKS[parse_guide_command(args.command[0])[0]],
+                                                 args.seed)  # fmt: skip
+        world = BlockWorld(seed=args.seed, colors=colors)
+    except _errors() as exc:
+        return _fail(exc)
+    try:
+        for command in args.command:
+            check_in_scene(command, world.colors)
+        agent = _build_agent(args, world, needed)
+    except _errors() as exc:
+        world.close()
+        return _fail(exc)
+    if not args.json:
+        print(f"scene seed {args.seed}: blocks {', '.join(world.colors)}")
+
+    def show(step) -> None:
+        if not args.json:
+            s = step.summary()
+            where = f" on {s['placed_on']}" if s["primitive"] == "place" else ""
+            mark = "ok" if s["success"] else "FAILED"
+            print(f"  {s['primitive']:5s} {s['color'] or 'nothing'}{where}: {mark}", flush=True)
+
+    report = []
+    for command in args.command:
+        if not args.json:
+            print(command)
+        report += run_commands(agent, [command], on_step=show)
+    world.close()
+    summary = {"seed": args.seed, "colors": colors, "model": args.model, "commands": report,
+               "wall_seconds": round(time.perf_counter() - start, 2)}  # fmt: skip
+    if args.json:
+        _emit_json(summary)
+    else:
+        print(", ".join(f"{r['command']!r}: {'done' if r['done'] else 'not done'}" for r in report))
+    return 0
+
+
+def cmd_guide(args: argparse.Namespace) -> int:
+    if args.command:
+        return cmd_guide_commands(args)
+    if args.task is None:
+        return _fail(ValueError("guide needs --task {stacks,rows} for trials, or one or more --command"))
+    return cmd_guide_trials(args)
+
+
+def add_parser(stages) -> None:
+    guide = stages.add_parser("guide", help="language-guided manipulation: Q' = M * Q (Table 2, ad-hoc commands)")
+    guide.add_argument("--task", choices=GUIDE_TASKS, default=None, help="run guided trials of this task")
+    guide.add_argument("--model", choices=GUIDE_MODELS, default="transformer", help="the mask source")
+    guide.add_argument("--trials", type=_positive_int, default=100)
+    guide.add_argument("--seed", type=_nonnegative_int, default=0)
+    guide.add_argument("--command", action="append", default=None,
+                       help="a template command to carry out (repeat for several, in order)")  # fmt: skip
+    guide.add_argument("--colors", type=_colors, default=None,
+                       help="the scene's blocks, e.g. red,blue,green (default: the named colours and seeded others)")
+    guide.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped one for --model)")
+    guide.add_argument("--spotq-stack", default=None, help="SPOT-Q stack checkpoint (default: the shipped one)")
+    guide.add_argument("--spotq-row", default=None, help="SPOT-Q row checkpoint (default: the shipped one)")
+    guide.add_argument("--threads", type=_positive_int, default=1, help="torch threads (1 keeps runs identical)")
+    guide.add_argument("--results", default=None, help="also write a results file with provenance here")
+    guide.add_argument("--json", action="store_true")
+    guide.add_argument("--no-progress", action="store_true")
+    guide.set_defaults(func=cmd_guide)

@@ -1,0 +1,313 @@
+"""Combining the masker's masks with SPOT-Q's Q maps: Q' = M ⊙ Q (§5.1, App. B.1).
+
+The masker says *where* to act, SPOT-Q *how*. App. B.1 turns a predicted mask
+into a binary mask M in one of two ways:
+
+* **block selection** (grasps, and places when stacking): take the argmax of the
+  mask, ``s* = argmax M``; a Transformer's mask is constant over a patch, so that
+  is a whole patch of tied pixels. Intersect it with the common-sense mask (only
+  pixels on a block) and keep the *single block* with the highest mask value,
+  then fill M over that block's pixels. Blocks are segmented from the
+  observation alone (:func:`segment_blocks`), never from the simulator's ids.
+  For a stack place, lgm_lite keeps only the inner part of the chosen block's
+  top face (:data:`STACK_PLACE_MARGIN` from its edge): a block set down at the
+  edge of the one below falls off, and SPOT-Q's place Q, which peaks at the
+  middle of a stack's whole silhouette, would otherwise often pick such an edge.
+* **thresholding** (places when making rows): M = (mask > threshold) ∩ the
+  common-sense mask (any empty location). lgm_lite reads "empty location" as a
+  spot where a whole block fits beside its neighbours: the set-down block's
+  centre at least 3.5 cm and at most 5 cm from the nearest block pixel, the band
+  SPOT-Q's row policy was trained to place in (``ROW_GAP_BAND`` in
+  :mod:`lgm_lite.spotq.policy`). A pixel that is merely off a block may lie a
+  millimetre from a neighbour, and a block set down there lands on it.
+
+M is then applied to every rotation of the chosen primitive's Q map and the
+action is the argmax of Q'. Q-values can be negative, and a 0 outside M would
+then beat every allowed action, so the product is taken as "-inf outside M"
+(:func:`masked_q`): the same argmax as M ⊙ Q whenever Q > 0, and the only
+reading of it that never acts outside M. "RL only" is the all-ones mask, which
+leaves SPOT-Q with its own common-sense mask.
+
+Everything is decided on SPOT-Q's 56 x 56 action grid: a cell is in M when its
+centre pixel (the 224-pixel point the arm goes to, as :class:`SpotQPolicy` does)
+is. The 224 x 224 masks are kept for plots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lgm_lite.spotq.masks import BLOCK_PRESENT_HEIGHT, action_mask
+from lgm_lite.spotq.network import DOWNSAMPLE
+from lgm_lite.spotq.policy import ROW_GAP_BAND, Action
+from lgm_lite.world.geometry import PIXEL_SIZE
+
+ROW_PLACE_THRESHOLD = 0.5
+"""Rows: a place pixel is allowed when the masker's probability of "act here" exceeds this (its argmax class)."""
+SEGMENT_COLOR_TOLERANCE = 24
+"""Neighbouring block pixels belong to one block when no RGB channel differs by more than this (of 255) ..."""
+SEGMENT_HEIGHT_TOLERANCE = 0.01
+"""... and their heights differ by less than this (m): a top face is flat and of one colour."""
+STACK_PLACE_MARGIN = 6
+"""Stack places: pixels (1.2 cm) kept clear of the edge of the target block's top face (see the module notes)."""
+PRIMITIVES = ("grasp", "place")
+
+
+# -- segmentation --------------------------------------------------------------------------------
+def _neighbour_links(color: np.ndarray, depth: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which pixels join their right and lower neighbour: both on a block, similar colour and height."""
+    c = color.astype(np.int16)
+    right = present[:, :-1] & present[:, 1:]
+    right &= np.abs(c[:, :-1] - c[:, 1:]).max(axis=-1) <= SEGMENT_COLOR_TOLERANCE
+    right &= np.abs(depth[:, :-1] - depth[:, 1:]) < SEGMENT_HEIGHT_TOLERANCE
+    down = present[:-1] & present[1:]
+    down &= np.abs(c[:-1] - c[1:]).max(axis=-1) <= SEGMENT_COLOR_TOLERANCE
+    down &= np.abs(depth[:-1] - depth[1:]) < SEGMENT_HEIGHT_TOLERANCE
+    return right, down
+
+
+def segment_blocks(color: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Label the visible blocks of an observation: ``(H, W)`` int, -1 off blocks, 0..K-1 per block.
+
+    Connected components (4-neighbour) of the block-present pixels (height above
+    :data:`BLOCK_PRESENT_HEIGHT`, SPOT-Q's common-sense test), where two
+    neighbours connect only if they look alike (:data:`SEGMENT_COLOR_TOLERANCE`,
+    :data:`SEGMENT_HEIGHT_TOLERANCE`), so two touching blocks of different colours
+    stay apart. Seen from above a stack shows only its top block. Computed by
+    min-label propagation with pointer jumping, in numpy.
+    """
+    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
+    h, w = present.shape
+    right, down = _neighbour_links(np.asarray(color), np.asarray(depth, dtype=np.float32), present)
+    big = h * w
+    labels = np.where(present, np.arange(big).reshape(h, w), big)
+    while True:
+        new = labels.copy()
+        np.minimum(new[:, :-1], np.where(right, labels[:, 1:], big), out=new[:, :-1])
+        np.minimum(new[:, 1:], np.where(right, labels[:, :-1], big), out=new[:, 1:])
+        np.minimum(new[:-1], np.where(down, labels[1:], big), out=new[:-1])
+        np.minimum(new[1:], np.where(down, labels[:-1], big), out=new[1:])
+        flat = new.ravel()
+        on = flat < big
+        flat[on] = flat[flat[on]]  # pointer jumping: a label is a pixel index, follow it once
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    out = np.full((h, w), -1, dtype=np.int32)
+    roots = np.unique(labels[present])
+    out[present] = np.searchsorted(roots, labels[present])
+    return out
+
+
+# -- M from a predicted mask ------------------------------------------------------------------------
+def argmax_patch(mask: np.ndarray, allowed: np.ndarray | None = None, atol: float = 1e-6) -> np.ndarray:
+    """``s* = argmax M``: every pixel tied with the maximum (a whole patch for a Transformer), over ``allowed``."""
+    scores = np.asarray(mask, dtype=np.float64)
+    if allowed is not None:
+        scores = np.where(allowed, scores, -np.inf)
+    best = scores.max()
+    if not np.isfinite(best):
+        return np.zeros(scores.shape, dtype=bool)
+    return scores >= best - atol
+
+
+def select_block(mask: np.ndarray, segments: np.ndarray, allowed: np.ndarray) -> int | None:
+    """App. B.1's block selection: the one block under ``argmax M`` ∩ common-sense with the highest mask value.
+
+    The argmax patch is taken over the whole image; when it covers no allowed
+    pixel (the model pointed at empty table), over the allowed pixels instead.
+    Within a patch every pixel ties, so a block's value is the mask's *total*
+    over the block's own pixels (its mean would favour a sliver of a lower
+    block that peeks out from under a stack's top and lies wholly inside the
+    patch); ties go to the block with most pixels in the patch. Returns the
+    segment label, or None when no allowed block pixel exists.
+    """
+    candidates_at = allowed & (segments >= 0)
+    if not candidates_at.any():
+        return None
+    patch = argmax_patch(mask) & candidates_at
+    if not patch.any():
+        patch = argmax_patch(mask, candidates_at)
+    labels = np.unique(segments[patch])
+    flat_mask = np.asarray(mask, dtype=np.float64).ravel()
+    flat_seg = segments.ravel()
+    sums = np.bincount(flat_seg[flat_seg >= 0], weights=flat_mask[flat_seg >= 0], minlength=segments.max() + 1)
+    in_patch = np.bincount(segments[patch], minlength=segments.max() + 1)
+    key = [(sums[k], in_patch[k]) for k in labels]
+    return int(labels[max(range(len(labels)), key=lambda i: key[i])])
+
+
+def block_mask(mask: np.ndarray, segments: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """Binary M filled over the selected block's pixels (all false if there is no block)."""
+    label = select_block(mask, segments, allowed)
+    if label is None:
+        return np.zeros(segments.shape, dtype=bool)
+    return (segments == label) & allowed
+
+
+def erode(mask: np.ndarray, pixels: int) -> np.ndarray:
+    """Binary erosion by ``pixels`` (4-neighbour steps): what stays at least that far inside ``mask``."""
+    out = np.asarray(mask, dtype=bool).copy()
+    for _ in range(pixels):
+        inner = out.copy()
+        inner[1:] &= out[:-1]
+        inner[:-1] &= out[1:]
+        inner[:, 1:] &= out[:, :-1]
+        inner[:, :-1] &= out[:, 1:]
+        inner[0], inner[-1], inner[:, 0], inner[:, -1] = False, False, False, False
+        out = inner
+    return out
+
+
+def threshold_mask(mask: np.ndarray, allowed: np.ndarray, threshold: float = ROW_PLACE_THRESHOLD) -> np.ndarray:
+    """Binary M = (mask > threshold) ∩ allowed; if that is empty, the argmax patch over ``allowed``."""
+    binary = (np.asarray(mask) > threshold) & allowed
+    if binary.any() or not allowed.any():
+        return binary
+    return argmax_patch(mask, allowed) & allowed
+
+
+def block_distance(depth: np.ndarray) -> np.ndarray:
+    """Distance (m) from each pixel to the nearest block pixel's edge (inf with no block), at 224 x 224.
+
+    Measured from the blocks' boundary pixels only, on a grid subsampled 2 x 2 and repeated back.
+    """
+    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
+    inner = present.copy()
+    inner[1:-1, 1:-1] = (
+        present[1:-1, 1:-1] & present[:-2, 1:-1] & present[2:, 1:-1] & present[1:-1, :-2] & present[1:-1, 2:]
+    )
+    rows, cols = np.nonzero(present & ~inner)
+    h, w = present.shape
+    if not len(rows):
+        return np.full((h, w), np.inf)
+    rr, cc = np.mgrid[0 : h : 2, 0 : w : 2]
+    d2 = np.full(rr.shape, np.inf)
+    for start in range(0, len(rows), 256):
+        r, c = rows[start : start + 256], cols[start : start + 256]
+        d2 = np.minimum(d2, ((rr[..., None] - r) ** 2 + (cc[..., None] - c) ** 2).min(axis=-1))
+    distance = upsample(np.sqrt(d2), 2)[:h, :w] * PIXEL_SIZE
+    return np.where(present, 0.0, distance)
+
+
+def row_place_band(depth: np.ndarray, band: tuple[float, float] = ROW_GAP_BAND) -> np.ndarray:
+    """Row places where a block fits beside a neighbour: ``band[0] <= distance to the nearest block <= band[1]``."""
+    distance = block_distance(depth)
+    return (distance >= band[0]) & (distance <= band[1])
+
+
+def mask_method(task: str, primitive: str) -> str:
+    """App. B.1: ``"threshold"`` for row places, ``"block"`` for everything else."""
+    if primitive not in PRIMITIVES:
+        raise ValueError(f"unknown primitive {primitive!r}; expected 'grasp' or 'place'")
+    return "threshold" if (task == "row" and primitive == "place") else "block"
+
+
+def language_mask(
+    mask: np.ndarray | None,
+    color: np.ndarray,
+    depth: np.ndarray,
+    primitive: str,
+    task: str,
+    segments: np.ndarray | None = None,
+) -> np.ndarray:
+    """Binary M at 224 x 224 for ``primitive`` from a predicted probability mask (None: RL only, all ones).
+
+    ``task`` is SPOT-Q's (``"stack"`` or ``"row"``); M always lies inside the common-sense mask.
+    """
+    allowed = action_mask(depth, primitive, task)
+    if mask is None:
+        return allowed
+    if mask_method(task, primitive) == "threshold":
+        band = row_place_band(depth) & allowed
+        fitted = threshold_mask(mask, band)
+        return fitted if fitted.any() else threshold_mask(mask, allowed)
+    if segments is None:
+        segments = segment_blocks(color, depth)
+    chosen = block_mask(mask, segments, allowed)
+    if primitive == "place":
+        inner = erode(chosen, STACK_PLACE_MARGIN)
+        if to_action_grid(inner).any():
+            return inner
+    return chosen
+
+
+# -- the action grid and Q' ---------------------------------------------------------------------------
+def to_action_grid(mask: np.ndarray, factor: int = DOWNSAMPLE) -> np.ndarray:
+    """A 224 x 224 mask on SPOT-Q's 56 x 56 grid: a cell is in when the pixel it acts at (its centre) is.
+
+    A mask that covers pixels but no cell centre (a sliver) keeps every cell it overlaps instead.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    c = factor // 2
+    small = mask[c::factor, c::factor]
+    if small.any() or not mask.any():
+        return small
+    h, w = mask.shape
+    return mask.reshape(h // factor, factor, w // factor, factor).any(axis=(1, 3))
+
+
+def upsample(grid: np.ndarray, factor: int) -> np.ndarray:
+    """Nearest-neighbour upsampling of the last two axes (R: each value copied to its pixels)."""
+    return np.repeat(np.repeat(grid, factor, axis=-2), factor, axis=-1)
+
+
+def masked_q(q: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Q' = M ⊙ Q over every rotation, with -inf (not 0) outside M: ``q`` (R, n, n), ``mask`` (n, n)."""
+    return np.where(np.asarray(mask, dtype=bool)[None], q, -np.inf)
+
+
+@dataclass
+class Fusion:
+    """One fused decision: the masks, the Q maps, Q' and the action, for one primitive."""
+
+    primitive: str
+    method: str
+    """``"block"``, ``"threshold"`` or ``"rl-only"``."""
+    predicted: np.ndarray | None
+    """The masker's probability of "act here", 224 x 224 (None for RL only)."""
+    common_sense: np.ndarray
+    """SPOT-Q's common-sense mask, 224 x 224."""
+    mask: np.ndarray
+    """Binary M, 224 x 224 (inside the common-sense mask)."""
+    grid_mask: np.ndarray
+    """M on the 56 x 56 action grid."""
+    q: np.ndarray
+    """The primitive's Q maps, (R, 56, 56)."""
+    q_fused: np.ndarray
+    """Q' = M ⊙ Q, (R, 56, 56), -inf outside M."""
+    action: Action
+
+
+def fuse(
+    q: np.ndarray,
+    color: np.ndarray,
+    depth: np.ndarray,
+    primitive: str,
+    task: str,
+    predicted: np.ndarray | None,
+    angles: np.ndarray,
+    segments: np.ndarray | None = None,
+) -> Fusion:
+    """Q' = M ⊙ Q and its argmax for ``primitive``, from SPOT-Q's ``q`` (R, 2, 56, 56) and a predicted mask.
+
+    ``predicted`` None is RL only (M = all ones, i.e. only SPOT-Q's common-sense mask).
+    If M holds no action cell at all, M falls back to the common-sense mask, and
+    if that is empty too, to every cell (as :meth:`SpotQPolicy.choose` does).
+    """
+    channel = PRIMITIVES.index(primitive)
+    maps = np.asarray(q)[:, channel]
+    common = action_mask(depth, primitive, task)
+    mask = language_mask(predicted, color, depth, primitive, task, segments)
+    grid = to_action_grid(mask)
+    if not grid.any():
+        grid = to_action_grid(common)
+    if not grid.any():
+        grid = np.ones(maps.shape[1:], dtype=bool)
+    fused = masked_q(maps, grid)
+    k, r, c = (int(v) for v in np.unravel_index(int(np.argmax(fused)), fused.shape))
+    method = "rl-only" if predicted is None else mask_method(task, primitive)
+    action = Action(primitive, k, r, c, float(angles[k]), float(maps[k, r, c]), explored=False)
+    return Fusion(primitive, method, predicted, common, mask, grid, maps, fused, action)

@@ -214,6 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     from lgm_lite.masker.cli import add_parser as add_masker_parser
 
     add_masker_parser(stages)
+    from lgm_lite.guide.cli import add_parser as add_guide_parser
+
+    add_guide_parser(stages)
 
     from lgm_lite.bisk.cli import add_parser as add_bisk_parser
 

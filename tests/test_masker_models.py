@@ -182,7 +182,7 @@ def test_training_batches_match_the_datasets_pooled_samples(tmp_path):
     data = tmp_path / "data"
     build_dataset("rows", data, seed=0, pairs=12, source="oracle", progress=False)
     split = load_split(data, "train")
-    train = TrainingSet([split], 112)
+    train = TrainingSet.from_command_datasets([split], 112)
     assert len(train) == len(split)
     generator = torch.Generator().manual_seed(0)
     for index in range(0, len(split), split.copies):  # every flip of every example, clean copy
@@ -193,3 +193,18 @@ def test_training_batches_match_the_datasets_pooled_samples(tmp_path):
             assert torch.equal(batch[key][0], sample[key].long()), key
     noisy = train.batch([1], generator)["input"][0] - train.batch([0], generator)["input"][0]
     assert 0.015 < float(noisy.std()) < 0.035  # sigma 0.05 at 224 px is 0.025 after 2 x 2 pooling
+
+
+def test_masker_names_the_expected_input_and_takes_other_shapes():
+    from lgm_lite.masker.model import Masker
+
+    vocab = Vocabulary.from_commands(["move the red block"])
+    masker = Masker("transformer", "learned", vocab)
+    with pytest.raises(ValueError, match=r"images have shape \(1, 3, 224, 224\); expected \(B, 4, 224, 224\)"):
+        masker(torch.zeros(1, 3, 224, 224), ["move the red block"])
+    state = Masker("transformer", "learned", vocab, shape={"image_size": 64, "in_channels": 21, "patch": 4,
+                                                             "num_classes": 21})  # fmt: skip
+    out = state.logits(torch.zeros(2, 21, 64, 64), ["move the red block"] * 2)
+    assert out["grasp_mask"].shape == (2, 2, 16, 16) and out["place_state"].shape == (2, 21, 16, 16)
+    with pytest.raises(ValueError, match="unknown network sizes"):
+        Masker("unet", "learned", vocab, shape={"depth": 3})

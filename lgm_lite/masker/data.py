@@ -49,34 +49,45 @@ def flip_tensor(x: torch.Tensor, flip: str) -> torch.Tensor:
 
 
 class TrainingSet:
-    """Base examples of one or more training splits, pooled once; :meth:`batch` applies the augmentation."""
+    """Base examples of one or more training splits, pooled once; :meth:`batch` applies the augmentation.
 
-    def __init__(self, datasets: Sequence[CommandDataset], size: int) -> None:
+    ``inputs``: (N, C, s, s) at the network's side; ``targets``: (N, H, W) uint8 maps at the data's
+    resolution (the loss pools them to the output grid); ``commands[i][v]``: example ``i``'s command
+    under ``variants[v]``; ``copies``: 1 + noisy copies per variant; ``sigma``: the noise's standard
+    deviation at the network's side.
+    """
+
+    def __init__(self, inputs: torch.Tensor, targets: dict[str, torch.Tensor], commands: list[list[str]],
+                 variants: Sequence[str] = ("identity",), copies: int = 1, sigma: float = 0.0) -> None:  # fmt: skip
+        self.inputs, self.targets, self.commands = inputs, targets, commands
+        self.variants, self.copies, self.sigma = tuple(variants), int(copies), float(sigma)
+        self.size = inputs.shape[-1]
+
+    @classmethod
+    def from_command_datasets(cls, datasets: Sequence[CommandDataset], size: int) -> TrainingSet:
+        """The template-command train splits of one or more tasks, augmented as each split's metadata says."""
         if not datasets:
             raise ValueError("no training splits given; expected at least one dataset")
         first = datasets[0]
-        self.variants, self.copies, self.sigma = first.variants, first.copies, first.sigma
         for d in datasets[1:]:
-            if (d.variants, d.copies) != (self.variants, self.copies):
+            if (d.variants, d.copies) != (first.variants, first.copies):
                 raise ValueError(f"{d!r} is augmented differently from {first!r}; expected the same augmentation")
-        self.size = size
         inputs, targets, commands = [], {k: [] for k in TARGETS}, []
+        factor = 1
         for d in datasets:
             ex = d.examples
             for row in range(d.base_size):
                 x = torch.from_numpy(encode_input(ex["color"][row], ex["depth"][row]))
-                self.factor = x.shape[-1] // size
-                inputs.append(F.avg_pool2d(x[None], self.factor)[0] if self.factor > 1 else x)
+                factor = x.shape[-1] // size
+                inputs.append(F.avg_pool2d(x[None], factor)[0] if factor > 1 else x)
                 colors = [str(c) for c in ex["colors"][row]]
                 targets["grasp_mask"].append(ex["grasp_mask"][row].astype(np.uint8))
                 targets["place_mask"].append(ex["place_mask"][row].astype(np.uint8))
                 targets["grasp_state"].append(state_map(ex["ids"][row], colors).astype(np.uint8))
                 targets["place_state"].append(state_map(ex["ids_after"][row], colors).astype(np.uint8))
-                commands.append([flip_command(str(ex["command"][row]), f) for f in self.variants])
-        self.inputs = torch.stack(inputs)
-        self.targets = {k: torch.from_numpy(np.stack(v)) for k, v in targets.items()}
-        self.commands = commands
-        self.tasks = [d.task for d in datasets]
+                commands.append([flip_command(str(ex["command"][row]), f) for f in first.variants])
+        return cls(torch.stack(inputs), {k: torch.from_numpy(np.stack(v)) for k, v in targets.items()}, commands,
+                   first.variants, first.copies, first.sigma / factor)  # fmt: skip
 
     @property
     def base_size(self) -> int:
@@ -98,8 +109,7 @@ class TrainingSet:
             flip = self.variants[variant]
             x = flip_tensor(self.inputs[row], flip)
             if copy:
-                noise = torch.randn(x.shape, generator=generator) * (self.sigma / self.factor)
-                x = x + noise
+                x = x + torch.randn(x.shape, generator=generator) * self.sigma
             xs.append(x)
             cmds.append(self.commands[row][variant])
             for k in TARGETS:

@@ -26,28 +26,46 @@ class MaskerError(ValueError):
     """A masker checkpoint that is missing, corrupt or of another kind."""
 
 
-def build_network(model: str, config: str, embed_dim: int) -> nn.Module:
+SHAPE_KEYS = ("image_size", "in_channels", "patch", "num_classes")
+"""Network sizes another dataset may change (the Bisk et al. data: 64 x 64 one-hot states, 21 classes)."""
+
+
+def build_network(model: str, config: str, embed_dim: int, shape: dict | None = None) -> nn.Module:
+    """The VGP network of ``model`` in the named config, with ``shape`` overriding :data:`SHAPE_KEYS`."""
+    shape = dict(shape or {})
+    unknown = set(shape) - set(SHAPE_KEYS)
+    if unknown:
+        raise ValueError(f"unknown network sizes {sorted(unknown)}; expected some of {', '.join(SHAPE_KEYS)}")
     if model == "transformer":
         base = PAPER_CONFIG if config == "paper" else CPU_CONFIG
-        return TransformerMasker(TransformerConfig(**{**base.__dict__, "embed_dim": embed_dim}))
+        return TransformerMasker(TransformerConfig(**{**base.__dict__, "embed_dim": embed_dim, **shape}))
     if model == "unet":
-        return UNetMasker(UNetConfig(embed_dim=embed_dim))
+        shape.pop("patch", None)
+        return UNetMasker(UNetConfig(embed_dim=embed_dim, **shape))
     raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
 
 
 class Masker(nn.Module):
     """Image (B, 4, 224, 224) + commands -> grasp/place mask and state logits at the network's resolution."""
 
-    def __init__(self, model: str, embed: str, vocabulary: Vocabulary | None, config: str = "cpu") -> None:
+    def __init__(
+        self, model: str, embed: str, vocabulary: Vocabulary | None, config: str = "cpu", shape: dict | None = None
+    ) -> None:
         super().__init__()
         self.model_name, self.embed_kind, self.config_name = model, check_kind(embed), config
+        self.shape = dict(shape or {})
         self.encoder = CommandEncoder(embed, vocabulary, dim=64)
-        self.net = build_network(model, config, self.encoder.dim)
+        self.net = build_network(model, config, self.encoder.dim, self.shape)
         self.size = self.net.config.image_size
+        self.channels = self.net.config.in_channels
 
     def prepare(self, images: torch.Tensor) -> torch.Tensor:
-        if images.ndim != 4 or images.shape[1] != 4 or images.shape[2] != images.shape[3]:
-            raise ValueError(f"images have shape {tuple(images.shape)}; expected (B, 4, 224, 224) colour + depth")
+        """Average-pool a (B, C, S, S) batch to the network's side (S a multiple of it)."""
+        if (images.ndim != 4 or images.shape[1] != self.channels or images.shape[2] != images.shape[3]
+                or images.shape[-1] % self.size):  # fmt: skip
+            expected = "(B, 4, 224, 224) colour + depth" if self.channels == 4 else f"(B, {self.channels}, S, S)"
+            raise ValueError(f"images have shape {tuple(images.shape)}; expected {expected}, S a multiple of "
+                             f"{self.size}")  # fmt: skip
         factor = images.shape[-1] // self.size
         return F.avg_pool2d(images, factor) if factor > 1 else images
 
@@ -63,7 +81,7 @@ class Masker(nn.Module):
     def card(self) -> dict:
         vocab = self.encoder.vocabulary.itos if self.encoder.vocabulary is not None else None
         return {"kind": KIND, "model": self.model_name, "embed": self.embed_kind, "config": self.config_name,
-                "vocabulary": vocab}  # fmt: skip
+                "shape": self.shape, "vocabulary": vocab}  # fmt: skip
 
 
 def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:
@@ -86,7 +104,10 @@ def load_masker(path: str | Path) -> tuple[Masker, dict]:
     state, card = read_checkpoint(path, KIND, MaskerError, "masker train")
     # the stored word list is <pad>, <unk>, then sorted words: rebuilding from it gives the same indices
     vocab = Vocabulary(card["vocabulary"]) if card.get("vocabulary") else None
-    masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"))
+    try:
+        masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"), card.get("shape"))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise MaskerError(f"masker checkpoint {path} has a card that names no valid model ({exc})") from None
     try:
         masker.load_state_dict(state)
     except RuntimeError as exc:

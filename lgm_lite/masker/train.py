@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from lgm_lite.commands.dataset import CommandDataset, load_split
@@ -56,15 +55,26 @@ def collate(samples: list[dict]) -> dict:
     return out
 
 
+TEMPLATE_BLOCK_PIXELS = BLOCK_SIZE / PIXEL_SIZE
+"""A block's side in heightmap pixels (25): IES is measured in block lengths (§5.1)."""
+
+
 @torch.no_grad()
 def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
-    """Block accuracy and IES over a split (no augmentation), plus inference time at batch 1."""
+    """Block accuracy and IES (§5.1) over a split (no augmentation), plus inference time at batch 1.
+
+    Works for any dataset whose samples hold ``input``, ``command``, the grasp targets and
+    ``place_pixel``; a sample's ``block_pixels`` (a block's side at the input's resolution) sets
+    the IES unit, by default the template data's 25 pixels.
+    """
     masker.eval()
-    loader = DataLoader(dataset, batch_size=batch, shuffle=False, collate_fn=collate)
     size = masker.size
-    factor = dataset[0]["input"].shape[-1] // size
+    first = dataset[0]
+    factor = first["input"].shape[-1] // size
+    block_pixels = float(first.get("block_pixels", TEMPLATE_BLOCK_PIXELS))
     correct, errors = [], []
-    for b in loader:
+    for start in range(0, len(dataset), batch):
+        b = collate([dataset[i] for i in range(start, min(start + batch, len(dataset)))])
         out = masker(b["input"], b["command"])
         grasp = torch.softmax(out["grasp_mask"], 1)[:, 1].numpy()
         place = torch.softmax(out["place_mask"], 1)[:, 1].numpy()
@@ -76,9 +86,8 @@ def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
             correct.append(chosen_block(grasp[i], ids) == target)
             row, col = argmax_location(place[i])
             ref = (b["place_pixel"][i].numpy() + 0.5) / factor - 0.5
-            errors.append(np.hypot(row - ref[0], col - ref[1]) * PIXEL_SIZE * factor / BLOCK_SIZE)
-    sample = dataset[0]
-    x, cmd = sample["input"][None], [sample["command"]]
+            errors.append(np.hypot(row - ref[0], col - ref[1]) * factor / block_pixels)
+    x, cmd = first["input"][None], [first["command"]]
     masker(x, cmd)
     start = time.perf_counter()
     for _ in range(10):
@@ -114,10 +123,23 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     commands = [c for s in splits for ex in range(s.base_size) for c in [str(s.examples["command"][ex])]]
     vocab = Vocabulary.from_commands(commands) if config.embed == "learned" else None
     masker = Masker(config.model, config.embed, vocab, config.config)
-    train = TrainingSet(splits, masker.size)
+    train = TrainingSet.from_command_datasets(splits, masker.size)
     if vocab is not None:  # flipped commands may hold direction words that the base commands lack
         vocab = Vocabulary.from_commands([c for variants in train.commands for c in variants])
         masker = Masker(config.model, config.embed, vocab, config.config)
+    card = {"data": [str(f) for f in folders], "tasks": sorted(devs)}
+    return fit_masker(masker, train, devs, config, out, card, progress)
+
+
+def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerConfig, out: str | Path,
+               card: dict | None = None, progress: bool = True) -> dict:  # fmt: skip
+    """The training loop: Eq. (2), Adam (Noam warmup for the Transformer), dev metrics after every epoch.
+
+    ``devs`` maps a name to an evaluation split; the best mean dev block accuracy (then IES) is
+    saved to ``out`` with ``card`` added to its JSON card. Returns the history, steps, wall
+    seconds and the unknown words met by a learned vocabulary.
+    """
+    vocab = masker.encoder.vocabulary
     params = [p for p in masker.parameters() if p.requires_grad]
     base_lr = 1.0 if config.model == "transformer" else config.unet_lr
     optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.98))
@@ -151,8 +173,7 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
         key = (metrics["block_accuracy"], -metrics["ies"])
         if best is None or key > best:
             best = key
-            save_masker(masker, out, {"train_config": asdict(config), "data": [str(f) for f in folders],
-                                      "tasks": sorted(devs), "epoch": epoch, "step": step})  # fmt: skip
+            save_masker(masker, out, {"train_config": asdict(config), **(card or {}), "epoch": epoch, "step": step})
         print(f"epoch {epoch} (step {step}): dev block accuracy {metrics['block_accuracy']:.3f}, "
               f"IES {metrics['ies']:.2f}", file=sys.stderr)  # fmt: skip
         if out_of_time():

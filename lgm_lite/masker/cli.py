@@ -107,29 +107,35 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         runs = ex.table3_runs(args.steps, args.minutes, args.seed, args.folds)
     if args.only:
         runs = [r for r in runs if r.name in args.only]
-    results = ex.run_table(runs, folders, Path(args.out), jobs=args.jobs)
+    ship = None
+    if args.verb == "table1" and args.ship:
+        def ship(result: dict) -> None:
+            _ship_both_task_checkpoint(result, CHECKPOINTS_DIR)
+
+    results = ex.run_table(runs, folders, Path(args.out), jobs=args.jobs, on_result=ship)
     cells = ex.table1_cells(results) if args.verb == "table1" else ex.table3_cells(results)
     wall = time.perf_counter() - start
     metrics = {"cells": cells, "runs": results, "jobs": args.jobs, "data": ex.describe_data(folders),
                "table_minutes": round(wall / 60, 1)}  # fmt: skip
     results_path = Path(args.results) if args.results else RESULTS_DIR / f"masker_{args.verb}.json"
     write_results(results_path, results_record(metrics, args.seed, wall))
-    if args.verb == "table1" and args.ship:
-        _ship_both_task_checkpoints(results, CHECKPOINTS_DIR)
     summary = {"cells": cells, "table_minutes": metrics["table_minutes"], "results": str(results_path)}
     _emit_json(summary) if args.json else print(json.dumps(summary, indent=1))
     return 0
 
 
-def _ship_both_task_checkpoints(results: list[dict], folder: Path) -> None:
-    """Copy the both-task UNet and TFMR checkpoints to ``data/checkpoints/masker_{model}``."""
-    from lgm_lite.provenance import atomic_write_bytes
+def _ship_both_task_checkpoint(result: dict, folder: Path) -> None:
+    """Copy a both-task UNet or TFMR checkpoint to ``data/checkpoints/masker_{model}``, its test metrics in the card."""
+    from lgm_lite.provenance import atomic_write_bytes, atomic_write_text
 
-    for r in results:
-        if r["name"] in ("unet_both", "transformer_both"):
-            for suffix in (".safetensors", ".json"):
-                src = Path(r["checkpoint"] + suffix)
-                atomic_write_bytes(folder / f"masker_{r['model']}{suffix}", src.read_bytes())
+    if result["name"] not in ("unet_both", "transformer_both"):
+        return
+    src = Path(result["checkpoint"])
+    atomic_write_bytes(folder / f"masker_{result['model']}.safetensors", src.with_suffix(".safetensors").read_bytes())
+    card = json.loads(src.with_suffix(".json").read_text())
+    card["test"] = {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in result["test"].items()}
+    card["command"] = "python -m lgm_lite masker table1 --ship (run " + result["name"] + ")"
+    atomic_write_text(folder / f"masker_{result['model']}.json", json.dumps(card, indent=1))
 
 
 def add_parser(stages) -> None:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from multiprocessing import get_context
@@ -92,9 +93,9 @@ class Run:
 
 
 def table1_runs(steps: int, minutes: float, seed: int = 0) -> list[Run]:
-    """Table 1's six trainings: UNet and TFMR on rows, stacks and both."""
+    """Table 1's six trainings: UNet and TFMR on both tasks (first: they are the shipped models), rows, stacks."""
     runs = []
-    for train_on in TRAIN_ON:
+    for train_on in ("both", "rows", "stacks"):
         for model in ("unet", "transformer"):
             cfg = MaskerConfig(model=model, seed=seed, minutes=minutes, max_steps=steps, epochs=1000, threads=1)
             runs.append(Run(f"{model}_{train_on}", model, tasks_of(train_on), config=cfg))
@@ -138,8 +139,12 @@ def execute(run: Run, folders: dict[str, Path], out_dir: Path) -> dict:
     }  # fmt: skip
 
 
-def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jobs: int = 2) -> list[dict]:
-    """Execute ``runs``, ``jobs`` at a time, in a fresh process each; results in the order of ``runs``."""
+def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jobs: int = 2,
+              on_result: Callable[[dict], None] | None = None) -> list[dict]:  # fmt: skip
+    """Execute ``runs``, ``jobs`` at a time, in a fresh process each; results in the order of ``runs``.
+
+    ``on_result`` is called with each result as soon as it (and every run before it) is done.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if jobs <= 1:
@@ -147,6 +152,8 @@ def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jo
         for i, run in enumerate(runs):
             results.append(execute(run, folders, out))
             _report(i, len(runs), results[-1])
+            if on_result:
+                on_result(results[-1])
         return results
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(execute, run, folders, out) for run in runs]
@@ -154,6 +161,8 @@ def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jo
         for i, fut in enumerate(futures):
             results.append(fut.result())
             _report(i, len(runs), results[-1])
+            if on_result:
+                on_result(results[-1])
     return results
 
 

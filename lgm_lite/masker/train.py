@@ -26,6 +26,7 @@ from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.metrics import argmax_location, chosen_block
 from lgm_lite.masker.model import Masker, pool_targets, save_masker
 from lgm_lite.masker.transformer import loss_eq2, noam_lr
+from lgm_lite.provenance import git_commit
 from lgm_lite.world.geometry import BLOCK_SIZE, PIXEL_SIZE
 
 
@@ -140,6 +141,7 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
     seconds and the unknown words met by a learned vocabulary.
     """
     vocab = masker.encoder.vocabulary
+    card = {**(card or {}), "git_commit": git_commit()}
     params = [p for p in masker.parameters() if p.requires_grad]
     base_lr = 1.0 if config.model == "transformer" else config.unet_lr
     optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.98))
@@ -173,7 +175,7 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
         key = (metrics["block_accuracy"], -metrics["ies"])
         if best is None or key > best:
             best = key
-            save_masker(masker, out, {"train_config": asdict(config), **(card or {}), "epoch": epoch, "step": step})
+            save_masker(masker, out, {"train_config": asdict(config), **card, "epoch": epoch, "step": step})
         print(f"epoch {epoch} (step {step}): dev block accuracy {metrics['block_accuracy']:.3f}, "
               f"IES {metrics['ies']:.2f}", file=sys.stderr)  # fmt: skip
         if out_of_time():

@@ -58,3 +58,73 @@ PAPER_B3_FAILURES = {"timeout after 30 actions": 0.6197, "toppled stack": 0.0704
 """App. B.3: the causes of the TFMR stacking failures, as shares of the failed trials."""
 PAPER_B3_WRONG_GRASPS = 0.2142
 """App. B.3: the share of TFMR stacking grasps that picked up the wrong block."""
+
+
+PAPER_TABLE7 = {
+    # (model, embedding, reconstruction loss, input, k): (block accuracy, IES); GloVe -> static, BERT -> contextual
+    ("unet", "static", True, "state", 1): (0.553, 3.3),
+    ("unet", "static", False, "state", 1): (0.565, 3.2),
+    ("unet", "static", True, "image", 1): (0.536, 3.1),
+    ("unet", "static", False, "image", 1): (0.634, 3.1),
+    ("transformer", "static", True, "state", 4): (0.907, 2.2),
+    ("transformer", "static", False, "state", 4): (0.928, 2.3),
+    ("transformer", "static", True, "state", 2): (0.908, 2.3),
+    ("transformer", "static", False, "state", 2): (0.884, 2.1),
+    ("transformer", "contextual", True, "state", 4): (0.889, 2.6),
+    ("transformer", "contextual", False, "state", 4): (0.905, 2.1),
+    ("transformer", "contextual", True, "state", 2): (0.890, 2.4),
+    ("transformer", "contextual", False, "state", 2): (0.787, 2.8),
+    ("transformer", "static", True, "image", 4): (0.889, 3.4),
+    ("transformer", "static", False, "image", 4): (0.855, 3.6),
+    ("transformer", "static", True, "image", 2): (0.793, 3.2),
+    ("transformer", "static", False, "image", 2): (0.887, 2.8),
+    ("transformer", "contextual", True, "image", 4): (0.895, 3.5),
+    ("transformer", "contextual", False, "image", 4): (0.721, 3.8),
+    ("transformer", "contextual", True, "image", 2): (0.901, 3.3),
+    ("transformer", "contextual", False, "image", 2): (0.837, 3.1),
+}
+"""Table 7 (App. C.5): every model on the full Bisk et al. data, test split."""
+
+PAPER_TABLE8 = {
+    # (model, embedding, reconstruction loss, input, k): (block accuracy, IES); GloVe -> static, BERT -> contextual
+    ("unet", "static", True, "state", 1): (0.478, 3.1),
+    ("unet", "static", False, "state", 1): (0.491, 3.1),
+    ("unet", "static", True, "image", 1): (0.455, 3.0),
+    ("unet", "static", False, "image", 1): (0.564, 3.0),
+    ("transformer", "static", True, "state", 4): (0.882, 2.4),
+    ("transformer", "static", False, "state", 4): (0.903, 2.4),
+    ("transformer", "static", True, "state", 2): (0.891, 2.6),
+    ("transformer", "static", False, "state", 2): (0.851, 2.4),
+    ("transformer", "contextual", True, "state", 4): (0.868, 2.7),
+    ("transformer", "contextual", False, "state", 4): (0.883, 2.2),
+    ("transformer", "contextual", True, "state", 2): (0.884, 2.6),
+    ("transformer", "contextual", False, "state", 2): (0.720, 3.0),
+    ("transformer", "static", True, "image", 4): (0.863, 3.4),
+    ("transformer", "static", False, "image", 4): (0.830, 3.7),
+    ("transformer", "static", True, "image", 2): (0.757, 3.2),
+    ("transformer", "static", False, "image", 2): (0.844, 3.0),
+    ("transformer", "contextual", True, "image", 4): (0.883, 3.7),
+    ("transformer", "contextual", False, "image", 4): (0.662, 3.7),
+    ("transformer", "contextual", True, "image", 2): (0.885, 3.4),
+    ("transformer", "contextual", False, "image", 2): (0.863, 3.5),
+}
+"""Table 8 (App. C.5): the same grid on the physically feasible subset."""
+
+PAPER_TABLE4 = {
+    # (model, embedding, input): (k, block accuracy, IES) of the paper's best model per row
+    ("unet", "static", "state"): (1, 0.565, 3.2),
+    ("unet", "static", "image"): (1, 0.634, 3.1),
+    ("transformer", "static", "state"): (2, 0.884, 2.1),
+    ("transformer", "static", "image"): (2, 0.887, 2.8),
+    ("transformer", "contextual", "state"): (4, 0.905, 2.1),
+    ("transformer", "contextual", "image"): (2, 0.836, 3.4),
+}
+"""Table 4 (§5.2): the best model per embedding and input, full Bisk et al. data."""
+
+PAPER_TABLE5 = {
+    # (model, embedding): (k, block accuracy, IES), image input, physically feasible subset
+    ("unet", "static"): (1, 0.564, 3.0),
+    ("transformer", "static"): (2, 0.844, 3.0),
+    ("transformer", "contextual"): (2, 0.789, 3.6),
+}
+"""Table 5 (§5.2): image input on the physically feasible subset."""

@@ -12,7 +12,15 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from lgm_lite.paper import GOOD_ROBOT_SPOTQ, PAPER_TABLE1, PAPER_TABLE3
+from lgm_lite.paper import (
+    GOOD_ROBOT_SPOTQ,
+    PAPER_TABLE1,
+    PAPER_TABLE3,
+    PAPER_TABLE4,
+    PAPER_TABLE5,
+    PAPER_TABLE7,
+    PAPER_TABLE8,
+)
 from lgm_lite.provenance import RESULTS_DIR, atomic_write_text, read_results
 
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -164,11 +172,84 @@ def masker_table3(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines + [""] + notes)
 
 
+EMBED_LABEL = {"static": "GloVe → MiniLM static", "contextual": "BERT → MiniLM contextual", "learned": "learned"}
+
+
+def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | None]:
+    path = results_dir / f"bisk_table{8 if feasible else 7}.json"
+    if not path.is_file():
+        return [], None
+    rec = read_results(path)
+    return rec["metrics"]["cells"], rec
+
+
+def _cell_key(c: dict) -> tuple:
+    return (c["model"], c["embed"], c["reconstruction"], c["input"], c["patch"])
+
+
+def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> str:
+    """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run."""
+    paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
+    cells, rec = _bisk_cells(results_dir, feasible)
+    ours = {_cell_key(c): c for c in cells}
+    lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | paper block acc. "
+             "| paper IES |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for key, (acc, ies) in paper.items():
+        model, embed, recon, inp, k = key
+        c = ours.get(key)
+        got = (f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f} | {c['steps']}" if c
+               else "not yet run | | ")  # fmt: skip
+        lines.append(f"| {MODEL_LABEL[model]} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | {k} | "
+                     f"{got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
+    if rec is not None:
+        lines += ["", f"* {len(cells)} of {len(paper)} cells run; {_provenance(rec)}."]
+    return "\n".join(lines)
+
+
+def _best(cells: list[dict], **match) -> dict | None:
+    """The cell with the best dev block accuracy (then dev IES) among those matching ``match``."""
+    pool = [c for c in cells if all(c[k] == v for k, v in match.items())]
+    return max(pool, key=lambda c: (c["dev_block_accuracy"], -c["dev_ies"]), default=None)
+
+
+def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
+    """Table 4 (§5.2): per model, embedding and input, the cell best on dev, its test metrics, full data."""
+    cells, rec = _bisk_cells(results_dir, False)
+    lines = ["| model | input | k | block acc. | IES | paper k | paper block acc. | paper IES |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for (model, embed, inp), (pk, acc, ies) in PAPER_TABLE4.items():
+        c = _best(cells, model=model, embed=embed, input=inp)
+        got = f"{c['patch']} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}" if c else "| not yet run |"
+        lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {inp} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
+    if rec is not None:
+        lines += ["", "* Best = highest dev block accuracy (then dev IES) among the cells run; test metrics shown.",
+                  f"* {_provenance(rec)}."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
+    """Table 5 (§5.2): image input on the physically feasible subset, best on dev per model and embedding."""
+    cells, rec = _bisk_cells(results_dir, True)
+    lines = ["| model | k | block acc. | IES | paper k | paper block acc. | paper IES |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for (model, embed), (pk, acc, ies) in PAPER_TABLE5.items():
+        c = _best(cells, model=model, embed=embed, input="image")
+        got = f"{c['patch']} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}" if c else "| not yet run |"
+        lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
+    if rec is not None:
+        lines += ["", f"* {_provenance(rec)}."]
+    return "\n".join(lines)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "world_bench": world_bench_table,
     "spotq": spotq_table,
     "masker_table1": masker_table1,
     "masker_table3": masker_table3,
+    "bisk_table4": bisk_table4,
+    "bisk_table5": bisk_table5,
+    "bisk_table7": bisk_grid_table,
+    "bisk_table8": lambda: bisk_grid_table(feasible=True),
 }
 
 

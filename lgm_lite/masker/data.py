@@ -58,10 +58,17 @@ class TrainingSet:
     """
 
     def __init__(self, inputs: torch.Tensor, targets: dict[str, torch.Tensor], commands: list[list[str]],
-                 variants: Sequence[str] = ("identity",), copies: int = 1, sigma: float = 0.0) -> None:  # fmt: skip
+                 variants: Sequence[str] = ("identity",), copies: int = 1, sigma: float = 0.0,
+                 input_index: torch.Tensor | None = None,
+                 target_index: torch.Tensor | None = None) -> None:  # fmt: skip
         self.inputs, self.targets, self.commands = inputs, targets, commands
         self.variants, self.copies, self.sigma = tuple(variants), int(copies), float(sigma)
         self.size = inputs.shape[-1]
+        count = len(commands)
+        self.input_index = torch.arange(count) if input_index is None else input_index
+        """Example ``i``'s row in ``inputs`` (examples may share an input, e.g. several instructions per move)."""
+        self.target_index = torch.arange(count) if target_index is None else target_index
+        """Example ``i``'s row in every ``targets`` map."""
 
     @classmethod
     def from_command_datasets(cls, datasets: Sequence[CommandDataset], size: int) -> TrainingSet:
@@ -107,13 +114,13 @@ class TrainingSet:
             row, rest = divmod(int(index), self.per_example)
             variant, copy = divmod(rest, self.copies)
             flip = self.variants[variant]
-            x = flip_tensor(self.inputs[row], flip)
+            x = flip_tensor(self.inputs[int(self.input_index[row])], flip)
             if copy:
                 x = x + torch.randn(x.shape, generator=generator) * self.sigma
             xs.append(x)
             cmds.append(self.commands[row][variant])
             for k in TARGETS:
-                tgts[k].append(flip_tensor(self.targets[k][row], flip))
+                tgts[k].append(flip_tensor(self.targets[k][int(self.target_index[row])], flip))
         return {"input": torch.stack(xs).contiguous(), "command": cmds,
                 **{k: torch.stack(v).long() for k, v in tgts.items()}}  # fmt: skip
 

@@ -1,0 +1,122 @@
+"""The masker on the Bisk et al. blocks data (§5.2, App. C.5): Tables 4, 5, 7 and 8.
+
+"We are able to train from images and from state representations with no
+modifications to the architecture" (§5.2): the same Transformer and UNet as
+for the template commands, with the input and the class count of this data:
+
+* ``state``: the 64 x 64 one-hot grid of :mod:`lgm_lite.bisk.dataset` (21
+  channels: empty and 20 block ids), a block 4 cells on a side; the
+  Transformer tiles it into k x k patches, k in {2, 4} (1024 or 256 patches);
+* ``image``: the rendered 224 x 224 colour + depth image pooled to 56 x 56 (a
+  block 3.5 pixels on a side, so k = 4 is about one block, as k = 4 is on the grid).
+
+The state reconstruction has 21 classes (background and the 20 blocks), and
+can be switched off (λ = 0), one of the grid's axes. The paper's GloVe and
+BERT are MiniLM's static and contextual embeddings here (see the README's
+table of differences). There is no flip augmentation: these commands talk
+about directions and logos, and a flipped logo is not the same logo.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+import torch
+
+from lgm_lite.masker.data import TrainingSet
+from lgm_lite.masker.embeddings import Vocabulary
+from lgm_lite.masker.model import Masker
+from lgm_lite.masker.train import MaskerConfig, evaluate_masker, fit_masker
+
+NUM_CLASSES = 21
+IMAGE_SIDE = 56
+"""The image model's input side: 224 pooled by 4."""
+EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
+"""The paper's embedding each MiniLM stand-in replaces (README, differences)."""
+
+
+@dataclass(frozen=True)
+class BiskRun:
+    """One cell of Tables 7 and 8."""
+
+    model: str
+    embed: str
+    input: str
+    patch: int
+    reconstruction: bool
+    feasible: bool = False
+
+    @property
+    def name(self) -> str:
+        recon = "recon" if self.reconstruction else "norecon"
+        data = "feasible" if self.feasible else "full"
+        return f"bisk_{data}_{self.model}_{self.embed}_{self.input}_k{self.patch}_{recon}"
+
+    def shape(self) -> dict:
+        side = 64 if self.input == "state" else IMAGE_SIDE
+        channels = NUM_CLASSES if self.input == "state" else 4
+        shape = {"image_size": side, "in_channels": channels, "num_classes": NUM_CLASSES}
+        return {**shape, "patch": self.patch} if self.model == "transformer" else shape
+
+
+def grid_runs(feasible: bool) -> list[BiskRun]:
+    """Every cell of the paper's Table 7 (``feasible=False``) or Table 8: UNet + GloVe, and TFMR with both."""
+    runs = [BiskRun("unet", "static", inp, 1, rec, feasible) for inp in ("state", "image") for rec in (True, False)]
+    for embed in ("static", "contextual"):
+        for inp in ("state", "image"):
+            for k in (4, 2):
+                for rec in (True, False):
+                    runs.append(BiskRun("transformer", embed, inp, k, rec, feasible))
+    return runs
+
+
+def training_set(dataset, size: int) -> TrainingSet:
+    """A :class:`TrainingSet` over a :class:`~lgm_lite.bisk.dataset.BiskDataset`, inputs pooled to ``size``."""
+    stacked = dataset.stacked(input_side=size)
+    targets = {k: stacked[k] for k in ("grasp_mask", "place_mask", "grasp_state", "place_state")}
+    return TrainingSet(stacked["input"], targets, [[c] for c in stacked["command"]],
+                       input_index=stacked["input_index"], target_index=stacked["move_index"])  # fmt: skip
+
+
+def load_run_data(run: BiskRun, split: str, configs: int | None = None, progress: bool = False):
+    from lgm_lite.bisk.dataset import load_bisk
+
+    return load_bisk(split, run.input, run.feasible, configs=configs, progress=progress)
+
+
+def train_bisk(run: BiskRun, out: str, config: MaskerConfig, configs: int | None = None,
+               progress: bool = True) -> dict:  # fmt: skip
+    """Train one cell on the train split, keep the best on dev; returns :func:`fit_masker`'s summary."""
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.threads)
+    train = load_run_data(run, "train", configs, progress)
+    dev = load_run_data(run, "dev", configs, progress)
+    vocab = Vocabulary.from_commands([train.examples[i].command for i in range(len(train))])
+    vocab = vocab if config.embed == "learned" else None
+    masker = Masker(config.model, config.embed, vocab, config.config, run.shape())
+    data = training_set(train, masker.size)
+    card = {"bisk_run": asdict(run), "tasks": ["bisk"]}
+    return fit_masker(masker, data, {"bisk": dev}, config, out, card, progress)
+
+
+def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int = 0, threads: int = 1,
+             configs: int | None = None) -> dict:  # fmt: skip
+    """Train one cell, then test its best checkpoint; the result row of Tables 7/8."""
+    from lgm_lite.masker.model import load_masker
+
+    weight = 0.1 if run.reconstruction else 0.0
+    config = MaskerConfig(model=run.model, embed=run.embed, seed=seed, minutes=minutes, max_steps=steps,
+                          epochs=1000, threads=threads, reconstruction_weight=weight)  # fmt: skip
+    start = time.perf_counter()
+    path = f"{out_dir}/{run.name}"
+    summary = train_bisk(run, path, config, configs, progress=False)
+    masker, card = load_masker(path)
+    test = evaluate_masker(masker, load_run_data(run, "test", configs))
+    print(f"{run.name}: test block accuracy {test['block_accuracy']:.3f}, IES {test['ies']:.2f}", file=sys.stderr)
+    best = max(summary["history"], key=lambda h: (h["block_accuracy"], -h["ies"]))
+    return {**asdict(run), "name": run.name, "steps": summary["steps"], "best_step": card["step"],
+            "dev_block_accuracy": best["block_accuracy"], "dev_ies": best["ies"],
+            "seconds": round(time.perf_counter() - start, 1), "test": test, "checkpoint": path,
+            "dev_history": summary["history"]}  # fmt: skip

@@ -148,6 +148,24 @@ def check_configuration(config: Configuration) -> list[StateVerdict]:
     return verdicts
 
 
+def simulate_state(config: Configuration, state: int):
+    """One state rendered as annotated and again after the filter's physics: ``(verdict, given, settled)``.
+
+    For pictures; it runs in a world of its own, so a borderline verdict may
+    differ from the one :func:`check_configuration` gives in sequence.
+    """
+    from lgm_lite.bisk.port import block_rgba, state_poses
+    from lgm_lite.world.scene import BlockWorld
+
+    with BlockWorld(seed=0, num_blocks=1) as world:
+        poses = state_poses(config, state, world.workspace)
+        names = [f"block{i}" for i in range(config.num_blocks)]
+        world.place_blocks(poses.positions, poses.orientations, names, block_rgba(len(names)), PORT_BLOCK_SIZE)
+        given = world.observe()
+        verdict = check_state(world, poses.positions, poses.orientations, names)
+        return verdict, given, world.observe()
+
+
 def tolerances() -> dict:
     """The filter's constants, as recorded in its cache and results."""
     return {
@@ -271,6 +289,7 @@ __all__ = [
     "StateVerdict",
     "check_configuration",
     "check_state",
+    "simulate_state",
     "move_verdicts",
     "reason_counts",
     "SplitFilter",

@@ -91,6 +91,22 @@ def test_row_places_threshold_the_mask_beside_blocks():
     mask[100:125, 100:125] = 0.9  # on the block: not an empty location
     m = language_mask(mask, color, depth, "place", "row")
     assert m.any() and not m[100:125, 100:125].any() and m[112, 145]
+    edge_color, edge_depth = scene((100, 0, 25, RED, 0.05))
+    edge_mask = np.zeros((224, 224))
+    edge_mask[95:130, 25:45] = 0.9
+    edge_mask[95:130, 0:10] = 0.9
+    edge = language_mask(edge_mask, edge_color, edge_depth, "place", "row")
+    assert edge.any() and not edge[:, :15].any()  # a block set down there would hang out of view
+
+
+def test_an_unsure_row_place_mask_goes_beside_the_block_it_points_at():
+    color, depth = scene((40, 40, 25, RED, 0.05), (150, 150, 25, BLUE, 0.05))
+    mask = np.full((224, 224), 0.05)
+    mask[144:176, 144:176] = 0.3  # below the threshold everywhere, centred on the blue block
+    m = language_mask(mask, color, depth, "place", "row")
+    rows, cols = np.nonzero(m)
+    assert m.any() and rows.min() > 100 and cols.min() > 100  # around blue, none around red
+    assert not m[150:175, 150:175].any()
     allowed = ~(depth > 0.02)
     low = np.full((224, 224), 0.2)
     low[0:16, 0:16] = 0.3

@@ -19,7 +19,9 @@ into a binary mask M in one of two ways:
   centre at least 3.5 cm and at most 5 cm from the nearest block pixel, the band
   SPOT-Q's row policy was trained to place in (``ROW_GAP_BAND`` in
   :mod:`lgm_lite.spotq.policy`). A pixel that is merely off a block may lie a
-  millimetre from a neighbour, and a block set down there lands on it.
+  millimetre from a neighbour, and a block set down there lands on it. When no
+  pixel there passes the threshold, M is that band around the block the place
+  mask points at (:func:`row_place_mask`).
 
 M is then applied to every rotation of the chosen primitive's Q map and the
 action is the argmax of Q'. Q-values can be negative, and a 0 outside M would
@@ -52,6 +54,8 @@ SEGMENT_HEIGHT_TOLERANCE = 0.01
 """... and their heights differ by less than this (m): a top face is flat and of one colour."""
 STACK_PLACE_MARGIN = 6
 """Stack places: pixels (1.2 cm) kept clear of the edge of the target block's top face (see the module notes)."""
+EDGE_MARGIN = 0.03
+"""Row places: a set-down block's centre stays this far (m) inside the image, so all of it stays in view."""
 PRIMITIVES = ("grasp", "place")
 
 
@@ -169,12 +173,12 @@ def threshold_mask(mask: np.ndarray, allowed: np.ndarray, threshold: float = ROW
     return argmax_patch(mask, allowed) & allowed
 
 
-def block_distance(depth: np.ndarray) -> np.ndarray:
-    """Distance (m) from each pixel to the nearest block pixel's edge (inf with no block), at 224 x 224.
+def block_distance(present: np.ndarray) -> np.ndarray:
+    """Distance (m) from each pixel to the nearest pixel of ``present`` (inf if there is none), at 224 x 224.
 
-    Measured from the blocks' boundary pixels only, on a grid subsampled 2 x 2 and repeated back.
+    Measured from the boundary pixels of ``present`` only, on a grid subsampled 2 x 2 and repeated back.
     """
-    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
+    present = np.asarray(present, dtype=bool)
     inner = present.copy()
     inner[1:-1, 1:-1] = (
         present[1:-1, 1:-1] & present[:-2, 1:-1] & present[2:, 1:-1] & present[1:-1, :-2] & present[1:-1, 2:]
@@ -183,7 +187,7 @@ def block_distance(depth: np.ndarray) -> np.ndarray:
     h, w = present.shape
     if not len(rows):
         return np.full((h, w), np.inf)
-    rr, cc = np.mgrid[0 : h : 2, 0 : w : 2]
+    rr, cc = np.mgrid[0:h:2, 0:w:2]
     d2 = np.full(rr.shape, np.inf)
     for start in range(0, len(rows), 256):
         r, c = rows[start : start + 256], cols[start : start + 256]
@@ -193,9 +197,36 @@ def block_distance(depth: np.ndarray) -> np.ndarray:
 
 
 def row_place_band(depth: np.ndarray, band: tuple[float, float] = ROW_GAP_BAND) -> np.ndarray:
-    """Row places where a block fits beside a neighbour: ``band[0] <= distance to the nearest block <= band[1]``."""
-    distance = block_distance(depth)
-    return (distance >= band[0]) & (distance <= band[1])
+    """Row places where a block fits beside a neighbour: ``band[0] <= distance to the nearest block <= band[1]``,
+    and the whole block stays in view (its centre :data:`EDGE_MARGIN` inside the image's edge)."""
+    distance = block_distance(np.asarray(depth) > BLOCK_PRESENT_HEIGHT)
+    inside = np.zeros(distance.shape, dtype=bool)
+    m = int(round(EDGE_MARGIN / PIXEL_SIZE))
+    inside[m:-m, m:-m] = True
+    return (distance >= band[0]) & (distance <= band[1]) & inside
+
+
+def row_place_mask(
+    mask: np.ndarray, color: np.ndarray, depth: np.ndarray, allowed: np.ndarray, segments: np.ndarray | None = None
+) -> np.ndarray:
+    """Binary M for a row place: the thresholded mask where a block fits beside a neighbour.
+
+    When no pixel there passes the threshold (the masker is unsure where beside
+    its block to go), M is the band around the block the place mask points at,
+    chosen as for grasps; failing that, the plain threshold over ``allowed``.
+    """
+    band = row_place_band(depth) & allowed
+    fitted = (np.asarray(mask) > ROW_PLACE_THRESHOLD) & band
+    if fitted.any():
+        return fitted
+    if segments is None:
+        segments = segment_blocks(color, depth)
+    label = select_block(mask, segments, np.asarray(depth) > BLOCK_PRESENT_HEIGHT)
+    if label is not None:
+        beside = band & (block_distance(segments == label) <= ROW_GAP_BAND[1])
+        if beside.any():
+            return beside
+    return threshold_mask(mask, allowed)
 
 
 def mask_method(task: str, primitive: str) -> str:
@@ -221,9 +252,7 @@ def language_mask(
     if mask is None:
         return allowed
     if mask_method(task, primitive) == "threshold":
-        band = row_place_band(depth) & allowed
-        fitted = threshold_mask(mask, band)
-        return fitted if fitted.any() else threshold_mask(mask, allowed)
+        return row_place_mask(mask, color, depth, allowed, segments)
     if segments is None:
         segments = segment_blocks(color, depth)
     chosen = block_mask(mask, segments, allowed)

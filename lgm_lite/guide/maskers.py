@@ -136,3 +136,25 @@ def load_mask_source(model: str, world: BlockWorld, path: str | Path | None = No
     if card.get("model") != model:
         raise MaskerError(f"{checkpoint} holds a {card.get('model')!r} masker; expected a {model!r} one")
     return NetworkMasks(masker)
+
+
+def masker_checkpoint(model: str = "transformer", steps: int = 30, progress: bool = False) -> tuple[Path, bool]:
+    """The shipped masker checkpoint for ``model`` if it is there, else a tiny one trained now (and cached).
+
+    Returns ``(path, shipped)``. The stand-in is trained for ``steps`` steps on small
+    cached oracle datasets of both tasks: enough to run everything, not to do well.
+    """
+    from lgm_lite.provenance import DATA_DIR
+
+    shipped = DATA_DIR.parent / DEFAULT_MASKERS[model]
+    if shipped.is_file() and shipped.with_suffix(".json").is_file():
+        return shipped, True
+    from lgm_lite.commands.build import cache_dir, ensure_dataset
+    from lgm_lite.masker.train import MaskerConfig, train_masker
+
+    out = cache_dir() / "guide" / f"tiny_{model}_{steps}"
+    if not out.with_suffix(".safetensors").is_file():
+        data = [ensure_dataset(t, seed=0, pairs=16, source="oracle", progress=progress) for t in ("stacks", "rows")]
+        train_masker(data, out, MaskerConfig(model=model, epochs=1, max_steps=steps, batch=8, threads=1),
+                     progress=progress)  # fmt: skip
+    return out.with_suffix(".safetensors"), False

@@ -125,3 +125,9 @@ def read_results(path: str | os.PathLike) -> dict:
     if missing:
         raise ValueError(f"results file {path} lacks {', '.join(missing)}; expected keys {', '.join(REQUIRED_KEYS)}")
     return record
+
+
+def short_commit(commit: str) -> str:
+    """A commit for a table: its first 12 characters, keeping the ``-dirty`` mark of an uncommitted tree."""
+    commit = str(commit)
+    return commit[:12] + ("-dirty" if commit.endswith("-dirty") else "")

@@ -21,7 +21,7 @@ from lgm_lite.paper import (
     PAPER_TABLE7,
     PAPER_TABLE8,
 )
-from lgm_lite.provenance import RESULTS_DIR, atomic_write_text, read_results
+from lgm_lite.provenance import RESULTS_DIR, atomic_write_text, read_results, short_commit
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 
@@ -50,7 +50,7 @@ def world_bench_table(results_dir: Path = RESULTS_DIR) -> str:
     lines.append("")
     lines.append(
         f"{m['trials']} seeded trials of each task, {m['grasps']} grasps, {m['actions']} actions; "
-        f"seed {record['seed']}, commit `{record['git_commit'][:12]}`, {record['wall_seconds']:.0f} s wall, "
+        f"seed {record['seed']}, commit `{short_commit(record['git_commit'])}`, {record['wall_seconds']:.0f} s wall, "
         f"{record['machine']}."
     )
     return "\n".join(lines)
@@ -82,14 +82,14 @@ def spotq_table(results_dir: Path = RESULTS_DIR) -> str:
             f"| {label} | {m['trials']} | {m['trial_success']:.2f} | {bar} | {m['action_efficiency']:.3f} | "
             f"{m['mean_actions']:.1f} | {m['seconds_per_action']:.3f} | {paper} |"
         )
-        notes.append(f"`{name}`: seed {rec['seed']}, commit `{rec['git_commit'][:12]}`")
+        notes.append(f"`{name}`: seed {rec['seed']}, commit `{short_commit(rec['git_commit'])}`")
     for task in ("stack", "row"):
         path = results_dir / f"spotq_{task}_train.json"
         if path.is_file():
             rec = read_results(path)
             notes.append(
                 f"{task} policy trained for {rec['metrics']['actions']} actions in "
-                f"{rec['wall_seconds'] / 60:.1f} min (`{rec['command']}`, commit `{rec['git_commit'][:12]}`)"
+                f"{rec['wall_seconds'] / 60:.1f} min (`{rec['command']}`, commit `{short_commit(rec['git_commit'])}`)"
             )
     return "\n".join(lines + [""] + [f"* {n}" for n in notes])
 
@@ -100,7 +100,7 @@ TABLE1_BARS = {("both", "stacks"): (0.95, 0.4), ("both", "rows"): (0.95, 0.6)}
 
 
 def _provenance(rec: dict) -> str:
-    return f"`{rec['command']}`, seed {rec['seed']}, commit `{rec['git_commit'][:12]}`, {rec['machine']}"
+    return f"`{rec['command']}`, seed {rec['seed']}, commit `{short_commit(rec['git_commit'])}`, {rec['machine']}"
 
 
 def masker_table1(results_dir: Path = RESULTS_DIR) -> str:
@@ -175,6 +175,12 @@ def masker_table3(results_dir: Path = RESULTS_DIR) -> str:
 EMBED_LABEL = {"static": "GloVe → MiniLM static", "contextual": "BERT → MiniLM contextual", "learned": "learned"}
 
 
+def _bisk_table6() -> str:
+    from lgm_lite.bisk.report import table6_markdown
+
+    return table6_markdown(RESULTS_DIR)
+
+
 def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | None]:
     path = results_dir / f"bisk_table{8 if feasible else 7}.json"
     if not path.is_file():
@@ -246,6 +252,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "spotq": spotq_table,
     "masker_table1": masker_table1,
     "masker_table3": masker_table3,
+    "bisk_table6": lambda: _bisk_table6(),
     "bisk_table4": bisk_table4,
     "bisk_table5": bisk_table5,
     "bisk_table7": bisk_grid_table,

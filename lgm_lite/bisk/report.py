@@ -21,7 +21,7 @@ def _cells(row: dict) -> str:
 
 def table6_markdown(results_dir: str | Path) -> str:
     """Table 6 as markdown: our rows from the results file, the paper's beside them, then the removal per split."""
-    from lgm_lite.provenance import read_results
+    from lgm_lite.provenance import read_results, short_commit
 
     record = read_results(Path(results_dir) / RESULTS_NAME)
     metrics = record["metrics"]
@@ -38,7 +38,7 @@ def table6_markdown(results_dir: str | Path) -> str:
         paper = BISK_REMOVED.get(split)
         paper_text = "-" if paper is None else f"{paper:.2%}"
         lines.append(f"| {split} | {figures['total']} | {figures['kept']} | {removed:.2%} | {paper_text} |")
-    commit = str(record.get("git_commit", ""))[:12]
+    commit = short_commit(record.get("git_commit", ""))
     wall = f"{record['wall_seconds']:.0f} s wall"
     lines += ["", f"From `{RESULTS_NAME}`: commit `{commit}`, {wall}, {record['machine']}."]
     return "\n".join(lines) + "\n"

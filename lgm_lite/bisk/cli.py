@@ -1,10 +1,13 @@
-"""``python -m lgm_lite bisk filter|stats|port``: the Bisk et al. data from the command line (§4.4, App. C).
+"""``python -m lgm_lite bisk filter|stats|port|train|eval|grid``: the Bisk et al. data (§4.4, §5.2, App. C).
 
 * ``bisk filter --out FILE [--json]``: the physical-feasibility filter; writes the kept
   moves as JSON lines ``{"filename", "start", "finish"}`` and prints kept/total per split.
 * ``bisk stats [--json] [--results PATH]``: Table 6 for all, single-block and feasible moves;
   with ``--results``, a results file with provenance (``data/results/bisk_table6.json``).
 * ``bisk port``: renders every state into the cache (colour, heightmap, block ids).
+* ``bisk train --model M --embed E --input I --k K [--no-recon] [--feasible] --out DIR``: one cell
+  of Tables 7/8; ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] --json``: its metrics;
+  ``bisk grid [--feasible] [--only CELL ...]``: cells into ``data/results/bisk_table{7,8}.json``.
 
 Every verb takes ``--dir`` (default: ``LGM_BISK_DIR``, else the cache, downloading when online),
 ``--configs N`` (the first N configurations of each split) and ``--no-progress``.
@@ -16,10 +19,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
-from lgm_lite.cli import _emit_json, _Parser, _positive_int
+from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
 
 
 def _fail(exc: Exception) -> int:
@@ -117,6 +121,103 @@ def cmd_bisk_port(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bisk_run(args: argparse.Namespace):
+    from lgm_lite.masker.bisk_training import BiskRun
+
+    if args.model == "unet" and args.k != 1:
+        raise ValueError(f"--k {args.k} with --model unet; the UNet has no patches, expected --k 1")
+    if args.model == "transformer" and args.k not in (2, 4):
+        raise ValueError(f"--k {args.k}; expected 2 or 4 for the Transformer (§5.2)")
+    return BiskRun(args.model, args.embed, args.input, args.k, not args.no_recon, args.feasible)
+
+
+def cmd_bisk_train(args: argparse.Namespace) -> int:
+    """``bisk train``: one cell of Tables 7/8, trained on train, best on dev kept, tested on test."""
+    from lgm_lite.bisk.loader import BiskError
+    from lgm_lite.masker.bisk_training import run_cell
+    from lgm_lite.provenance import results_record, write_results
+
+    start = time.perf_counter()
+    try:
+        run = _bisk_run(args)
+        result = run_cell(run, args.out, args.steps, args.minutes, args.seed, args.threads, args.configs, args.dir)
+    except (BiskError, ValueError, OSError) as exc:
+        return _fail(exc)
+    if args.results:
+        write_results(args.results, results_record(result, args.seed, time.perf_counter() - start))
+    metrics = {"name": result["name"], "checkpoint": result["checkpoint"], "steps": result["steps"],
+               "dev_block_accuracy": result["dev_block_accuracy"], "dev_ies": result["dev_ies"],
+               "block_accuracy": result["test"]["block_accuracy"], "ies": result["test"]["ies"],
+               "seconds": result["seconds"]}  # fmt: skip
+    _emit_json(metrics) if args.json else print(json.dumps(metrics))
+    return 0
+
+
+def cmd_bisk_eval(args: argparse.Namespace) -> int:
+    """``bisk eval``: block accuracy and IES of a Bisk checkpoint on dev or test."""
+    from lgm_lite.bisk.loader import BiskError
+    from lgm_lite.masker.bisk_training import evaluate_checkpoint
+    from lgm_lite.masker.model import MaskerError
+
+    try:
+        metrics = evaluate_checkpoint(args.checkpoint, args.split, True if args.feasible else None, args.configs,
+                                      args.dir)  # fmt: skip
+    except (BiskError, MaskerError, ValueError, OSError) as exc:
+        return _fail(exc)
+    _emit_json(metrics) if args.json else print(json.dumps(metrics))
+    return 0
+
+
+def cmd_bisk_grid(args: argparse.Namespace) -> int:
+    """``bisk grid``: cells of Table 7 (or 8 with ``--feasible``), merged into their results file."""
+    from lgm_lite.masker.bisk_training import grid_runs, merge_cells, run_grid
+    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, read_results, results_record, write_results
+
+    runs = grid_runs(args.feasible)
+    names = [r.name for r in runs]
+    if args.only:
+        unknown = [n for n in args.only if n not in names]
+        if unknown:
+            return _fail(ValueError(f"unknown cell {unknown[0]!r}; expected one of {', '.join(names)}"))
+        runs = [r for r in runs if r.name in args.only]
+    start = time.perf_counter()
+    new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.dir)
+    path = args.results or str(RESULTS_DIR / f"bisk_table{8 if args.feasible else 7}.json")
+    old = read_results(path)["metrics"]["cells"] if os.path.isfile(path) else []
+    cells = merge_cells(old, new)
+    record = results_record({"cells": cells, "steps": args.steps, "jobs": args.jobs}, args.seed,
+                            time.perf_counter() - start)  # fmt: skip
+    write_results(path, record)
+    if args.ship:
+        _ship_best(cells, CHECKPOINTS_DIR)
+    summary = {c["name"]: [round(c["test"]["block_accuracy"], 3), round(c["test"]["ies"], 2)] for c in new}
+    _emit_json({"cells": summary, "results": path}) if args.json else print(json.dumps(summary, indent=1))
+    return 0
+
+
+def _ship_best(cells: list[dict], folder) -> None:
+    """Copy the best-on-dev state-input and image-input TFMR checkpoints to ``data/checkpoints/bisk_tfmr_{input}``."""
+    from pathlib import Path
+
+    from lgm_lite.provenance import atomic_write_bytes
+
+    for inp in ("state", "image"):
+        pool = [c for c in cells if c["model"] == "transformer" and c["input"] == inp
+                and Path(c["checkpoint"] + ".json").is_file()]  # fmt: skip
+        if not pool:
+            continue
+        best = max(pool, key=lambda c: (c["dev_block_accuracy"], -c["dev_ies"]))
+        for suffix in (".safetensors", ".json"):
+            source = Path(best["checkpoint"] + suffix)
+            atomic_write_bytes(Path(folder) / f"bisk_tfmr_{inp}{suffix}", source.read_bytes())
+
+
+def _cell_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--steps", type=_positive_int, default=1000, help="training steps (batch 16)")
+    parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per training run")
+    parser.add_argument("--seed", type=_nonnegative_int, default=0)
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dir", default=None, help="folder with the three v2 files (default: LGM_BISK_DIR or cache)")
     parser.add_argument("--configs", type=_positive_int, default=None, help="the first N configurations per split")
@@ -143,4 +244,37 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     port.add_argument("--force", action="store_true", help="render again even when the cache has the renders")
     _common(port)
     port.set_defaults(func=cmd_bisk_port)
+
+    train = verbs.add_parser("train", help="train one masker on the Bisk data (a cell of Tables 7/8)")
+    train.add_argument("--model", choices=("transformer", "unet"), required=True)
+    train.add_argument("--embed", choices=("static", "contextual", "learned"), default="static",
+                       help="static: MiniLM input embeddings (for GloVe); contextual: MiniLM (for BERT)")
+    train.add_argument("--input", choices=("state", "image"), default="state")
+    train.add_argument("--k", type=int, default=4, help="patch side: 2 or 4 for the Transformer, 1 for the UNet")
+    train.add_argument("--no-recon", action="store_true", help="train without the reconstruction loss")
+    train.add_argument("--feasible", action="store_true", help="only the physically feasible moves")
+    train.add_argument("--out", required=True, help="folder for the checkpoint (named after the cell)")
+    train.add_argument("--threads", type=_positive_int, default=2)
+    train.add_argument("--results", default=None)
+    _cell_options(train)
+    _common(train)
+    train.set_defaults(func=cmd_bisk_train)
+
+    ev = verbs.add_parser("eval", help="block accuracy and IES of a Bisk masker checkpoint")
+    ev.add_argument("--checkpoint", required=True)
+    ev.add_argument("--split", choices=("dev", "test"), default="test")
+    ev.add_argument("--feasible", action="store_true", help="evaluate on the physically feasible moves only")
+    _common(ev)
+    ev.set_defaults(func=cmd_bisk_eval)
+
+    grid = verbs.add_parser("grid", help="run cells of Table 7 (or Table 8 with --feasible) into their results file")
+    grid.add_argument("--feasible", action="store_true")
+    grid.add_argument("--only", nargs="+", default=None, help="cell names to run (default: the whole grid)")
+    grid.add_argument("--jobs", type=_positive_int, default=2, help="cells trained at once, one thread each")
+    grid.add_argument("--out", default="runs/bisk", help="folder for the cells' checkpoints")
+    grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json (8 with --feasible)")
+    grid.add_argument("--ship", action="store_true", help="copy the best TFMR per input to data/checkpoints")
+    _cell_options(grid)
+    _common(grid)
+    grid.set_defaults(func=cmd_bisk_grid)
     return bisk

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
+from multiprocessing import get_context
 
 import torch
 
@@ -80,19 +82,20 @@ def training_set(dataset, size: int) -> TrainingSet:
                        input_index=stacked["input_index"], target_index=stacked["move_index"])  # fmt: skip
 
 
-def load_run_data(run: BiskRun, split: str, configs: int | None = None, progress: bool = False):
+def load_run_data(run: BiskRun, split: str, configs: int | None = None, progress: bool = False,
+                  directory: str | None = None):  # fmt: skip
     from lgm_lite.bisk.dataset import load_bisk
 
-    return load_bisk(split, run.input, run.feasible, configs=configs, progress=progress)
+    return load_bisk(split, run.input, run.feasible, directory=directory, configs=configs, progress=progress)
 
 
 def train_bisk(run: BiskRun, out: str, config: MaskerConfig, configs: int | None = None,
-               progress: bool = True) -> dict:  # fmt: skip
+               progress: bool = True, directory: str | None = None) -> dict:  # fmt: skip
     """Train one cell on the train split, keep the best on dev; returns :func:`fit_masker`'s summary."""
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
-    train = load_run_data(run, "train", configs, progress)
-    dev = load_run_data(run, "dev", configs, progress)
+    train = load_run_data(run, "train", configs, progress, directory)
+    dev = load_run_data(run, "dev", configs, progress, directory)
     vocab = Vocabulary.from_commands([train.examples[i].command for i in range(len(train))])
     vocab = vocab if config.embed == "learned" else None
     masker = Masker(config.model, config.embed, vocab, config.config, run.shape())
@@ -102,7 +105,7 @@ def train_bisk(run: BiskRun, out: str, config: MaskerConfig, configs: int | None
 
 
 def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int = 0, threads: int = 1,
-             configs: int | None = None) -> dict:  # fmt: skip
+             configs: int | None = None, directory: str | None = None) -> dict:  # fmt: skip
     """Train one cell, then test its best checkpoint; the result row of Tables 7/8."""
     from lgm_lite.masker.model import load_masker
 
@@ -111,12 +114,45 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
                           epochs=1000, threads=threads, reconstruction_weight=weight)  # fmt: skip
     start = time.perf_counter()
     path = f"{out_dir}/{run.name}"
-    summary = train_bisk(run, path, config, configs, progress=False)
+    summary = train_bisk(run, path, config, configs, progress=False, directory=directory)
     masker, card = load_masker(path)
-    test = evaluate_masker(masker, load_run_data(run, "test", configs))
+    test = evaluate_masker(masker, load_run_data(run, "test", configs, directory=directory))
     print(f"{run.name}: test block accuracy {test['block_accuracy']:.3f}, IES {test['ies']:.2f}", file=sys.stderr)
     best = max(summary["history"], key=lambda h: (h["block_accuracy"], -h["ies"]))
     return {**asdict(run), "name": run.name, "steps": summary["steps"], "best_step": card["step"],
             "dev_block_accuracy": best["block_accuracy"], "dev_ies": best["ies"],
             "seconds": round(time.perf_counter() - start, 1), "test": test, "checkpoint": path,
-            "dev_history": summary["history"]}  # fmt: skip
+            "dev_history": summary["history"], "git_commit": card["git_commit"]}  # fmt: skip
+
+
+def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0, jobs: int = 2,
+             configs: int | None = None, directory: str | None = None) -> list[dict]:  # fmt: skip
+    """Run cells ``jobs`` at a time (a fresh process and one thread each); results in the order of ``runs``."""
+    if jobs <= 1:
+        return [run_cell(r, out_dir, steps, minutes, seed, 1, configs, directory) for r in runs]
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(run_cell, r, out_dir, steps, minutes, seed, 1, configs, directory) for r in runs]
+        return [f.result() for f in futures]
+
+
+def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
+    """Cells of a results file updated with newly run ones (same name: the new one wins), in grid order."""
+    by_name = {c["name"]: c for c in old}
+    by_name.update({c["name"]: c for c in new})
+    order = {r.name: i for feasible in (False, True) for i, r in enumerate(grid_runs(feasible))}
+    return sorted(by_name.values(), key=lambda c: order.get(c["name"], len(order)))
+
+
+def evaluate_checkpoint(path: str, split: str, feasible: bool | None = None, configs: int | None = None,
+                        directory: str | None = None) -> dict:  # fmt: skip
+    """Block accuracy, IES and ms per example of a Bisk checkpoint on ``split`` (its input kind from the card)."""
+    from lgm_lite.masker.model import MaskerError, load_masker
+
+    masker, card = load_masker(path)
+    if "bisk_run" not in card:
+        raise MaskerError(f"masker checkpoint {path} was not trained on the Bisk data; expected one from `bisk train`")
+    run = BiskRun(**card["bisk_run"])
+    if feasible is not None:
+        run = BiskRun(**{**asdict(run), "feasible": feasible})
+    return {"checkpoint": str(path), "split": split, "feasible": run.feasible, "input": run.input,
+            **evaluate_masker(masker, load_run_data(run, split, configs, directory=directory))}  # fmt: skip

@@ -1,0 +1,64 @@
+"""``bisk train|eval|grid`` on a tiny hand-written Bisk-format dataset: cells, errors, merged results."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lgm_lite.cli import main
+from lgm_lite.masker.bisk_training import BiskRun, grid_runs, merge_cells
+from tests.test_bisk import three_block_config, unstable_config, write_gz
+
+
+@pytest.fixture
+def bisk_folder(tmp_path, monkeypatch):
+    folder = tmp_path / "bisk"
+    folder.mkdir()
+    write_gz(folder / "trainset_v2.json.gz", [three_block_config(), unstable_config()])
+    write_gz(folder / "devset_v2.json.gz", [three_block_config("cfg.dev")])
+    write_gz(folder / "testset_v2.json.gz", [three_block_config("cfg.test")])
+    monkeypatch.setenv("LGM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("LGM_BISK_DIR", raising=False)
+    return folder
+
+
+def last_json(capsys) -> dict:
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_grid_has_the_papers_twenty_cells_per_table():
+    full, feasible = grid_runs(False), grid_runs(True)
+    assert len(full) == len(feasible) == 20 and len({r.name for r in full + feasible}) == 40
+    assert BiskRun("transformer", "static", "state", 2, True).shape() == {
+        "image_size": 64, "in_channels": 21, "num_classes": 21, "patch": 2}  # fmt: skip
+    assert "patch" not in BiskRun("unet", "static", "image", 1, False).shape()
+
+
+def test_train_then_eval_a_state_cell(bisk_folder, tmp_path, capsys):
+    out = tmp_path / "runs"
+    argv = ["bisk", "train", "--model", "transformer", "--embed", "learned", "--input", "state", "--k", "4",
+            "--out", str(out), "--steps", "2", "--threads", "1", "--dir", str(bisk_folder), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    trained = last_json(capsys)
+    assert trained["steps"] == 2 and 0.0 <= trained["block_accuracy"] <= 1.0
+    assert main(["bisk", "eval", "--checkpoint", trained["checkpoint"], "--split", "test", "--dir", str(bisk_folder),
+                 "--json"]) == 0  # fmt: skip
+    evaluated = last_json(capsys)
+    assert evaluated["block_accuracy"] == pytest.approx(trained["block_accuracy"]) and evaluated["input"] == "state"
+
+
+def test_bad_cells_and_checkpoints_are_one_line_errors(bisk_folder, tmp_path, capsys):
+    folder = str(bisk_folder)
+    assert main(["bisk", "train", "--model", "unet", "--k", "4", "--out", str(tmp_path), "--dir", folder]) == 2
+    assert "expected --k 1" in capsys.readouterr().err
+    assert main(["bisk", "grid", "--only", "bisk_full_tfmr", "--dir", str(bisk_folder)]) == 2
+    assert "unknown cell 'bisk_full_tfmr'" in capsys.readouterr().err
+    assert main(["bisk", "eval", "--checkpoint", str(tmp_path / "none"), "--dir", str(bisk_folder)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_new_cells_replace_old_ones_in_grid_order():
+    a, b = grid_runs(False)[0].name, grid_runs(False)[5].name
+    merged = merge_cells([{"name": b, "v": 1}, {"name": a, "v": 1}], [{"name": b, "v": 2}])
+    assert [(c["name"], c["v"]) for c in merged] == [(a, 1), (b, 2)]

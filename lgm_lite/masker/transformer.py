@@ -44,6 +44,11 @@ class TransformerConfig:
     """Dropout on the attention weights. Off in the CPU config: drawing a mask over every (B, heads,
     L, L) attention map cost more than half of a training step on the CPU, and forces the slow
     attention kernel."""
+    positions: str = "flat"
+    """Patch positional encoding: ``"grid"`` (2-D, :func:`grid_encoding`) or ``"flat"`` (1-D over the
+    flattened patch index, as for the tokens). Both are fixed sinusoids."""
+    relative_bias: bool = False
+    """Add a learned bias per head and patch offset to the attention scores (:class:`Attention`)."""
     num_classes: int = 9
     """C: background plus one class per block colour."""
     embed_dim: int = 64
@@ -73,6 +78,20 @@ def sinusoidal_encoding(length: int, dim: int) -> torch.Tensor:
     return enc
 
 
+def grid_encoding(grid: int, dim: int) -> torch.Tensor:
+    """A 2-D sinusoidal encoding for a ``grid`` x ``grid`` patch array, ``(grid * grid, dim)``, row by row.
+
+    Half of the dimensions encode the patch's row and half its column, each with
+    the 1-D encoding of :func:`sinusoidal_encoding`. A neighbour above and one to
+    the side then differ in separate halves, instead of at offsets 1 and ``grid``
+    of one flattened index.
+    """
+    half = sinusoidal_encoding(grid, dim // 2)
+    rows = half.repeat_interleave(grid, dim=0)
+    cols = half.repeat(grid, 1)
+    return torch.cat([rows, cols], dim=1)
+
+
 def small_init_(module: nn.Module, dim: int) -> None:
     """Nguyen & Salazar's scaled initialisation: every weight matrix ~ N(0, 2 / (5 d)), biases 0."""
     std = math.sqrt(2.0 / (5.0 * dim))
@@ -83,29 +102,79 @@ def small_init_(module: nn.Module, dim: int) -> None:
             nn.init.zeros_(param)
 
 
+def relative_offsets(grid: int) -> torch.Tensor:
+    """(g*g, g*g) indices into a table of the (2g - 1)^2 row and column offsets between two patches."""
+    rows, cols = torch.meshgrid(torch.arange(grid), torch.arange(grid), indexing="ij")
+    dr = rows.reshape(-1)[:, None] - rows.reshape(-1)[None, :] + grid - 1
+    dc = cols.reshape(-1)[:, None] - cols.reshape(-1)[None, :] + grid - 1
+    return dr * (2 * grid - 1) + dc
+
+
+class Attention(nn.Module):
+    """Multi-head self-attention, with an optional learned bias per head for each patch-to-patch offset.
+
+    The bias (Shaw et al. 2018; Raffel et al. 2020) lets a patch attend to "the patch two to my left"
+    without recovering that offset from the absolute sinusoidal encodings; it is 0 for every pair
+    that involves a word token. An option beyond the paper's model, off by default
+    (``TransformerConfig.relative_bias``).
+    """
+
+    def __init__(self, dim: int, heads: int, dropout: float = 0.0, grid: int | None = None) -> None:
+        super().__init__()
+        self.heads, self.dropout = heads, dropout
+        self.qkv = nn.Linear(dim, 3 * dim)
+        self.out = nn.Linear(dim, dim)
+        self.grid = grid
+        if grid:
+            self.rel_bias = nn.Parameter(torch.zeros(heads, (2 * grid - 1) ** 2))
+            self.register_buffer("rel_index", relative_offsets(grid), persistent=False)
+
+    def _mask(self, length: int, padding: torch.Tensor | None) -> torch.Tensor | None:
+        mask = None
+        if self.grid:
+            patches = self.grid * self.grid
+            mask = self.rel_bias.new_zeros(1, self.heads, length, length)
+            mask[0, :, :patches, :patches] = self.rel_bias[:, self.rel_index]
+        if padding is not None:
+            pad = torch.zeros(padding.shape[0], 1, 1, length, device=padding.device)
+            pad = pad.masked_fill(padding[:, None, None, :], float("-inf"))
+            mask = pad if mask is None else mask + pad
+        return mask
+
+    def forward(self, x: torch.Tensor, padding: torch.Tensor | None) -> torch.Tensor:
+        b, length, dim = x.shape
+        q, k, v = self.qkv(x).view(b, length, 3, self.heads, dim // self.heads).permute(2, 0, 3, 1, 4)
+        out = F.scaled_dot_product_attention(q, k, v, attn_mask=self._mask(length, padding),
+                                             dropout_p=self.dropout if self.training else 0.0)  # fmt: skip
+        return self.out(out.transpose(1, 2).reshape(b, length, dim))
+
+
 class PreNormLayer(nn.Module):
     """x + Attn(LN(x)), then x + FF(LN(x)): the pre-norm Transformer layer."""
 
-    def __init__(self, dim: int, ff: int, heads: int, dropout: float, attention_dropout: float = 0.0) -> None:
+    def __init__(self, dim: int, ff: int, heads: int, dropout: float, attention_dropout: float = 0.0,
+                 grid: int | None = None) -> None:  # fmt: skip
         super().__init__()
         self.norm1 = nn.LayerNorm(dim)
-        self.attn = nn.MultiheadAttention(dim, heads, dropout=attention_dropout, batch_first=True)
+        self.attn = Attention(dim, heads, attention_dropout, grid)
         self.norm2 = nn.LayerNorm(dim)
         self.ff = nn.Sequential(nn.Linear(dim, ff), nn.ReLU(), nn.Dropout(dropout), nn.Linear(ff, dim))
         self.drop = nn.Dropout(dropout)
 
     def forward(self, x: torch.Tensor, padding: torch.Tensor | None) -> torch.Tensor:
-        h = self.norm1(x)
-        x = x + self.drop(self.attn(h, h, h, key_padding_mask=padding, need_weights=False)[0])
+        x = x + self.drop(self.attn(self.norm1(x), padding))
         return x + self.drop(self.ff(self.norm2(x)))
 
 
 class Encoder(nn.Module):
     """A stack of pre-norm layers with a final LayerNorm."""
 
-    def __init__(self, layers: int, dim: int, ff: int, heads: int, dropout: float, attention_dropout: float = 0.0):
+    def __init__(self, layers: int, dim: int, ff: int, heads: int, dropout: float, attention_dropout: float = 0.0,
+                 grid: int | None = None) -> None:  # fmt: skip
         super().__init__()
-        self.layers = nn.ModuleList(PreNormLayer(dim, ff, heads, dropout, attention_dropout) for _ in range(layers))
+        self.layers = nn.ModuleList(
+            PreNormLayer(dim, ff, heads, dropout, attention_dropout, grid) for _ in range(layers)
+        )
         self.norm = nn.LayerNorm(dim)
 
     def forward(self, x: torch.Tensor, padding: torch.Tensor | None) -> torch.Tensor:
@@ -138,17 +207,23 @@ class TransformerMasker(nn.Module):
         self.config = c
         self.patch_proj = nn.Linear(c.in_channels * c.patch * c.patch, c.hidden)
         self.token_proj = nn.Linear(c.embed_dim, c.hidden)
-        self.register_buffer("patch_pos", sinusoidal_encoding(c.grid * c.grid, c.hidden), persistent=False)
+        flat = c.positions == "flat"
+        patch_pos = sinusoidal_encoding(c.grid**2, c.hidden) if flat else grid_encoding(c.grid, c.hidden)
+        self.register_buffer("patch_pos", patch_pos, persistent=False)
         self.register_buffer("token_pos", sinusoidal_encoding(256, c.hidden), persistent=False)
         self.drop = nn.Dropout(c.dropout)
-        self.shared = Encoder(c.shared_layers, c.hidden, c.ff, c.heads, c.dropout, c.attention_dropout)
+        grid = c.grid if c.relative_bias else None
+        self.shared = Encoder(c.shared_layers, c.hidden, c.ff, c.heads, c.dropout, c.attention_dropout, grid)
         self.split = nn.ModuleDict(
-            {t: Encoder(c.split_layers, c.hidden, c.ff, c.heads, c.dropout, c.attention_dropout)
+            {t: Encoder(c.split_layers, c.hidden, c.ff, c.heads, c.dropout, c.attention_dropout, grid)
              for t in ("grasp", "place")}
         )  # fmt: skip
         self.mask_head = nn.ModuleDict({t: nn.Linear(c.hidden, 2) for t in ("grasp", "place")})
         self.state_head = nn.ModuleDict({t: nn.Linear(c.hidden, c.num_classes) for t in ("grasp", "place")})
         small_init_(self, c.hidden)
+        for name, param in self.named_parameters():
+            if name.endswith("rel_bias"):
+                nn.init.zeros_(param)  # no offset preferred at the start
 
     def forward(
         self, images: torch.Tensor, tokens: torch.Tensor, padding: torch.Tensor | None = None

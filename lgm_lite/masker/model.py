@@ -31,18 +31,24 @@ SHAPE_KEYS = ("image_size", "in_channels", "patch", "num_classes")
 
 
 def build_network(model: str, config: str, embed_dim: int, shape: dict | None = None) -> nn.Module:
-    """The VGP network of ``model`` in the named config, with ``shape`` overriding :data:`SHAPE_KEYS`."""
-    shape = dict(shape or {})
-    unknown = set(shape) - set(SHAPE_KEYS)
-    if unknown:
-        raise ValueError(f"unknown network sizes {sorted(unknown)}; expected some of {', '.join(SHAPE_KEYS)}")
+    """The VGP network of ``model`` in the named config, with ``shape`` overriding fields of its config.
+
+    ``shape`` may name any field of :class:`TransformerConfig` or :class:`UNetConfig` (a checkpoint's
+    card stores them all); :data:`SHAPE_KEYS` are the ones another dataset changes.
+    """
+    shape = {k: v for k, v in (shape or {}).items() if k != "embed_dim"}
     if model == "transformer":
-        base = PAPER_CONFIG if config == "paper" else CPU_CONFIG
-        return TransformerMasker(TransformerConfig(**{**base.__dict__, "embed_dim": embed_dim, **shape}))
-    if model == "unet":
+        base, kind = (PAPER_CONFIG if config == "paper" else CPU_CONFIG), TransformerConfig
+    elif model == "unet":
         shape.pop("patch", None)
-        return UNetMasker(UNetConfig(embed_dim=embed_dim, **shape))
-    raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
+        base, kind = UNetConfig(), UNetConfig
+    else:
+        raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
+    unknown = set(shape) - set(base.__dict__)
+    if unknown:
+        raise ValueError(f"unknown network sizes {sorted(unknown)}; expected fields of {kind.__name__}")
+    net = TransformerMasker if model == "transformer" else UNetMasker
+    return net(kind(**{**base.__dict__, "embed_dim": embed_dim, **shape}))
 
 
 class Masker(nn.Module):
@@ -81,7 +87,8 @@ class Masker(nn.Module):
     def card(self) -> dict:
         vocab = self.encoder.vocabulary.itos if self.encoder.vocabulary is not None else None
         return {"kind": KIND, "model": self.model_name, "embed": self.embed_kind, "config": self.config_name,
-                "shape": self.shape, "vocabulary": vocab}  # fmt: skip
+                "shape": {k: v for k, v in self.net.config.__dict__.items() if k != "embed_dim"},
+                "vocabulary": vocab}  # fmt: skip
 
 
 def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:

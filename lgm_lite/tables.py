@@ -175,6 +175,12 @@ def masker_table3(results_dir: Path = RESULTS_DIR) -> str:
 EMBED_LABEL = {"static": "GloVe → MiniLM static", "contextual": "BERT → MiniLM contextual", "learned": "learned"}
 
 
+def _guide(name: str) -> str:
+    from lgm_lite.guide import report
+
+    return getattr(report, name)(RESULTS_DIR)
+
+
 def _bisk_table6() -> str:
     from lgm_lite.bisk.report import table6_markdown
 
@@ -252,6 +258,8 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "spotq": spotq_table,
     "masker_table1": masker_table1,
     "masker_table3": masker_table3,
+    "guide_table2": lambda: _guide("table2_markdown"),
+    "guide_b3": lambda: _guide("b3_markdown"),
     "bisk_table6": lambda: _bisk_table6(),
     "bisk_table4": bisk_table4,
     "bisk_table5": bisk_table5,

@@ -67,8 +67,15 @@ def cmd_world_bench(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from lgm_lite.demo import run_demo
+    from lgm_lite.masker.model import MaskerError
+    from lgm_lite.spotq.checkpoint import CheckpointError
 
-    run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json)
+    try:
+        run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json, model=args.model,
+                 masker=args.masker)  # fmt: skip
+    except (MaskerError, CheckpointError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -159,13 +166,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m lgm_lite", description=__doc__.splitlines()[0])
     stages = parser.add_subparsers(dest="stage", required=True, parser_class=_Parser)
 
-    demo = stages.add_parser("demo", help="a seeded scene in which the oracle builds a stack")
+    demo = stages.add_parser("demo", help="language-guided demo: the shipped models build a stack from commands")
     demo.add_argument("--seed", type=_nonnegative_int, default=7)
     demo.add_argument(
         "--order", type=lambda s: [c.strip() for c in s.split(",") if c.strip()], default=None,
-        help="colours bottom to top, comma-separated (default: the scene's first four)",
+        help="colours bottom to top, comma-separated, e.g. green,yellow,blue,red (default: a seeded order of 4)",
     )  # fmt: skip
     demo.add_argument("--out", default="lgm_out", help="folder for the HTML replay and PNGs")
+    demo.add_argument("--model", choices=("transformer", "unet", "reference"), default="transformer",
+                      help="where the masks come from (default: the shipped Transformer masker)")  # fmt: skip
+    demo.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped one for --model)")
     demo.add_argument("--json", action="store_true")
     demo.set_defaults(func=cmd_demo)
 

@@ -1,8 +1,13 @@
-"""``python -m lgm_lite demo``: a seeded scene in which the scripted oracle builds a 4-block stack.
+"""``python -m lgm_lite demo``: the language-guided demo (§5.1, Fig. 1).
 
-For now the demo shows the world (the foundation issue): it prints every
-action, writes a PNG of the first observation and a self-contained HTML
-replay under ``./lgm_out/``. A later stage turns it into the language-guided demo.
+In a seeded scene of eight blocks, the shipped models build a 4-block stack in
+a named order from step-by-step commands, ``stack the {goal[i]} block on the
+{goal[i-1]} block``: the Transformer masker says where to act, the SPOT-Q
+stacking policy (trained without language) how, and Q' = M ⊙ Q picks each
+action. It prints every step (command, grasped colour, placed on, success)
+and writes under ``./lgm_out/``: ``replay.html``, an offline 3D replay;
+``observation.png`` and ``final.png``; and ``step_NN_{grasp,place}.png``, each
+step's masks, Q and Q'.
 """
 
 from __future__ import annotations
@@ -12,51 +17,95 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.world.oracle import Oracle
-from lgm_lite.world.scene import ActionResult, BlockWorld
+from lgm_lite.guide.agent import GuidedAgent, Step, load_policies, scene_colors_for
+from lgm_lite.guide.commands import goal_commands
+from lgm_lite.guide.maskers import load_mask_source
+from lgm_lite.guide.trials import TASK_BLOCKS, run_guided_trial, trial_goal
+from lgm_lite.world.colors import check_colors
+from lgm_lite.world.errors import WorldError
+from lgm_lite.world.scene import BlockWorld
 
 
-def _describe(step: int, action: ActionResult) -> str:
-    mark = "ok" if action.success else "FAILED"
-    what = action.color or "nothing"
-    return f"{step:2d}. {action.kind:5s} {what:7s} at pixel {action.pixel} angle {action.angle:+.2f} rad: {mark}"
+def _describe(index: int, step: Step) -> str:
+    s = step.summary()
+    where = f" on {s['placed_on']}" if step.primitive == "place" else ""
+    mark = "ok" if s["success"] else "FAILED"
+    return f"{index:2d}. [{step.command}] {step.primitive:5s} {s['color'] or 'nothing'}{where}: {mark}"
 
 
-def run_demo(seed: int = 7, order: list[str] | None = None, out_dir: Path = Path("lgm_out"), as_json: bool = False):
-    """Build a stack in ``order`` (default: the scene's colours) and write the replay and PNG."""
+def demo_scene(seed: int, order: list[str] | None, blocks: int = TASK_BLOCKS["stacks"]) -> tuple[BlockWorld, list[str]]:
+    """The demo's world and goal: the named order plus seeded other blocks, or a seeded order of 4."""
+    if order is None:
+        world = BlockWorld(seed=seed, num_blocks=blocks)
+        return world, trial_goal(world, "stacks", seed)
+    order = check_colors(order)
+    if len(order) < 2:
+        raise WorldError(f"--order {','.join(order)} names {len(order)} colour; expected at least 2, bottom to top")
+    colors = scene_colors_for(goal_commands("stacks", order), max(blocks, len(order)), seed)
+    return BlockWorld(seed=seed, colors=colors), order
+
+
+def run_demo(
+    seed: int = 7,
+    order: list[str] | None = None,
+    out_dir: Path = Path("lgm_out"),
+    as_json: bool = False,
+    model: str = "transformer",
+    masker: str | Path | None = None,
+    blocks: int = TASK_BLOCKS["stacks"],
+) -> dict:
+    """Build the stack ``order`` (bottom to top) from commands; write the replay and PNGs; return a summary."""
+    import torch
+
+    from lgm_lite.guide.plots import save_fusion_png
     from lgm_lite.viz import ReplayRecorder, save_observation_png
 
+    torch.set_num_threads(1)
     start = time.perf_counter()
-    world = BlockWorld(seed=seed, num_blocks=4 if order is None else len(order), colors=order)
-    order = order or world.colors
+    world, order = demo_scene(seed, order, blocks)
+    try:
+        agent = GuidedAgent(world, load_policies(tasks_needed=("stacks",)), load_mask_source(model, world, masker))
+    except BaseException:
+        world.close()
+        raise
     out_dir.mkdir(parents=True, exist_ok=True)
     png = save_observation_png(world.observe(), out_dir / "observation.png", colors=world.colors)
     print(f"scene seed {seed}: blocks {', '.join(world.colors)}; goal stack bottom to top: {', '.join(order)}")
+    print(f"masks: {model}; actions: SPOT-Q stacking policy; Q' = M * Q")
     recorder = ReplayRecorder(world)
     recorder.start()
-    steps: list[ActionResult] = []
+    steps: list[dict] = []
+    mask_pngs: list[str] = []
 
-    def report(action: ActionResult) -> None:
-        steps.append(action)
-        recorder.record_action(action)
-        print(_describe(len(steps), action), flush=True)
+    def report(step: Step) -> None:
+        recorder.record_action(step.result)
+        steps.append(step.summary())
+        print(_describe(len(steps), step), flush=True)
+        path = out_dir / f"step_{len(steps):02d}_{step.primitive}.png"
+        mask_pngs.append(str(save_fusion_png(step.observation.color, step.fusion, path, f"{step.command}: "
+                                             f"{step.primitive}")))  # fmt: skip
 
-    result = Oracle(world, on_action=report).build_stack(order)
+    result = run_guided_trial(agent, "stacks", seed, goal=order, on_step=report, reset=False)
     recorder.stop()
-    html = recorder.to_html(out_dir / "replay.html", title=f"lgm_lite demo, seed {seed}")
+    html = recorder.to_html(out_dir / "replay.html", title=f"lgm_lite guided demo, seed {seed}")
     final_png = save_observation_png(world.observe(), out_dir / "final.png", colors=world.colors)
     world.close()
-    verdict = "built" if result.success else "did not build"
-    print(f"the oracle {verdict} the stack {', '.join(order)} in {len(steps)} actions; final stack: {result.final}")
-    print(f"wrote {html}, {png} and {final_png}")
+    verdict = "built" if result.success else f"did not build ({result.failure})"
+    print(f"the guided policy {verdict} the stack {', '.join(order)} in {result.actions} actions; "
+          f"final stack: {', '.join(result.final)}")  # fmt: skip
+    print(f"wrote {html}, {png}, {final_png} and {len(mask_pngs)} mask PNGs in {out_dir}")
     summary = {
         "seed": seed,
         "goal": order,
+        "model": model,
         "success": result.success,
+        "failure": result.failure,
         "final_stack": result.final,
-        "actions": len(steps),
+        "actions": result.actions,
+        "steps": steps,
         "replay": str(html),
         "observation_png": str(png),
+        "mask_pngs": mask_pngs,
         "wall_seconds": round(time.perf_counter() - start, 2),
     }
     if as_json:

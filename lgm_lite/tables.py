@@ -110,23 +110,22 @@ def masker_table1(results_dir: Path = RESULTS_DIR) -> str:
         return "Table 1 not yet run (`python -m lgm_lite masker table1`)."
     rec = read_results(path)
     cells = rec["metrics"]["cells"]
-    lines = ["| model | train | test | block acc. | IES | paper block acc. | paper IES | bar | met |",
-             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| model | train | test | block acc. | IES | paper block acc. | paper IES | bar | met | TFMR > UNet |",
+             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     unet = {(c["train"], c["test"]): c["block_accuracy"] for c in cells if c["model"] == "unet"}
     for c in cells:
         paper_acc, paper_ies = PAPER_TABLE1[(c["model"], c["train"], c["test"])]
-        bar, met = "", ""
+        bar, met, beats = "", "", ""
         if c["model"] == "transformer":
             baseline = unet[(c["train"], c["test"])]
-            parts, ok = [f"> UNet ({baseline:.3f})"], c["block_accuracy"] > baseline
+            beats = "yes" if c["block_accuracy"] > baseline else ("tie" if c["block_accuracy"] == baseline else "no")
             if (c["train"], c["test"]) in TABLE1_BARS:
                 acc, ies = TABLE1_BARS[(c["train"], c["test"])]
-                parts.insert(0, f"acc >= {acc}, IES <= {ies}")
-                ok = ok and c["block_accuracy"] >= acc and c["ies"] <= ies
-            bar, met = "; ".join(parts), "yes" if ok else "no"
+                bar = f"acc >= {acc}, IES <= {ies}"
+                met = "yes" if c["block_accuracy"] >= acc and c["ies"] <= ies else "no"
         lines.append(
             f"| {MODEL_LABEL[c['model']]} | {c['train']} | {c['test']} | {c['block_accuracy']:.3f} | {c['ies']:.2f} | "
-            f"{paper_acc:.3f} | {paper_ies:.1f} | {bar} | {met} |"
+            f"{paper_acc:.3f} | {paper_ies:.1f} | {bar} | {met} | {beats} |"
         )
     runs = rec["metrics"]["runs"]
     longest = max(runs, key=lambda r: r["seconds"])

@@ -54,7 +54,7 @@ def test_block_selection_keeps_the_whole_block_under_the_argmax_patch():
     chosen = select_block(mask, seg, allowed)
     assert chosen == seg[50, 70]  # blue collects the most mask over its pixels
     m = language_mask(mask, color, depth, "grasp", "stack")
-    assert m.sum() == 625 and m[40:65, 65:90].all()
+    assert m.sum() == 9 * 9 and m[48:57, 73:82].all()  # the blue block's middle: 8 px in from each edge
 
 
 def test_a_sliver_under_the_patch_does_not_beat_the_block_on_top():
@@ -76,12 +76,14 @@ def test_argmax_on_empty_table_falls_back_to_the_best_block():
     assert m[160, 160] and not m[50, 50]
 
 
-def test_stack_places_keep_clear_of_the_target_edge():
+def test_grasps_and_stack_places_keep_clear_of_the_block_edge():
     color, depth = scene((100, 100, 25, RED, 0.05))
     mask = np.zeros((224, 224))
     mask[96:128, 96:128] = 0.9
     m = language_mask(mask, color, depth, "place", "stack")
-    assert m.any() and m.sum() == 13 * 13 and np.array_equal(m, erode(depth > 0.02, 6))
+    assert m.any() and m.sum() == 9 * 9 and np.array_equal(m, erode(depth > 0.02, 8))
+    small_color, small_depth = scene((100, 100, 12, RED, 0.05))  # too small to erode: the whole block
+    assert language_mask(mask, small_color, small_depth, "place", "stack").sum() == 144
 
 
 def test_row_places_threshold_the_mask_beside_blocks():

@@ -9,10 +9,12 @@ into a binary mask M in one of two ways:
   pixels on a block) and keep the *single block* with the highest mask value,
   then fill M over that block's pixels. Blocks are segmented from the
   observation alone (:func:`segment_blocks`), never from the simulator's ids.
-  For a stack place, lgm_lite keeps only the inner part of the chosen block's
-  top face (:data:`STACK_PLACE_MARGIN` from its edge): a block set down at the
-  edge of the one below falls off, and SPOT-Q's place Q, which peaks at the
-  middle of a stack's whole silhouette, would otherwise often pick such an edge.
+  lgm_lite then keeps only the inner part of the chosen block's top face
+  (:data:`BLOCK_MARGIN` from its edge). The gripper holds a block where it
+  took it, so a grasp near an edge carries the block off-centre and the place
+  sets it down off its target by as much; and a block set down near the edge
+  of the one below falls off. SPOT-Q's own argmax lands about 1.2 cm from a
+  block's centre, which a stack of four does not survive for long.
 * **thresholding** (places when making rows): M = (mask > threshold) ∩ the
   common-sense mask (any empty location). lgm_lite reads "empty location" as a
   spot where a whole block fits beside its neighbours: the set-down block's
@@ -20,8 +22,8 @@ into a binary mask M in one of two ways:
   SPOT-Q's row policy was trained to place in (``ROW_GAP_BAND`` in
   :mod:`lgm_lite.spotq.policy`). A pixel that is merely off a block may lie a
   millimetre from a neighbour, and a block set down there lands on it. When no
-  pixel there passes the threshold, M is that band around the block the place
-  mask points at (:func:`row_place_mask`).
+  pixel there passes the threshold, M is the part of that band nearest to the
+  block the place mask points at (:func:`row_place_mask`).
 
 M is then applied to every rotation of the chosen primitive's Q map and the
 action is the argmax of Q'. Q-values can be negative, and a 0 outside M would
@@ -52,8 +54,8 @@ SEGMENT_COLOR_TOLERANCE = 24
 """Neighbouring block pixels belong to one block when no RGB channel differs by more than this (of 255) ..."""
 SEGMENT_HEIGHT_TOLERANCE = 0.01
 """... and their heights differ by less than this (m): a top face is flat and of one colour."""
-STACK_PLACE_MARGIN = 6
-"""Stack places: pixels (1.2 cm) kept clear of the edge of the target block's top face (see the module notes)."""
+BLOCK_MARGIN = 8
+"""Grasps and stack places: pixels (1.6 cm) kept clear of the edge of the chosen block's top face (module notes)."""
 EDGE_MARGIN = 0.03
 """Row places: a set-down block's centre stays this far (m) inside the image, so all of it stays in view."""
 PRIMITIVES = ("grasp", "place")
@@ -212,8 +214,11 @@ def row_place_mask(
     """Binary M for a row place: the thresholded mask where a block fits beside a neighbour.
 
     When no pixel there passes the threshold (the masker is unsure where beside
-    its block to go), M is the band around the block the place mask points at,
-    chosen as for grasps; failing that, the plain threshold over ``allowed``.
+    its block to go), M is the part of that band whose nearest block is the one
+    the place mask points at (chosen as for grasps): "next to *b*" in the
+    template data means that *b* is the nearest block to where the block was
+    set down (§4.1; :mod:`lgm_lite.commands.recording`). Failing that, M is the
+    plain threshold over ``allowed``.
     """
     band = row_place_band(depth) & allowed
     fitted = (np.asarray(mask) > ROW_PLACE_THRESHOLD) & band
@@ -221,9 +226,11 @@ def row_place_mask(
         return fitted
     if segments is None:
         segments = segment_blocks(color, depth)
-    label = select_block(mask, segments, np.asarray(depth) > BLOCK_PRESENT_HEIGHT)
+    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
+    label = select_block(mask, segments, present)
     if label is not None:
-        beside = band & (block_distance(segments == label) <= ROW_GAP_BAND[1])
+        to_b = block_distance(segments == label)
+        beside = band & (to_b <= ROW_GAP_BAND[1]) & (to_b <= block_distance(present & (segments != label)))
         if beside.any():
             return beside
     return threshold_mask(mask, allowed)
@@ -256,11 +263,8 @@ def language_mask(
     if segments is None:
         segments = segment_blocks(color, depth)
     chosen = block_mask(mask, segments, allowed)
-    if primitive == "place":
-        inner = erode(chosen, STACK_PLACE_MARGIN)
-        if to_action_grid(inner).any():
-            return inner
-    return chosen
+    inner = erode(chosen, BLOCK_MARGIN)
+    return inner if inner.any() else chosen
 
 
 # -- the action grid and Q' ---------------------------------------------------------------------------

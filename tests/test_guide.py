@@ -298,7 +298,7 @@ def test_widget_callbacks_step_run_and_reset(stack_agent):
     panel.text.value = ""
     first = panel.step()
     assert first is not None and first.primitive == "grasp" and first.result.color == "brown"
-    assert len(panel.masks_out.outputs) == 1  # the step's masks, drawn in the Output widget
+    assert panel.figure is not None and "grasp" in panel.figure.get_suptitle()  # the step's masks
     panel.show_masks = False
     steps = panel.run()
     assert steps[-1].primitive == "place" and steps[-1].placed_on == "red"

@@ -44,6 +44,8 @@ class GuidePanel:
         self.on_step = on_step
         self.history: list[Step] = []
         self.message = ""
+        self.figure = None
+        """The last step's mask figure (mask, common-sense mask, M, Q, Q'), also drawn in :attr:`masks_out`."""
         self.verb = w.ToggleButtons(options=list(VERBS), value="stack" if task == "stacks" else "move",
                                     description="verb")  # fmt: skip
         self.first = w.Dropdown(description="move")
@@ -134,9 +136,9 @@ class GuidePanel:
 
         self.masks_out.clear_output(wait=True)
         with self.masks_out:
-            fig = fusion_figure(step.observation.color, step.fusion, title=f"{step.command}: {step.primitive}")
+            self.figure = fusion_figure(step.observation.color, step.fusion, title=f"{step.command}: {step.primitive}")
             pyplot().show()
-            pyplot().close(fig)
+            pyplot().close(self.figure)
 
     def widget(self):
         """The panel as one ipywidgets box (with the meshcat view when there is a mirror)."""

@@ -203,13 +203,13 @@ def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> 
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
     cells, rec = _bisk_cells(results_dir, feasible)
     ours = {_cell_key(c): c for c in cells}
-    lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | paper block acc. "
-             "| paper IES |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | paper block acc. "
+             "| paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for key, (acc, ies) in paper.items():
         model, embed, recon, inp, k = key
         c = ours.get(key)
-        got = (f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f} | {c['steps']}" if c
-               else "not yet run | | ")  # fmt: skip
+        got = (f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f} | {c['steps']} | {c['seconds'] / 60:.1f}"
+               if c else "not yet run | | | ")  # fmt: skip
         lines.append(f"| {MODEL_LABEL[model]} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | {k} | "
                      f"{got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
     if rec is not None:

@@ -162,7 +162,8 @@ def masker_table3(results_dir: Path = RESULTS_DIR) -> str:
     for task in ("stacks", "rows"):
         if (task, "random") in cells and (task, "unseen") in cells:
             gap = cells[(task, "random")]["block_accuracy"] - cells[(task, "unseen")]["block_accuracy"]
-            notes.append(f"* {task}: unseen is {100 * gap:.1f} points below random (bar: at most 5): "
+            side = f"{100 * gap:.1f} points below" if gap >= 0 else f"{-100 * gap:.1f} points above"
+            notes.append(f"* {task}: unseen is {side} random (bar: at most 5 below): "
                          f"{'met' if gap <= 0.05 else 'not met'}.")  # fmt: skip
     runs = rec["metrics"]["runs"]
     notes.append(f"* {len(runs)} TFMR runs of {runs[0]['steps']} steps, {rec['metrics']['jobs']} at a time; "

@@ -47,6 +47,15 @@ def _emit_json(payload: dict) -> None:
     sys.stdout.write(json.dumps(payload, sort_keys=False) + "\n")
 
 
+def _emit_metrics(metrics: dict, as_json: bool, width: int = 22) -> None:
+    """A run's figures: one JSON line with ``--json``, else one aligned ``key value`` line each."""
+    if as_json:
+        _emit_json(metrics)
+        return
+    for key, value in metrics.items():
+        print(f"{key:{width}s} {value}")
+
+
 def cmd_world_bench(args: argparse.Namespace) -> int:
     from lgm_lite.provenance import results_record, write_results
     from lgm_lite.world.bench import run_bench
@@ -57,11 +66,7 @@ def cmd_world_bench(args: argparse.Namespace) -> int:
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, wall))
         print(f"wrote {args.results}", file=sys.stderr)
-    if args.json:
-        _emit_json(metrics)
-    else:
-        for key, value in metrics.items():
-            print(f"{key:28s} {value}")
+    _emit_metrics(metrics, args.json, width=28)
     return 0
 
 
@@ -154,11 +159,7 @@ def cmd_spotq_eval(args: argparse.Namespace) -> int:
     metrics = evaluate(SpotQPolicy(net, args.task), args.trials, args.seed, args.blocks, progress=not args.no_progress)
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
-    if args.json:
-        _emit_json(metrics)
-    else:
-        for key, value in metrics.items():
-            print(f"{key:22s} {value}")
+    _emit_metrics(metrics, args.json)
     return 0
 
 

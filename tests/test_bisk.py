@@ -80,16 +80,22 @@ def unstable_config(name: str = "cfg.b") -> dict:
     return record(name, [s0, s1, s2], notes)
 
 
-@pytest.fixture
-def bisk_folder(tmp_path, monkeypatch):
+def make_bisk_folder(tmp_path: Path, monkeypatch, dev: dict) -> Path:
+    """Three tiny split files (train: a stable and an unstable configuration, ``dev``, a stable test), and a
+    fresh cache with ``LGM_BISK_DIR`` unset."""
     folder = tmp_path / "bisk"
     folder.mkdir()
     write_gz(folder / "trainset_v2.json.gz", [three_block_config(), unstable_config()])
-    write_gz(folder / "devset_v2.json.gz", [unstable_config("cfg.dev")])
+    write_gz(folder / "devset_v2.json.gz", [dev])
     write_gz(folder / "testset_v2.json.gz", [three_block_config("cfg.test")])
     monkeypatch.setenv("LGM_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("LGM_BISK_DIR", raising=False)
     return folder
+
+
+@pytest.fixture
+def bisk_folder(tmp_path, monkeypatch):
+    return make_bisk_folder(tmp_path, monkeypatch, unstable_config("cfg.dev"))
 
 
 @pytest.fixture(scope="module")

@@ -8,19 +8,12 @@ import pytest
 
 from lgm_lite.cli import main
 from lgm_lite.masker.bisk_training import BiskRun, grid_runs, merge_cells
-from tests.test_bisk import three_block_config, unstable_config, write_gz
+from tests.test_bisk import make_bisk_folder, three_block_config
 
 
 @pytest.fixture
 def bisk_folder(tmp_path, monkeypatch):
-    folder = tmp_path / "bisk"
-    folder.mkdir()
-    write_gz(folder / "trainset_v2.json.gz", [three_block_config(), unstable_config()])
-    write_gz(folder / "devset_v2.json.gz", [three_block_config("cfg.dev")])
-    write_gz(folder / "testset_v2.json.gz", [three_block_config("cfg.test")])
-    monkeypatch.setenv("LGM_CACHE", str(tmp_path / "cache"))
-    monkeypatch.delenv("LGM_BISK_DIR", raising=False)
-    return folder
+    return make_bisk_folder(tmp_path, monkeypatch, three_block_config("cfg.dev"))  # a dev split with moves
 
 
 def last_json(capsys) -> dict:

@@ -17,7 +17,7 @@ import argparse
 import sys
 import time
 
-from lgm_lite.cli import _emit_json, _nonnegative_int, _positive_int
+from lgm_lite.cli import _emit_json, _emit_metrics, _nonnegative_int, _positive_int
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
 
 MAX_ACTIONS_PER_COMMAND = 6
@@ -83,11 +83,7 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
         print(f"wrote {args.results}", file=sys.stderr)
     shown = {k: metrics[k] for k in ("model", "task", "trials", "task_success", "color_success", "mean_actions",
                                      "failure_causes", "seconds_per_action")}  # fmt: skip
-    if args.json:
-        _emit_json(shown)
-    else:
-        for key, value in shown.items():
-            print(f"{key:20s} {value}")
+    _emit_metrics(shown, args.json, width=20)
     return 0
 
 

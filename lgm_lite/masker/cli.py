@@ -58,14 +58,15 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
     import numpy as np
 
     from lgm_lite.commands.dataset import load_split
-    from lgm_lite.masker.experiments import dataset_folders
+    from lgm_lite.masker.experiments import dataset_folders, dataset_task
     from lgm_lite.masker.model import load_masker
     from lgm_lite.masker.train import evaluate_masker
 
     masker, card = load_masker(checkpoint)
     tasks = [task] if task else list(card.get("tasks") or ["rows", "stacks"])
-    if data is not None and task is None and (Path(data) / "build.json").is_file():
-        tasks = [json.loads((Path(data) / "build.json").read_text())["metrics"]["task"]]
+    single = dataset_task(data) if data is not None and task is None else None
+    if single is not None:
+        tasks = [single]
     folders = dataset_folders(data, tasks)
     per_task = {t: evaluate_masker(masker, load_split(f, split, augment=False)) for t, f in folders.items()}
     if len(per_task) == 1:

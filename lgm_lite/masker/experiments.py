@@ -44,6 +44,14 @@ def tasks_of(train_on: str) -> list[str]:
     return list(TASKS) if train_on == "both" else [train_on]
 
 
+def dataset_task(folder: str | Path) -> str | None:
+    """The task of a `commands build` folder (from its manifest), or None when ``folder`` is not one."""
+    from lgm_lite.commands.build import MANIFEST
+
+    manifest = Path(folder) / MANIFEST
+    return json.loads(manifest.read_text())["metrics"]["task"] if manifest.is_file() else None
+
+
 def dataset_folders(data: str | Path | None, tasks: list[str], progress: bool = True) -> dict[str, Path]:
     """The dataset folder of each task.
 
@@ -57,8 +65,8 @@ def dataset_folders(data: str | Path | None, tasks: list[str], progress: bool = 
     if data is None:
         return {t: ensure_dataset(t, progress=progress) for t in tasks}
     root = Path(data)
-    if (root / MANIFEST).is_file():
-        task = json.loads((root / MANIFEST).read_text())["metrics"]["task"]
+    task = dataset_task(root)
+    if task is not None:
         if tasks != [task]:
             raise DatasetError(f"{root} is a {task} dataset; expected a folder holding {' and '.join(tasks)}")
         return {task: root}

@@ -9,6 +9,7 @@ import pytest
 
 from lgm_lite.guide.commands import GuideError, check_in_scene, goal_commands, parse_guide_command
 from lgm_lite.guide.fusion import (
+    ROW_PLACE_MARGIN,
     argmax_patch,
     erode,
     fuse,
@@ -99,6 +100,18 @@ def test_row_places_threshold_the_mask_beside_blocks():
     edge_mask[95:130, 0:10] = 0.9
     edge = language_mask(edge_mask, edge_color, edge_depth, "place", "row")
     assert edge.any() and not edge[:, :15].any()  # a block set down there would hang out of view
+
+
+def test_a_row_place_goes_to_the_inner_part_of_the_thresholded_mask():
+    color, depth = scene((100, 100, 25, RED, 0.05))
+    mask = np.zeros((224, 224))
+    mask[100:125, 135:170] = 0.8  # a footprint-sized prediction beside the block
+    m = language_mask(mask, color, depth, "place", "row")
+    rows, cols = np.nonzero(m)
+    assert m.any() and rows.min() >= 100 + ROW_PLACE_MARGIN and rows.max() < 125 - ROW_PLACE_MARGIN
+    thin = np.zeros((224, 224))
+    thin[110:114, 135:170] = 0.8  # too thin to erode: the whole thresholded region is kept
+    assert language_mask(thin, color, depth, "place", "row")[110:114].any()
 
 
 def test_an_unsure_row_place_mask_goes_beside_the_block_it_points_at():

@@ -21,7 +21,12 @@ into a binary mask M in one of two ways:
   centre at least 3.5 cm and at most 5 cm from the nearest block pixel, the band
   SPOT-Q's row policy was trained to place in (``ROW_GAP_BAND`` in
   :mod:`lgm_lite.spotq.policy`). A pixel that is merely off a block may lie a
-  millimetre from a neighbour, and a block set down there lands on it. When no
+  millimetre from a neighbour, and a block set down there lands on it. As for
+  grasps, only the inner part of the thresholded mask is kept
+  (:data:`ROW_PLACE_MARGIN` from its edge) when any of it lies in the band: a
+  predicted place mask is a block's footprint, and its centre is where the
+  block's centre should go; a place near the footprint's edge can leave the
+  row's line by more than the 2 cm a row allows. When no
   pixel there passes the threshold, M is the part of that band nearest to the
   block the place mask points at (:func:`row_place_mask`).
 
@@ -58,6 +63,8 @@ BLOCK_MARGIN = 8
 """Grasps and stack places: pixels (1.6 cm) kept clear of the edge of the chosen block's top face (module notes)."""
 EDGE_MARGIN = 0.03
 """Row places: a set-down block's centre stays this far (m) inside the image, so all of it stays in view."""
+ROW_PLACE_MARGIN = 8
+"""Row places: pixels kept clear of the thresholded place mask's edge (its inner part, where the centre goes)."""
 PRIMITIVES = ("grasp", "place")
 
 
@@ -211,7 +218,8 @@ def row_place_band(depth: np.ndarray, band: tuple[float, float] = ROW_GAP_BAND) 
 def row_place_mask(
     mask: np.ndarray, color: np.ndarray, depth: np.ndarray, allowed: np.ndarray, segments: np.ndarray | None = None
 ) -> np.ndarray:
-    """Binary M for a row place: the thresholded mask where a block fits beside a neighbour.
+    """Binary M for a row place: the thresholded mask (its inner part if that is in the band) where a block
+    fits beside a neighbour.
 
     When no pixel there passes the threshold (the masker is unsure where beside
     its block to go), M is the part of that band whose nearest block is the one
@@ -221,9 +229,11 @@ def row_place_mask(
     plain threshold over ``allowed``.
     """
     band = row_place_band(depth) & allowed
-    fitted = (np.asarray(mask) > ROW_PLACE_THRESHOLD) & band
-    if fitted.any():
-        return fitted
+    above = np.asarray(mask) > ROW_PLACE_THRESHOLD
+    for region in (erode(above, ROW_PLACE_MARGIN), above):
+        fitted = region & band
+        if fitted.any():
+            return fitted
     if segments is None:
         segments = segment_blocks(color, depth)
     present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT

@@ -19,9 +19,19 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DATA_DIR = Path(os.environ.get("LGM_DATA_DIR") or REPO_ROOT / "data")
+"""Shipped checkpoints and results; ``LGM_DATA_DIR`` points a run elsewhere (``reproduce`` does)."""
 RESULTS_DIR = DATA_DIR / "results"
 CHECKPOINTS_DIR = DATA_DIR / "checkpoints"
+
+
+def display_path(path: str | os.PathLike) -> str:
+    """``path`` relative to the repository when it lies inside it (so metadata does not name the machine)."""
+    try:
+        return str(Path(path).resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(path)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

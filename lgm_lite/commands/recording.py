@@ -395,14 +395,6 @@ def resolve_source(task: str, source: str | None) -> str:
     return source
 
 
-def _display_path(path: Path) -> str:
-    """``path`` relative to the repository when it lies inside it (so metadata does not name the machine)."""
-    try:
-        return str(path.resolve().relative_to(provenance.DATA_DIR.parent))
-    except ValueError:
-        return str(path)
-
-
 def load_spotq(task: str):
     """The shipped SPOT-Q policy for ``task`` and a description of it for the dataset's metadata."""
     from lgm_lite.spotq.checkpoint import load_checkpoint
@@ -412,7 +404,7 @@ def load_spotq(task: str):
     net, card = load_checkpoint(path, task=SPOTQ_TASK[task])
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     info = {
-        "checkpoint": _display_path(path),
+        "checkpoint": provenance.display_path(path),
         "sha256": digest,
         "trained_by": card.get("command"),
         "checkpoint_seed": card.get("seed"),

@@ -25,25 +25,21 @@ from lgm_lite.world import tasks
 from lgm_lite.world.camera import Observation
 from lgm_lite.world.scene import ActionResult, BlockWorld
 
-DEFAULT_SPOTQ = {
-    "stacks": Path("data/checkpoints/spotq_stack.safetensors"),
-    "rows": Path("data/checkpoints/spotq_row.safetensors"),
-}
-"""The shipped SPOT-Q policies (relative to the repository root), one per task."""
+DEFAULT_SPOTQ = {"stacks": "spotq_stack.safetensors", "rows": "spotq_row.safetensors"}
+"""The shipped SPOT-Q policies (files in ``provenance.CHECKPOINTS_DIR``), one per task."""
 NEXT_TO = 0.09
 """A placed block is reported "next to" the nearest other block when their centres are this close (m)."""
 
 
 def load_policies(paths: dict[str, str | Path] | None = None, tasks_needed: tuple[str, ...] = ("stacks", "rows")):
     """SPOT-Q policies per dataset task (``"stacks"``, ``"rows"``); a missing file raises ``CheckpointError``."""
-    from lgm_lite.provenance import DATA_DIR
+    from lgm_lite.provenance import CHECKPOINTS_DIR
     from lgm_lite.spotq.checkpoint import load_checkpoint
     from lgm_lite.spotq.policy import SpotQPolicy
 
-    root = DATA_DIR.parent
     policies = {}
     for task in tasks_needed:
-        path = Path((paths or {}).get(task) or root / DEFAULT_SPOTQ[task])
+        path = Path((paths or {}).get(task) or CHECKPOINTS_DIR / DEFAULT_SPOTQ[task])
         net, _ = load_checkpoint(path, SPOTQ_TASK[task])
         policies[task] = SpotQPolicy(net, SPOTQ_TASK[task])
     return policies

@@ -91,11 +91,12 @@ def _checkpoints(args: argparse.Namespace) -> dict:
     """The checkpoints a run used, as given or the shipped defaults."""
     from lgm_lite.guide.agent import DEFAULT_SPOTQ
     from lgm_lite.guide.maskers import DEFAULT_MASKERS
+    from lgm_lite.provenance import CHECKPOINTS_DIR, display_path
 
-    used = {"spotq": str(args.spotq_stack or DEFAULT_SPOTQ["stacks"]) if args.task == "stacks"
-            else str(args.spotq_row or DEFAULT_SPOTQ["rows"])}  # fmt: skip
+    spotq = args.spotq_stack if args.task == "stacks" else args.spotq_row
+    used = {"spotq": display_path(spotq or CHECKPOINTS_DIR / DEFAULT_SPOTQ[args.task])}
     if args.model in DEFAULT_MASKERS:
-        used["masker"] = str(args.masker or DEFAULT_MASKERS[args.model])
+        used["masker"] = display_path(args.masker or CHECKPOINTS_DIR / DEFAULT_MASKERS[args.model])
     return used
 
 

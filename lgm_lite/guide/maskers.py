@@ -31,11 +31,8 @@ from lgm_lite.world.camera import Observation
 from lgm_lite.world.oracle import ROW_SPACING
 from lgm_lite.world.scene import BlockWorld
 
-DEFAULT_MASKERS = {
-    "transformer": Path("data/checkpoints/masker_transformer.safetensors"),
-    "unet": Path("data/checkpoints/masker_unet.safetensors"),
-}
-"""The shipped both-task maskers (relative to the repository root)."""
+DEFAULT_MASKERS = {"transformer": "masker_transformer.safetensors", "unet": "masker_unet.safetensors"}
+"""The shipped both-task maskers (files in ``provenance.CHECKPOINTS_DIR``)."""
 
 
 @dataclass
@@ -129,9 +126,9 @@ def load_mask_source(model: str, world: BlockWorld, path: str | Path | None = No
     if model not in DEFAULT_MASKERS:
         raise ValueError(f"unknown model {model!r}; expected one of {', '.join(GUIDE_MODELS)}")
     from lgm_lite.masker.model import MaskerError, load_masker
-    from lgm_lite.provenance import DATA_DIR
+    from lgm_lite.provenance import CHECKPOINTS_DIR
 
-    checkpoint = Path(path) if path is not None else DATA_DIR.parent / DEFAULT_MASKERS[model]
+    checkpoint = Path(path) if path is not None else CHECKPOINTS_DIR / DEFAULT_MASKERS[model]
     masker, card = load_masker(checkpoint)
     if card.get("model") != model:
         raise MaskerError(f"{checkpoint} holds a {card.get('model')!r} masker; expected a {model!r} one")
@@ -144,9 +141,9 @@ def masker_checkpoint(model: str = "transformer", steps: int = 30, progress: boo
     Returns ``(path, shipped)``. The stand-in is trained for ``steps`` steps on small
     cached oracle datasets of both tasks: enough to run everything, not to do well.
     """
-    from lgm_lite.provenance import DATA_DIR
+    from lgm_lite.provenance import CHECKPOINTS_DIR
 
-    shipped = DATA_DIR.parent / DEFAULT_MASKERS[model]
+    shipped = CHECKPOINTS_DIR / DEFAULT_MASKERS[model]
     if shipped.is_file() and shipped.with_suffix(".json").is_file():
         return shipped, True
     from lgm_lite.commands.build import cache_dir, ensure_dataset

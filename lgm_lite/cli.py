@@ -94,6 +94,27 @@ def cmd_tables(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from lgm_lite.reproduce import ReproduceError, plan, run_plan, select
+
+    level = "full" if args.full else "quick"
+    out = Path(args.out or f"runs/reproduce_{level}")
+    try:
+        steps = select(plan(level, out), args.only)
+    except ReproduceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.dry_run:
+        for step in steps:
+            print(f"{step.minutes:7.1f} min  {step.command}")
+        print(f"{sum(s.minutes for s in steps):7.1f} min in all ({len(steps)} steps, {level} level), into {out}")
+        return 0
+    summary = run_plan(steps, out)
+    table = {s["name"]: s["wall_seconds"] for s in summary["steps"]}
+    _emit_metrics({"ok": summary["ok"], "wall_seconds": summary["wall_seconds"], "steps": table}, args.json)
+    return 0 if summary["ok"] else 1
+
+
 def _block_counts(text: str) -> list[int]:
     try:
         counts = [int(v) for v in text.split(",") if v.strip()]
@@ -236,6 +257,17 @@ def build_parser() -> argparse.ArgumentParser:
     tables = stages.add_parser("tables", help="print every measured table from data/results")
     tables.add_argument("--update-readme", action="store_true", help="rewrite the README's tables from the results")
     tables.set_defaults(func=cmd_tables)
+
+    reproduce = stages.add_parser("reproduce", help="every stage in order, from nothing, into one folder")
+    reproduce.add_argument("--full", action="store_true", help="the shipped sizes (hours); default: quick sizes")
+    reproduce.add_argument("--out", default=None,
+                           help="folder for checkpoints/, results/ and runs/ (default: runs/reproduce_LEVEL; "
+                                "`--out data` regenerates the shipped files)")  # fmt: skip
+    reproduce.add_argument("--only", nargs="+", default=None, metavar="STAGE",
+                           help="run only these stages (they read earlier stages' files from --out)")
+    reproduce.add_argument("--dry-run", action="store_true", help="print the plan and its expected time, run nothing")
+    reproduce.add_argument("--json", action="store_true")
+    reproduce.set_defaults(func=cmd_reproduce)
     return parser
 
 

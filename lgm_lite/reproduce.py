@@ -1,0 +1,174 @@
+"""``python -m lgm_lite reproduce``: every stage, in order, from nothing (DESIGN.md, "Run levels").
+
+The plan is the list of stage commands that made the shipped files, each a
+plain ``python -m lgm_lite STAGE VERB ...`` call, so that any step can be run
+(or re-run) by hand. :func:`run_plan` runs them one after another in
+subprocesses with ``LGM_DATA_DIR`` pointing at the output folder: each stage
+writes its checkpoints and results files there (``OUT/checkpoints``,
+``OUT/results``), and later stages read them from there, never from the
+shipped ``data/``. ``--out data`` regenerates the shipped files in place.
+
+Two levels:
+
+* **quick**: every stage at a tiny size (a few actions, pairs, steps and
+  trials). It checks that the whole pipeline runs end to end, in minutes;
+  its figures mean nothing.
+* **full**: the sizes of the shipped results. Hours: the SPOT-Q trainings take
+  about an hour, Tables 1-3 about two and a half, and the Bisk grids (40 cells
+  of up to 25 minutes, two at a time) most of a night.
+
+A step's ``minutes`` is its expected wall time on a 2-core CPU, from the
+measured runs (the README's tables give the actual times).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+LEVELS = ("quick", "full")
+STAGES = ("world", "spotq", "commands", "masker", "guide", "bisk", "tables")
+"""The stages in pipeline order (DESIGN.md, "The pipeline")."""
+
+
+@dataclass(frozen=True)
+class Step:
+    """One stage command of the plan."""
+
+    stage: str
+    name: str
+    argv: tuple[str, ...]
+    """The arguments after ``python -m lgm_lite``."""
+    minutes: float
+    """Expected wall time at this level on a 2-core CPU."""
+
+    @property
+    def command(self) -> str:
+        return "python -m lgm_lite " + shlex.join(self.argv)
+
+
+class ReproduceError(ValueError):
+    """An unknown level or stage; the message names it and what was expected."""
+
+
+def _sizes(level: str) -> dict:
+    if level not in LEVELS:
+        raise ReproduceError(f"unknown level {level!r}; expected one of {', '.join(LEVELS)}")
+    if level == "full":
+        return {"stack_actions": 5000, "row_actions": 10000, "spotq_trials": 100, "pairs": None,
+                "table1_steps": 1500, "table3_steps": 500, "folds": 4, "guide_trials": 100,
+                "bisk_configs": None, "bisk_steps": 2000, "bisk_minutes": 25.0, "world_trials": 100}  # fmt: skip
+    return {"stack_actions": 30, "row_actions": 30, "spotq_trials": 2, "pairs": 16, "table1_steps": 3,
+            "table3_steps": 2, "folds": 1, "guide_trials": 1, "bisk_configs": 2, "bisk_steps": 2,
+            "bisk_minutes": 1.0, "world_trials": 2}  # fmt: skip
+
+
+def plan(level: str, out: str | Path) -> list[Step]:
+    """Every step of a reproduction at ``level``, writing under ``out`` (runs and datasets in ``out/runs``)."""
+    s = _sizes(level)
+    full = level == "full"
+    root = Path(out)
+    runs, checkpoints, results = root / "runs", root / "checkpoints", root / "results"
+    data = runs / "commands"
+    steps = [Step("world", "world_bench", ("world", "bench", "--trials", str(s["world_trials"]), "--seed", "0",
+                                           "--json", "--no-progress", "--results", str(results / "world_bench.json")),
+                  1.0 if full else 0.2)]  # fmt: skip
+    spotq = {
+        "stack": (s["stack_actions"], (), 15.0),
+        "row": (s["row_actions"], ("--lr", "1e-3", "--replay-batch", "4"), 45.0),
+    }
+    for task, (actions, options, minutes) in spotq.items():
+        steps.append(Step("spotq", f"spotq_{task}_train",
+                          ("spotq", "train", "--task", task, "--actions", str(actions), "--seed", "0", *options,
+                           "--out", str(runs / f"spotq_{task}"), "--export", str(checkpoints / f"spotq_{task}"),
+                           "--json", "--no-progress"), minutes if full else 0.5))  # fmt: skip
+        for blocks in (4, 8) if task == "stack" else (4,):
+            suffix = "" if blocks == 4 else f"_{blocks}blocks"
+            steps.append(Step("spotq", f"spotq_{task}_eval{suffix}",
+                              ("spotq", "eval", "--task", task, "--checkpoint",
+                               str(checkpoints / f"spotq_{task}.safetensors"), "--trials", str(s["spotq_trials"]),
+                               "--seed", "0", "--blocks", str(blocks), "--json", "--no-progress",
+                               "--results", str(results / f"spotq_{task}_eval{suffix}.json")),
+                              8.0 if full else 0.2))  # fmt: skip
+    for task in ("rows", "stacks"):
+        pairs = () if s["pairs"] is None else ("--pairs", str(s["pairs"]))
+        steps.append(Step("commands", f"commands_{task}",
+                          ("commands", "build", "--task", task, "--out", str(data / task), "--seed", "0",
+                           "--source", "spotq", *pairs, "--force", "--json", "--no-progress"),
+                          (4.0 if task == "rows" else 8.0) if full else 0.3))  # fmt: skip
+    folds = ("--folds", str(s["folds"]))
+    tables = (("table1", "table1_steps", 31.0, ("--ship",)), ("table3", "table3_steps", 40.0, folds))
+    for verb, steps_key, minutes, extra in tables:
+        steps.append(Step("masker", f"masker_{verb}",
+                          ("masker", verb, "--data", str(data), "--steps", str(s[steps_key]), "--jobs", "2",
+                           "--out", str(runs / f"masker_{verb}"), *extra, "--results",
+                           str(results / f"masker_{verb}.json"), "--json", "--no-progress"),
+                          minutes if full else 0.5))  # fmt: skip
+    for task in ("stacks", "rows"):
+        for model in ("transformer", "unet", "rl-only"):
+            steps.append(Step("guide", f"table2_{task}_{model}",
+                              ("guide", "--task", task, "--model", model, "--trials", str(s["guide_trials"]),
+                               "--seed", "0", "--json", "--no-progress",
+                               "--results", str(results / f"table2_{task}_{model}.json")),
+                              10.0 if full else 0.2))  # fmt: skip
+    configs = () if s["bisk_configs"] is None else ("--configs", str(s["bisk_configs"]))
+    steps.append(Step("bisk", "bisk_table6", ("bisk", "stats", *configs, "--json", "--no-progress",
+                                              "--results", str(results / "bisk_table6.json")),
+                      13.0 if full else 0.3))  # fmt: skip
+    for feasible in (False, True):
+        table = 8 if feasible else 7
+        only = () if full else ("--only", f"bisk_{'feasible' if feasible else 'full'}_unet_static_state_k1_norecon")
+        steps.append(Step("bisk", f"bisk_table{table}",
+                          ("bisk", "grid", *(("--feasible",) if feasible else ()), *only, *configs,
+                           "--steps", str(s["bisk_steps"]), "--minutes", str(s["bisk_minutes"]), "--jobs", "2",
+                           "--out", str(runs / f"bisk_table{table}"), "--ship",
+                           "--results", str(results / f"bisk_table{table}.json"), "--json", "--no-progress"),
+                          250.0 if full else 0.5))  # fmt: skip
+    steps.append(Step("tables", "tables", ("tables",), 0.1))
+    return steps
+
+
+def select(steps: Sequence[Step], stages: Sequence[str] | None) -> list[Step]:
+    """The steps of the named stages (all of them for None), in plan order."""
+    if not stages:
+        return list(steps)
+    unknown = [s for s in stages if s not in STAGES]
+    if unknown:
+        raise ReproduceError(f"unknown stage {unknown[0]!r}; expected some of {', '.join(STAGES)}")
+    return [step for step in steps if step.stage in stages]
+
+
+def run_plan(steps: Sequence[Step], out: str | Path, log: Callable[[str], None] | None = None) -> dict:
+    """Run ``steps`` in order with ``LGM_DATA_DIR=out``; stop at the first that fails.
+
+    Returns ``{"steps": [...], "ok": bool, "wall_seconds": T}``, each step with its
+    command, exit code and wall time, and writes it to ``out/reproduce.json``.
+    """
+    from lgm_lite.provenance import atomic_write_text, git_commit
+
+    log = log or (lambda text: print(text, file=sys.stderr))
+    out = Path(out)
+    env = {**os.environ, "LGM_DATA_DIR": str(out.resolve())}
+    done: list[dict] = []
+    start = time.perf_counter()
+    for i, step in enumerate(steps, 1):
+        log(f"[{i}/{len(steps)}] {step.name} (about {step.minutes:g} min): {step.command}")
+        clock = time.perf_counter()
+        code = subprocess.run([sys.executable, "-m", "lgm_lite", *step.argv], env=env, check=False).returncode
+        seconds = round(time.perf_counter() - clock, 1)
+        done.append({**asdict(step), "command": step.command, "returncode": code, "wall_seconds": seconds})
+        log(f"[{i}/{len(steps)}] {step.name}: {'done' if code == 0 else f'FAILED (exit {code})'} in {seconds:.0f} s")
+        if code != 0:
+            break
+    summary = {"ok": len(done) == len(steps) and all(d["returncode"] == 0 for d in done),
+               "wall_seconds": round(time.perf_counter() - start, 1), "git_commit": git_commit(),
+               "steps": done}  # fmt: skip
+    atomic_write_text(out / "reproduce.json", json.dumps(summary, indent=1))
+    return summary

@@ -1,0 +1,59 @@
+"""``reproduce``: the plan is made of valid stage commands, and a run writes into its own folder."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lgm_lite.cli import build_parser, main
+from lgm_lite.reproduce import LEVELS, STAGES, ReproduceError, Step, plan, run_plan, select
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_every_step_of_the_plan_is_a_valid_command(level, tmp_path):
+    steps = plan(level, tmp_path)
+    parser = build_parser()
+    for step in steps:
+        args = parser.parse_args(list(step.argv))  # argparse exits on a bad argument
+        assert args.func is not None
+    assert [s.stage for s in steps] == sorted((s.stage for s in steps), key=STAGES.index)
+    assert {s.stage for s in steps} == set(STAGES)
+    written = [a for s in steps for a in s.argv if a.startswith(str(tmp_path))]
+    assert written and all(a.startswith(str(tmp_path)) for a in written)
+
+
+def test_the_full_plan_uses_the_shipped_sizes(tmp_path):
+    full = {s.name: s for s in plan("full", tmp_path)}
+    assert "10000" in full["spotq_row_train"].argv and "5000" in full["spotq_stack_train"].argv
+    assert full["table2_rows_transformer"].argv[full["table2_rows_transformer"].argv.index("--trials") + 1] == "100"
+    assert sum(s.minutes for s in full.values()) > 60 > sum(s.minutes for s in plan("quick", tmp_path))
+
+
+def test_unknown_levels_and_stages_are_named():
+    with pytest.raises(ReproduceError, match="'medium'"):
+        plan("medium", "out")
+    with pytest.raises(ReproduceError, match="'masks'.*expected some of world"):
+        select(plan("quick", "out"), ["masks"])
+    assert {s.stage for s in select(plan("quick", "out"), ["guide", "world"])} == {"guide", "world"}
+
+
+def test_a_run_writes_its_results_into_its_own_folder_and_stops_at_a_failure(tmp_path):
+    out = tmp_path / "repro"
+    results = out / "results" / "world_bench.json"
+    ok = Step("world", "bench", ("world", "bench", "--trials", "1", "--blocks", "2", "--json", "--no-progress",
+                                 "--results", str(results)), 0.1)  # fmt: skip
+    bad = Step("spotq", "bad", ("spotq", "eval", "--task", "row", "--checkpoint", str(tmp_path / "missing")), 0.1)
+    never = Step("tables", "tables", ("tables",), 0.1)
+    summary = run_plan([ok, bad, never], out, log=lambda _: None)
+    assert not summary["ok"] and [s["returncode"] for s in summary["steps"]] == [0, 2]
+    assert json.loads(results.read_text())["metrics"]["trials"] == 1
+    assert json.loads((out / "reproduce.json").read_text())["steps"][1]["name"] == "bad"
+
+
+def test_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
+    assert main(["reproduce", "--dry-run", "--out", str(tmp_path), "--only", "spotq"]) == 0
+    out = capsys.readouterr().out
+    assert "spotq train --task row" in out and "min in all (5 steps, quick level)" in out
+    assert not any(tmp_path.iterdir())
+    assert main(["reproduce", "--only", "nope"]) == 2

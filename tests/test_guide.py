@@ -385,3 +385,7 @@ def test_table2_markdown_puts_ours_beside_the_paper(tmp_path):
     assert "| Stacks | TFMR | 100 | 80.0% | 29.0% | 97.0% | 78.6% | 7.5 | 11.6 | timeout 15, toppled 5 |" in table
     assert "| Rows | RL only | not run |" in table and "| Stacks | UNet | not run | - | 0.0% |" in table
     assert "| toppled stack | 25.0% | 7.0% |" in b3_markdown(tmp_path)
+    assert "reference" not in table  # a diagnostic row appears only once it has been run
+    write_results(tmp_path / "table2_rows_reference.json", results_record(metrics, 0, 30.0, command="y"))
+    table = table2_markdown(tmp_path)
+    assert "| Rows | reference masks | 100 | 80.0% | - |" in table and "1.0 min wall for the 1 cells" in table

@@ -15,6 +15,9 @@ from lgm_lite.provenance import RESULTS_DIR, read_results
 
 MODEL_LABELS = {"rl-only": "RL only", "unet": "UNet", "transformer": "TFMR", "reference": "reference masks"}
 TASK_LABELS = {"rows": "Rows", "stacks": "Stacks"}
+DIAGNOSTIC_MODELS = ("reference",)
+"""Shown under a cell's task when their results file exists: masks computed from the simulator's true poses,
+an upper bound on what any masker can give this SPOT-Q policy (not part of the paper's table)."""
 
 
 def table2_path(task: str, model: str, results_dir: Path = RESULTS_DIR) -> Path:
@@ -48,16 +51,17 @@ def _causes(metrics: dict) -> str:
 def table2_markdown(results_dir: Path = RESULTS_DIR, models=TABLE2_MODELS) -> str:
     """Table 2 as Markdown: task success, colour success and mean actions, ours beside the paper's."""
     cells = load_table2(results_dir, models)
+    diagnostics = load_table2(results_dir, DIAGNOSTIC_MODELS)
     lines = [
         "| task | model | trials | task % | paper | colour % | paper | actions | paper | failures (ours) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for task, task_label in TASK_LABELS.items():
-        for model in models:
+        for model in (*models, *(m for m in DIAGNOSTIC_MODELS if (task, m) in diagnostics)):
             paper = PAPER_TABLE2.get((task, model), (None, None, None))
             paper_cols = (_pct(paper[0]) if paper[0] is not None else "-", _pct(paper[1]) if paper[1] is not None
                           else "-", _actions(paper[2]) if paper[0] is not None else "-")  # fmt: skip
-            record = cells.get((task, model))
+            record = cells.get((task, model)) or diagnostics.get((task, model))
             if record is None:
                 lines.append(f"| {task_label} | {MODEL_LABELS[model]} | not run | - | {paper_cols[0]} | - | "
                              f"{paper_cols[1]} | - | {paper_cols[2]} | - |")  # fmt: skip
@@ -76,7 +80,15 @@ def table2_markdown(results_dir: Path = RESULTS_DIR, models=TABLE2_MODELS) -> st
         lines.append(
             f"Scene seeds {', '.join(str(s) for s in seeds)} (+ trial index) for every cell; commit "
             f"{', '.join(f'`{c}`' for c in commits)}; {first['machine']}; "
-            f"{sum(r['wall_seconds'] for r in cells.values()) / 60:.1f} min wall in all."
+            f"{sum(r['wall_seconds'] for r in cells.values()) / 60:.1f} min wall for the "
+            f"{len(cells)} cells of the paper's table."
+        )
+    if diagnostics:
+        lines.append("")
+        lines.append(
+            "*reference masks* (a diagnostic, not in the paper): the place and grasp masks computed from the "
+            "simulator's true block poses, so the row is always extended in line; what SPOT-Q does with perfect "
+            "*where* information bounds what any masker can reach with it."
         )
     return "\n".join(lines)
 

@@ -102,7 +102,7 @@ def plan(level: str, out: str | Path) -> list[Step]:
         steps.append(Step("commands", f"commands_{task}",
                           ("commands", "build", "--task", task, "--out", str(data / task), "--seed", "0",
                            "--source", "spotq", *pairs, "--force", "--json", "--no-progress"),
-                          (4.0 if task == "rows" else 8.0) if full else 0.3))  # fmt: skip
+                          (4.0 if task == "rows" else 3.0) if full else 0.3))  # fmt: skip
     folds = ("--folds", str(s["folds"]))
     tables = (("table1", "table1_steps", 31.0, ("--ship",)), ("table3", "table3_steps", 40.0, folds))
     for verb, steps_key, minutes, extra in tables:

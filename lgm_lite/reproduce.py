@@ -117,7 +117,7 @@ def plan(level: str, out: str | Path) -> list[Step]:
                               ("guide", "--task", task, "--model", model, "--trials", str(s["guide_trials"]),
                                "--seed", "0", "--json", "--no-progress",
                                "--results", str(results / f"table2_{task}_{model}.json")),
-                              10.0 if full else 0.2))  # fmt: skip
+                              (1.5 if task == "stacks" else 5.0) if full else 0.2))  # fmt: skip
     configs = () if s["bisk_configs"] is None else ("--configs", str(s["bisk_configs"]))
     steps.append(Step("bisk", "bisk_table6", ("bisk", "stats", *configs, "--json", "--no-progress",
                                               "--results", str(results / "bisk_table6.json")),

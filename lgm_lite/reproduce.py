@@ -70,69 +70,103 @@ def _sizes(level: str) -> dict:
             "bisk_minutes": 1.0, "world_trials": 2}  # fmt: skip
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """Where a reproduction writes: the run folders, the checkpoints and the results files."""
+
+    root: Path
+
+    @property
+    def runs(self) -> Path:
+        return self.root / "runs"
+
+    @property
+    def data(self) -> Path:
+        return self.runs / "commands"
+
+    def checkpoint(self, name: str) -> str:
+        return str(self.root / "checkpoints" / name)
+
+    def results(self, name: str) -> str:
+        return str(self.root / "results" / f"{name}.json")
+
+
+def _world_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    argv = ("world", "bench", "--trials", str(s["world_trials"]), "--seed", "0", "--json", "--no-progress",
+            "--results", at.results("world_bench"))  # fmt: skip
+    return [Step("world", "world_bench", argv, 1.0 if full else 0.2)]
+
+
+def _spotq_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    """Train each policy (Hundt et al.'s SPOT, §3), then test it with Good Robot's protocol."""
+    row_options = ("--lr", "1e-3", "--replay-batch", "4")
+    runs = {"stack": (s["stack_actions"], (), 15.0), "row": (s["row_actions"], row_options, 45.0)}
+    steps = []
+    for task, (actions, options, minutes) in runs.items():
+        train = ("spotq", "train", "--task", task, "--actions", str(actions), "--seed", "0", *options,
+                 "--out", str(at.runs / f"spotq_{task}"), "--export", at.checkpoint(f"spotq_{task}"),
+                 "--json", "--no-progress")  # fmt: skip
+        steps.append(Step("spotq", f"spotq_{task}_train", train, minutes if full else 0.5))
+        for blocks in (4, 8) if task == "stack" else (4,):
+            name = f"spotq_{task}_eval" + ("" if blocks == 4 else f"_{blocks}blocks")
+            test = ("spotq", "eval", "--task", task, "--checkpoint", at.checkpoint(f"spotq_{task}.safetensors"),
+                    "--trials", str(s["spotq_trials"]), "--seed", "0", "--blocks", str(blocks), "--json",
+                    "--no-progress", "--results", at.results(name))  # fmt: skip
+            steps.append(Step("spotq", name, test, 8.0 if full else 0.2))
+    return steps
+
+
+def _commands_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    """The template datasets (§4.1), recorded from the policies just trained."""
+    pairs = () if s["pairs"] is None else ("--pairs", str(s["pairs"]))
+    return [Step("commands", f"commands_{task}",
+                 ("commands", "build", "--task", task, "--out", str(at.data / task), "--seed", "0", "--source",
+                  "spotq", *pairs, "--force", "--json", "--no-progress"),
+                 (4.0 if task == "rows" else 3.0) if full else 0.3)
+            for task in ("rows", "stacks")]  # fmt: skip
+
+
+def _masker_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    """Table 1 (shipping the both-task maskers that Table 2 uses) and Table 3."""
+    tables = (("table1", s["table1_steps"], 31.0, ("--ship",)),
+              ("table3", s["table3_steps"], 40.0, ("--folds", str(s["folds"]))))  # fmt: skip
+    return [Step("masker", f"masker_{verb}",
+                 ("masker", verb, "--data", str(at.data), "--steps", str(steps), "--jobs", "2",
+                  "--out", str(at.runs / f"masker_{verb}"), *extra, "--results", at.results(f"masker_{verb}"),
+                  "--json", "--no-progress"), minutes if full else 0.5)
+            for verb, steps, minutes, extra in tables]  # fmt: skip
+
+
+def _guide_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    """The six cells of Table 2, one after another (their sum is the table's wall time)."""
+    return [Step("guide", f"table2_{task}_{model}",
+                 ("guide", "--task", task, "--model", model, "--trials", str(s["guide_trials"]), "--seed", "0",
+                  "--json", "--no-progress", "--results", at.results(f"table2_{task}_{model}")),
+                 (1.5 if task == "stacks" else 5.0) if full else 0.2)
+            for task in ("stacks", "rows") for model in ("transformer", "unet", "rl-only")]  # fmt: skip
+
+
+def _bisk_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    """Table 6, then the grids of Tables 7 and 8 (quick: one UNet cell each)."""
+    configs = () if s["bisk_configs"] is None else ("--configs", str(s["bisk_configs"]))
+    stats = ("bisk", "stats", *configs, "--json", "--no-progress", "--results", at.results("bisk_table6"))
+    steps = [Step("bisk", "bisk_table6", stats, 13.0 if full else 0.3)]
+    for table, subset in ((7, "full"), (8, "feasible")):
+        only = () if full else ("--only", f"bisk_{subset}_unet_static_state_k1_norecon")
+        grid = ("bisk", "grid", *(("--feasible",) if table == 8 else ()), *only, *configs,
+                "--steps", str(s["bisk_steps"]), "--minutes", str(s["bisk_minutes"]), "--jobs", "2",
+                "--out", str(at.runs / f"bisk_table{table}"), "--ship", "--results", at.results(f"bisk_table{table}"),
+                "--json", "--no-progress")  # fmt: skip
+        steps.append(Step("bisk", f"bisk_table{table}", grid, 250.0 if full else 0.5))
+    return steps
+
+
 def plan(level: str, out: str | Path) -> list[Step]:
     """Every step of a reproduction at ``level``, writing under ``out`` (runs and datasets in ``out/runs``)."""
-    s = _sizes(level)
-    full = level == "full"
-    root = Path(out)
-    runs, checkpoints, results = root / "runs", root / "checkpoints", root / "results"
-    data = runs / "commands"
-    steps = [Step("world", "world_bench", ("world", "bench", "--trials", str(s["world_trials"]), "--seed", "0",
-                                           "--json", "--no-progress", "--results", str(results / "world_bench.json")),
-                  1.0 if full else 0.2)]  # fmt: skip
-    spotq = {
-        "stack": (s["stack_actions"], (), 15.0),
-        "row": (s["row_actions"], ("--lr", "1e-3", "--replay-batch", "4"), 45.0),
-    }
-    for task, (actions, options, minutes) in spotq.items():
-        steps.append(Step("spotq", f"spotq_{task}_train",
-                          ("spotq", "train", "--task", task, "--actions", str(actions), "--seed", "0", *options,
-                           "--out", str(runs / f"spotq_{task}"), "--export", str(checkpoints / f"spotq_{task}"),
-                           "--json", "--no-progress"), minutes if full else 0.5))  # fmt: skip
-        for blocks in (4, 8) if task == "stack" else (4,):
-            suffix = "" if blocks == 4 else f"_{blocks}blocks"
-            steps.append(Step("spotq", f"spotq_{task}_eval{suffix}",
-                              ("spotq", "eval", "--task", task, "--checkpoint",
-                               str(checkpoints / f"spotq_{task}.safetensors"), "--trials", str(s["spotq_trials"]),
-                               "--seed", "0", "--blocks", str(blocks), "--json", "--no-progress",
-                               "--results", str(results / f"spotq_{task}_eval{suffix}.json")),
-                              8.0 if full else 0.2))  # fmt: skip
-    for task in ("rows", "stacks"):
-        pairs = () if s["pairs"] is None else ("--pairs", str(s["pairs"]))
-        steps.append(Step("commands", f"commands_{task}",
-                          ("commands", "build", "--task", task, "--out", str(data / task), "--seed", "0",
-                           "--source", "spotq", *pairs, "--force", "--json", "--no-progress"),
-                          (4.0 if task == "rows" else 3.0) if full else 0.3))  # fmt: skip
-    folds = ("--folds", str(s["folds"]))
-    tables = (("table1", "table1_steps", 31.0, ("--ship",)), ("table3", "table3_steps", 40.0, folds))
-    for verb, steps_key, minutes, extra in tables:
-        steps.append(Step("masker", f"masker_{verb}",
-                          ("masker", verb, "--data", str(data), "--steps", str(s[steps_key]), "--jobs", "2",
-                           "--out", str(runs / f"masker_{verb}"), *extra, "--results",
-                           str(results / f"masker_{verb}.json"), "--json", "--no-progress"),
-                          minutes if full else 0.5))  # fmt: skip
-    for task in ("stacks", "rows"):
-        for model in ("transformer", "unet", "rl-only"):
-            steps.append(Step("guide", f"table2_{task}_{model}",
-                              ("guide", "--task", task, "--model", model, "--trials", str(s["guide_trials"]),
-                               "--seed", "0", "--json", "--no-progress",
-                               "--results", str(results / f"table2_{task}_{model}.json")),
-                              (1.5 if task == "stacks" else 5.0) if full else 0.2))  # fmt: skip
-    configs = () if s["bisk_configs"] is None else ("--configs", str(s["bisk_configs"]))
-    steps.append(Step("bisk", "bisk_table6", ("bisk", "stats", *configs, "--json", "--no-progress",
-                                              "--results", str(results / "bisk_table6.json")),
-                      13.0 if full else 0.3))  # fmt: skip
-    for feasible in (False, True):
-        table = 8 if feasible else 7
-        only = () if full else ("--only", f"bisk_{'feasible' if feasible else 'full'}_unet_static_state_k1_norecon")
-        steps.append(Step("bisk", f"bisk_table{table}",
-                          ("bisk", "grid", *(("--feasible",) if feasible else ()), *only, *configs,
-                           "--steps", str(s["bisk_steps"]), "--minutes", str(s["bisk_minutes"]), "--jobs", "2",
-                           "--out", str(runs / f"bisk_table{table}"), "--ship",
-                           "--results", str(results / f"bisk_table{table}.json"), "--json", "--no-progress"),
-                          250.0 if full else 0.5))  # fmt: skip
-    steps.append(Step("tables", "tables", ("tables",), 0.1))
-    return steps
+    sizes, at, full = _sizes(level), _Layout(Path(out)), level == "full"
+    stages = (_world_steps, _spotq_steps, _commands_steps, _masker_steps, _guide_steps, _bisk_steps)
+    steps = [step for stage in stages for step in stage(sizes, at, full)]
+    return [*steps, Step("tables", "tables", ("tables",), 0.1)]
 
 
 def select(steps: Sequence[Step], stages: Sequence[str] | None) -> list[Step]:

@@ -195,6 +195,13 @@ def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | N
     return rec["metrics"]["cells"], rec
 
 
+def _bisk_footer(cells: list[dict], rec: dict) -> str:
+    """Where a merged grid file's cells came from: each ``bisk grid`` run adds or replaces its own cells."""
+    commits = sorted({short_commit(c["git_commit"]) for c in cells})
+    return (f"cells merged from `bisk grid` runs (each cell's steps and minutes are in Tables 7-8) at commit "
+            f"{', '.join(f'`{c}`' for c in commits)}; the latest: {_provenance(rec)}")  # fmt: skip
+
+
 def _cell_key(c: dict) -> tuple:
     return (c["model"], c["embed"], c["reconstruction"], c["input"], c["patch"])
 
@@ -214,7 +221,7 @@ def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> 
         lines.append(f"| {MODEL_LABEL[model]} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | {k} | "
                      f"{got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
     if rec is not None:
-        lines += ["", f"* {len(cells)} of {len(paper)} cells run; {_provenance(rec)}."]
+        lines += ["", f"* {len(cells)} of {len(paper)} cells run; {_bisk_footer(cells, rec)}."]
     return "\n".join(lines)
 
 
@@ -235,7 +242,7 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {inp} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
         lines += ["", "* Best = highest dev block accuracy (then dev IES) among the cells run; test metrics shown.",
-                  f"* {_provenance(rec)}."]  # fmt: skip
+                  f"* {_bisk_footer(cells, rec)}."]  # fmt: skip
     return "\n".join(lines)
 
 
@@ -249,7 +256,7 @@ def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
         got = f"{c['patch']} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}" if c else "| not yet run |"
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
-        lines += ["", f"* {_provenance(rec)}."]
+        lines += ["", f"* {_bisk_footer(cells, rec)}."]
     return "\n".join(lines)
 
 

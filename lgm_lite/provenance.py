@@ -62,7 +62,7 @@ CODE_PATHS = ("lgm_lite", "requirements.txt", "pyproject.toml")
 
 def git_commit() -> str:
     """The current commit (with ``-dirty`` if the code in :data:`CODE_PATHS` has changes), or ``unknown``."""
-    root = Path(__file__).resolve().parent.parent
+    root = REPO_ROOT
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True

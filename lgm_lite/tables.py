@@ -21,9 +21,9 @@ from lgm_lite.paper import (
     PAPER_TABLE7,
     PAPER_TABLE8,
 )
-from lgm_lite.provenance import RESULTS_DIR, atomic_write_text, read_results, short_commit
+from lgm_lite.provenance import REPO_ROOT, RESULTS_DIR, atomic_write_text, read_results, short_commit
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+README = REPO_ROOT / "README.md"
 
 WORLD_BENCH_BARS = [
     # (metric, label, bar as text, test)

@@ -129,7 +129,8 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
     from lgm_lite.spotq.train import TrainConfig, Trainer, training_summary
 
     blocks = args.blocks or ([4, 8] if args.task == "stack" else [4])
-    options = {name: getattr(args, name) for name in ("lr", "replay_batch") if getattr(args, name) is not None}
+    tuned = ("lr", "replay_batch", "place_anchor")
+    options = {name: getattr(args, name) for name in tuned if getattr(args, name) is not None}
     config = TrainConfig(
         task=args.task,
         actions=args.actions,
@@ -225,6 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--lr", type=float, default=None, help="Adam learning rate (default: TrainConfig's, 3e-4)")
     train.add_argument("--replay-batch", type=_positive_int, default=None,
                        help="replayed examples per gradient step (default: TrainConfig's, 2)")
+    train.add_argument("--place-anchor", choices=("gripper", "block"), default=None,
+                       help="what a place puts over its pixel: the gripper (default) or the held block")
     train.add_argument("--export", default=None, help="write the final policy here (.safetensors + .json card)")
     train.add_argument("--json", action="store_true")
     train.add_argument("--no-progress", action="store_true")

@@ -70,6 +70,8 @@ class TrainConfig:
     max_trial_actions: int = 30
     huber_delta: float = 1.0
     threads: int = 1
+    place_anchor: str = "gripper"
+    """What a place puts over its pixel (:class:`~lgm_lite.world.scene.BlockWorld`): the gripper or the held block."""
 
     def epsilon(self, action: int) -> float:
         span = self.epsilon_start - self.epsilon_end
@@ -141,7 +143,7 @@ class Trainer:
         """Training wall time, summed over resumed sessions."""
         self.git_commit = git_commit()
         """The commit the run started from (kept across resumes)."""
-        self.world = BlockWorld(seed=0, num_blocks=1)
+        self.world = BlockWorld(seed=0, num_blocks=1, place_anchor=config.place_anchor)
         if resume and (self.out / "checkpoint" / "state.json").is_file():
             self._load()
         else:

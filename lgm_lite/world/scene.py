@@ -22,7 +22,7 @@ from lgm_lite.world.camera import Observation, TopDownCamera
 from lgm_lite.world.colors import COLOR_NAMES, COLORS, check_colors
 from lgm_lite.world.errors import WorldError
 from lgm_lite.world.geometry import BLOCK_SIZE, Workspace, check_angle
-from lgm_lite.world.robot import FINGER_JOINTS, FINGER_OPEN, HAND_LINK, HOME_TCP, Panda
+from lgm_lite.world.robot import FINGER_JOINTS, FINGER_OPEN, HAND_LINK, HOME_TCP, Panda, tcp_orientation
 
 TIME_STEP = 1.0 / 240.0
 BLOCK_MASS = 0.1
@@ -157,6 +157,16 @@ def cube_tilt(orientation: Sequence[float]) -> float:
     return float(math.acos(min(1.0, float(np.max(np.abs(rot[2]))))))
 
 
+PLACE_ANCHORS = ("gripper", "block")
+
+
+def check_place_anchor(anchor: str) -> str:
+    """``anchor`` if it names a place anchor, else a one-line WorldError."""
+    if anchor not in PLACE_ANCHORS:
+        raise WorldError(f"unknown place anchor {anchor!r}; expected one of {', '.join(PLACE_ANCHORS)}")
+    return anchor
+
+
 class BlockWorld:
     """A seeded PyBullet scene with a Panda arm, a table and up to eight 5 cm cubes.
 
@@ -171,10 +181,17 @@ class BlockWorld:
         num_blocks: int | None = None,
         colors: Sequence[str] | None = None,
         workspace: Workspace | None = None,
+        place_anchor: str = "gripper",
     ) -> None:
-        """A new scene; ``num_blocks`` defaults to the number of ``colors``, or 4."""
+        """A new scene; ``num_blocks`` defaults to the number of ``colors``, or 4.
+
+        ``place_anchor`` says what :meth:`place` puts over its pixel: the
+        ``"gripper"`` (its TCP; the held block lands wherever it sits in the hand)
+        or the ``"block"`` (the TCP is shifted by the block's offset in the hand).
+        """
         self.workspace = workspace or Workspace()
         _check_scene_args(seed, num_blocks, colors)
+        self.place_anchor = check_place_anchor(place_anchor)
         self.client = p.connect(p.DIRECT)
         self._listeners: list[Callable[[BlockWorld], None]] = []
         self.sim_steps = 0
@@ -613,11 +630,13 @@ class BlockWorld:
         support = self._surface_height(x, y, BLOCK_SIZE / 2 * 0.9, yaw=angle)
         tcp_above_bottom = self._tcp_above_block_bottom()
         z = support + RELEASE_GAP + tcp_above_bottom
-        self._teleport((x, y, self._approach_height(x, y, z)), angle)
-        self._move_linear((x, y, z), angle, guard=True)
+        dx, dy = self._held_offset(angle) if self.place_anchor == "block" else (0.0, 0.0)
+        tx, ty = x - dx, y - dy
+        self._teleport((tx, ty, self._approach_height(tx, ty, z)), angle)
+        self._move_linear((tx, ty, z), angle, guard=True)
         self._release()
         self._step(12)
-        self._move_linear((x, y, float(self.robot.tcp_pose()[0][2]) + LIFT), angle)
+        self._move_linear((tx, ty, float(self.robot.tcp_pose()[0][2]) + LIFT), angle)
         self.robot.command_fingers(FINGER_OPEN, force=40.0)
         self._go_home(angle)
         self._settle()
@@ -703,6 +722,14 @@ class BlockWorld:
         self._tcp_to_block = None
         release = min(FINGER_OPEN, self.robot.finger_opening() / 2 + RELEASE_CLEARANCE)
         self.robot.command_fingers(release, force=40.0)
+
+    def _held_offset(self, angle: float) -> tuple[float, float]:
+        """Where the held block's centre sits (x, y, metres) from the TCP once the fingers point along ``angle``."""
+        if self._tcp_to_block is None:
+            return 0.0, 0.0
+        rot = np.array(p.getMatrixFromQuaternion(tcp_orientation(angle))).reshape(3, 3)
+        offset = rot @ np.asarray(self._tcp_to_block[0])
+        return float(offset[0]), float(offset[1])
 
     def _tcp_above_block_bottom(self) -> float:
         """Height of the TCP above the held block's lowest point."""

@@ -168,17 +168,16 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
 
 def cmd_spotq_eval(args: argparse.Namespace) -> int:
     from lgm_lite.provenance import results_record, write_results
-    from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint
+    from lgm_lite.spotq.checkpoint import CheckpointError, load_policy
     from lgm_lite.spotq.evaluate import evaluate
-    from lgm_lite.spotq.policy import SpotQPolicy
 
     try:
-        net, card = load_checkpoint(args.checkpoint, task=args.task)
+        policy, _ = load_policy(args.checkpoint, task=args.task)
     except CheckpointError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     start = time.perf_counter()
-    metrics = evaluate(SpotQPolicy(net, args.task), args.trials, args.seed, args.blocks, progress=not args.no_progress)
+    metrics = evaluate(policy, args.trials, args.seed, args.blocks, progress=not args.no_progress)
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_metrics(metrics, args.json)

@@ -5,13 +5,14 @@ import math
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 
 import numpy as np
 import pytest
 import torch
 
 from lgm_lite.spotq import rewards
-from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint, load_policy, save_checkpoint
 from lgm_lite.spotq.masks import action_mask, grasp_mask, place_mask
 from lgm_lite.spotq.network import (
     NUM_ROTATIONS,
@@ -21,8 +22,9 @@ from lgm_lite.spotq.network import (
     rotate_into_gripper_frame,
     rotation_angles,
 )
-from lgm_lite.spotq.policy import SpotQPolicy, exploration_region, small_mask
+from lgm_lite.spotq.policy import Action, SpotQPolicy, exploration_region, small_mask
 from lgm_lite.spotq.train import TrainConfig, Trainer, _Examples
+from lgm_lite.world.errors import WorldError
 
 
 # -- rewards -----------------------------------------------------------------------------
@@ -120,6 +122,30 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     card_path.write_text(json.dumps(card))
     with pytest.raises(CheckpointError, match="expected a 'spotq' one"):
         load_checkpoint(other)
+
+
+def test_a_policy_places_with_the_anchor_it_was_trained_with(tmp_path):
+    old = save_checkpoint(QNet(width=8), tmp_path / "old.safetensors", {"task": "row"})
+    policy, _ = load_policy(old, task="row")
+    assert policy.place_anchor == "gripper", "cards without the choice predate it: the gripper anchor"
+    card = {"task": "row", "train_config": asdict(TrainConfig(task="row", actions=1, place_anchor="block"))}
+    new = save_checkpoint(QNet(width=8), tmp_path / "new.safetensors", card)
+    policy, _ = load_policy(new, task="row")
+    assert policy.place_anchor == "block"
+    calls = []
+
+    class FakeWorld:
+        def place(self, pixel, angle, anchor=None):
+            calls.append(("place", pixel, anchor))
+
+        def grasp(self, pixel, angle):
+            calls.append(("grasp", pixel, None))
+
+    policy.act(FakeWorld(), Action("place", 0, 3, 4, 0.0, 0.0, False))
+    policy.act(FakeWorld(), Action("grasp", 0, 1, 1, 0.0, 0.0, False))
+    assert calls == [("place", (14, 18), "block"), ("grasp", (6, 6), None)]
+    with pytest.raises(WorldError, match="unknown place anchor 'tcp'"):
+        SpotQPolicy(QNet(width=8), "row", place_anchor="tcp")
 
 
 # -- training ---------------------------------------------------------------------------------------

@@ -504,6 +504,47 @@ def test_place_on_a_block_stacks_it(world):
     assert states[world.block(top).index].position[2] == pytest.approx(HALF + BLOCK_SIZE, abs=3e-3)
 
 
+def off_centre_grasp(world: BlockWorld, color: str, offset_pixels: int = 5):
+    """Grasp ``color`` a few pixels from its centre across the closing direction, so it sits off-centre in the hand.
+
+    (Along the closing direction the fingers push the block back to the middle.)
+    """
+    states = world.block_states()
+    angle = grasp_angle(states, world.block(color).index)
+    row, col = world.block_pixel(color)
+    d_row, d_col = round(offset_pixels * math.cos(angle)), round(offset_pixels * math.sin(angle))
+    return world.grasp((row + d_row, col + d_col), angle)
+
+
+@pytest.mark.parametrize("anchor", ["gripper", "block"])
+def test_place_anchor_decides_what_lands_on_the_pixel(world, anchor):
+    color = world.colors[2]
+    grasp = off_centre_grasp(world, color)
+    assert grasp.success
+    target = free_pixel(world)
+    tx, ty = world.workspace.pixel_to_world(*target)
+    offset = math.hypot(*world._held_offset(grasp.angle))
+    place = world.place(target, grasp.angle, anchor=anchor)
+    bx, by, _ = world.block_states()[world.block(color).index].position
+    landing = math.hypot(bx - tx, by - ty)
+    if anchor == "block":
+        assert landing < 0.004, f"the block's centre lands {landing * 100:.2f} cm from the pixel"
+    else:
+        assert offset > 0.005, "the grasp should hold the block off-centre for this test to mean anything"
+        assert landing == pytest.approx(offset, abs=0.004), "with the gripper anchor the block lands off by its offset"
+    assert place.success
+
+
+def test_unknown_place_anchor_is_refused_before_anything_moves(world):
+    with pytest.raises(WorldError, match="unknown place anchor 'centre'; expected one of gripper, block"):
+        BlockWorld(seed=0, num_blocks=1, place_anchor="centre")
+    assert oracle_grasp(world, world.colors[0]).success
+    before = world.block_states()
+    with pytest.raises(WorldError, match="unknown place anchor"):
+        world.place(free_pixel(world), 0.0, anchor="centre")
+    assert world.held is not None and world.block_states() == before
+
+
 # -- falling off the table -----------------------------------------------------------------
 
 

@@ -397,11 +397,10 @@ def resolve_source(task: str, source: str | None) -> str:
 
 def load_spotq(task: str):
     """The shipped SPOT-Q policy for ``task`` and a description of it for the dataset's metadata."""
-    from lgm_lite.spotq.checkpoint import load_checkpoint
-    from lgm_lite.spotq.policy import SpotQPolicy
+    from lgm_lite.spotq.checkpoint import load_policy
 
     path = checkpoint_path(task)
-    net, card = load_checkpoint(path, task=SPOTQ_TASK[task])
+    policy, card = load_policy(path, task=SPOTQ_TASK[task])
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     info = {
         "checkpoint": provenance.display_path(path),
@@ -411,7 +410,7 @@ def load_spotq(task: str):
         "epsilon": SPOTQ_EPSILON,
         "threads": SPOTQ_THREADS,
     }
-    return SpotQPolicy(net, SPOTQ_TASK[task]), info
+    return policy, info
 
 
 def _set_threads(count: int) -> int:
@@ -437,9 +436,9 @@ def spotq_episode(world: BlockWorld, task: str, policy, rng: np.random.Generator
         action = policy.choose(policy.q_maps(obs), obs.depth, primitive, SPOTQ_EPSILON, rng)
         if primitive == "grasp":
             before = recorder.before_grasp(obs)
-            grasp = world.grasp(action.pixel, action.angle)
+            grasp = policy.act(world, action)
         else:
-            result = world.place(action.pixel, action.angle)
+            result = policy.act(world, action)
             if before is not None and grasp is not None:
                 recorder.after_place(before, grasp, result)
             before = grasp = None

@@ -34,14 +34,12 @@ NEXT_TO = 0.09
 def load_policies(paths: dict[str, str | Path] | None = None, tasks_needed: tuple[str, ...] = ("stacks", "rows")):
     """SPOT-Q policies per dataset task (``"stacks"``, ``"rows"``); a missing file raises ``CheckpointError``."""
     from lgm_lite.provenance import CHECKPOINTS_DIR
-    from lgm_lite.spotq.checkpoint import load_checkpoint
-    from lgm_lite.spotq.policy import SpotQPolicy
+    from lgm_lite.spotq.checkpoint import load_policy
 
     policies = {}
     for task in tasks_needed:
         path = Path((paths or {}).get(task) or CHECKPOINTS_DIR / DEFAULT_SPOTQ[task])
-        net, _ = load_checkpoint(path, SPOTQ_TASK[task])
-        policies[task] = SpotQPolicy(net, SPOTQ_TASK[task])
+        policies[task] = load_policy(path, SPOTQ_TASK[task])[0]
     return policies
 
 
@@ -137,7 +135,7 @@ class GuidedAgent:
         """Take one action (a grasp, or with a block in hand a place) towards ``command``."""
         task, obs, masks, fusion = self.plan(command)
         action = fusion.action
-        result = getattr(self.world, fusion.primitive)(action.pixel, action.angle)
+        result = self.policies[task].act(self.world, action)
         on = placed_on(self.world, task, result.color) if fusion.primitive == "place" else None
         return Step(command, task, fusion.primitive, obs, masks, fusion, result, on)
 

@@ -44,3 +44,16 @@ def load_checkpoint(path: str | Path, task: str | None = None) -> tuple[QNet, di
     net.load_state_dict(state)
     net.eval()
     return net, card
+
+
+def place_anchor(card: dict) -> str:
+    """The place anchor a checkpoint's policy was trained with (``"gripper"`` for cards that predate the choice)."""
+    return card.get("train_config", {}).get("place_anchor", "gripper")
+
+
+def load_policy(path: str | Path, task: str):
+    """A :class:`~lgm_lite.spotq.policy.SpotQPolicy` for ``task`` from a checkpoint, acting as it was trained."""
+    from lgm_lite.spotq.policy import SpotQPolicy
+
+    net, card = load_checkpoint(path, task=task)
+    return SpotQPolicy(net, task, place_anchor=place_anchor(card)), card

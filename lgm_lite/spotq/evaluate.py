@@ -49,7 +49,7 @@ def run_trial(policy: SpotQPolicy, world: BlockWorld, seed: int, blocks: int, go
         obs = world.observe()
         primitive = "place" if world.held is not None else "grasp"
         action = policy.choose(policy.q_maps(obs), obs.depth, primitive)
-        getattr(world, primitive)(action.pixel, action.angle)
+        policy.act(world, action)
         taken += 1
         progress = tasks.progress(task, world.block_states())
         best = max(best, progress)

@@ -18,6 +18,7 @@ from lgm_lite.spotq.masks import action_mask
 from lgm_lite.spotq.network import DOWNSAMPLE, NUM_ROTATIONS, QNet, encode_observation, rotation_angles
 from lgm_lite.world.camera import Observation
 from lgm_lite.world.geometry import PIXEL_SIZE
+from lgm_lite.world.scene import ActionResult, BlockWorld, check_place_anchor
 
 
 @dataclass
@@ -81,12 +82,14 @@ def small_mask(depth: np.ndarray, primitive: str, task: str) -> np.ndarray:
 class SpotQPolicy:
     """A Q-network plus the rules for turning its maps into actions."""
 
-    def __init__(self, net: QNet, task: str, num_rotations: int = NUM_ROTATIONS) -> None:
+    def __init__(self, net: QNet, task: str, num_rotations: int = NUM_ROTATIONS, place_anchor: str = "gripper") -> None:
+        """``place_anchor`` is what the policy was trained to put over a place pixel (``BlockWorld.place``)."""
         # trained weights produce denormal floats, which make CPU convolutions several times slower
         torch.set_flush_denormal(True)
         self.net = net
         self.task = task
         self.num_rotations = num_rotations
+        self.place_anchor = check_place_anchor(place_anchor)
         self.angles = torch.tensor(rotation_angles(num_rotations), dtype=torch.float32)
 
     def q_maps(self, obs: Observation | np.ndarray) -> np.ndarray:
@@ -119,6 +122,12 @@ class SpotQPolicy:
             masked = np.where(mask[None], maps, -np.inf)
             k, r, c = (int(v) for v in np.unravel_index(int(np.argmax(masked)), masked.shape))
         return Action(primitive, k, r, c, float(self.angles[k]), float(maps[k, r, c]), explored)
+
+    def act(self, world: BlockWorld, action: Action) -> ActionResult:
+        """Carry out ``action`` in ``world``: a grasp, or a place with the anchor this policy was trained with."""
+        if action.primitive == "grasp":
+            return world.grasp(action.pixel, action.angle)
+        return world.place(action.pixel, action.angle, anchor=self.place_anchor)
 
     def unmasked_argmax(self, q: np.ndarray, primitive: str) -> tuple[int, int, int]:
         channel = 0 if primitive == "grasp" else 1

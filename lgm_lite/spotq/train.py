@@ -132,7 +132,7 @@ class Trainer:
         torch.manual_seed(config.seed)  # before the network is built: the seed fixes its initial weights
         self.net = QNet(width=config.width)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-        self.policy = SpotQPolicy(self.net, config.task)
+        self.policy = SpotQPolicy(self.net, config.task, place_anchor=config.place_anchor)
         self.replay = ReplayBuffer()
         self.rng = np.random.default_rng(config.seed)
         self.actions = 0
@@ -249,7 +249,7 @@ class Trainer:
         self.pending = None
         epsilon = cfg.epsilon(self.actions)
         action = self.policy.choose(q, obs.depth, primitive, epsilon, self.rng)
-        result = getattr(self.world, primitive)(action.pixel, action.angle)
+        result = self.policy.act(self.world, action)
         before = self.trial.progress
         after = tasks.progress(cfg.task, self.world.block_states())
         reward = rewards.progress_reward(rewards.base_reward(primitive, result.success, before, after), after)

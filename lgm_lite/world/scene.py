@@ -613,15 +613,19 @@ class BlockWorld:
             wall_seconds=time.perf_counter() - clock,
         )
 
-    def place(self, pixel: tuple[int, int], angle: float) -> ActionResult:
-        """Place the held block centred on heightmap ``pixel`` (row, col), the fingers along ``angle``.
+    def place(self, pixel: tuple[int, int], angle: float, anchor: str | None = None) -> ActionResult:
+        """Place the held block on heightmap ``pixel`` (row, col), the fingers along ``angle``.
 
-        The block is lowered onto the highest surface under its footprint and
-        let go there; physics then decides where it comes to rest. Success means
-        it rests upright within half a block of the target, on the table or a block.
+        ``anchor`` (default: the world's ``place_anchor``) is what goes over the
+        pixel: the ``"gripper"``'s TCP, so the block lands off the pixel by its
+        offset in the hand, or the ``"block"``'s centre. The block is lowered onto
+        the highest surface under its footprint and let go there; physics then
+        decides where it comes to rest. Success means it rests upright within
+        half a block of the target, on the table or a block.
         """
         row, col = self.workspace.check_pixel(pixel)
         angle = check_angle(angle)
+        anchor = self.place_anchor if anchor is None else check_place_anchor(anchor)
         if self._held is None:
             raise WorldError("place called while nothing is held; expected a successful grasp first")
         start, clock = self.sim_steps, time.perf_counter()
@@ -630,7 +634,7 @@ class BlockWorld:
         support = self._surface_height(x, y, BLOCK_SIZE / 2 * 0.9, yaw=angle)
         tcp_above_bottom = self._tcp_above_block_bottom()
         z = support + RELEASE_GAP + tcp_above_bottom
-        dx, dy = self._held_offset(angle) if self.place_anchor == "block" else (0.0, 0.0)
+        dx, dy = self._held_offset(angle) if anchor == "block" else (0.0, 0.0)
         tx, ty = x - dx, y - dy
         self._teleport((tx, ty, self._approach_height(tx, ty, z)), angle)
         self._move_linear((tx, ty, z), angle, guard=True)

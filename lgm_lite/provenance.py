@@ -26,6 +26,12 @@ RESULTS_DIR = DATA_DIR / "results"
 CHECKPOINTS_DIR = DATA_DIR / "checkpoints"
 
 
+def cache_dir() -> Path:
+    """Where generated data goes (datasets, renders, downloads): ``$LGM_CACHE`` or ``~/.cache/lgm_lite``,
+    never the repository."""
+    return Path(os.environ.get("LGM_CACHE") or Path.home() / ".cache" / "lgm_lite")
+
+
 def display_path(path: str | os.PathLike) -> str:
     """``path`` relative to the repository when it lies inside it (so metadata does not name the machine)."""
     try:

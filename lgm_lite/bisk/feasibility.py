@@ -35,8 +35,9 @@ from pathlib import Path
 import numpy as np
 
 from lgm_lite.bisk.examples import Move
-from lgm_lite.bisk.loader import Configuration, cache_dir
+from lgm_lite.bisk.loader import Configuration
 from lgm_lite.bisk.port import PORT_BLOCK_SIZE, data_digest, load_configuration
+from lgm_lite.provenance import cache_dir
 
 PENETRATION_TOLERANCE = 0.10
 """Largest overlap allowed between two blocks, or a block and the table, as a fraction of a side (2.8 mm)."""

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lgm_lite.provenance import atomic_write_bytes
+from lgm_lite.provenance import atomic_write_bytes, cache_dir
 
 SPLITS: tuple[str, ...] = ("train", "dev", "test")
 FILES: dict[str, str] = {split: f"{split}set_v2.json.gz" for split in SPLITS}
@@ -99,12 +99,6 @@ class Configuration:
 
 
 # -- where the files are ---------------------------------------------------------
-
-
-def cache_dir() -> Path:
-    """lgm_lite's cache, ``$LGM_CACHE`` or ``~/.cache/lgm_lite``: the convention of
-    :func:`lgm_lite.commands.build.cache_dir`, restated so that reading the data imports no simulator."""
-    return Path(os.environ.get("LGM_CACHE") or Path.home() / ".cache" / "lgm_lite")
 
 
 def default_cache_dir() -> Path:

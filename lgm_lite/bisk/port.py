@@ -44,7 +44,8 @@ from pathlib import Path
 import numpy as np
 
 from lgm_lite.bisk.grid import BLOCK_CELLS, GRID_SIZE
-from lgm_lite.bisk.loader import BLOCK_NAMES, Configuration, cache_dir, check_split, load_split
+from lgm_lite.bisk.loader import BLOCK_NAMES, Configuration, check_split, load_split
+from lgm_lite.provenance import cache_dir
 from lgm_lite.world.geometry import WORKSPACE_SIZE, Workspace
 
 PORT_BLOCK_SIZE = WORKSPACE_SIZE / (GRID_SIZE / BLOCK_CELLS)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -35,7 +34,7 @@ from lgm_lite.commands.splits import MAIN_SPLITS, compositional_folds, fold_spli
 from lgm_lite.commands.storage import SCHEMA_VERSION, concatenate, pairs_to_arrays, read_split, take, write_split
 from lgm_lite.commands.targets import PLACE_SQUARE, STATE_CLASS_NAMES
 from lgm_lite.commands.templates import TEMPLATES, check_task, pair_key, vocabulary
-from lgm_lite.provenance import atomic_write_text, results_record
+from lgm_lite.provenance import atomic_write_text, cache_dir, results_record
 
 PAPER_PAIRS: dict[str, int] = {"rows": 460, "stacks": 748}
 """Base pairs per task, from the paper's split sizes (§4.1): 5520/46/46 and 8970/74/76."""
@@ -46,11 +45,6 @@ QUICK_PAIRS: dict[str, int] = {"rows": 24, "stacks": 24}
 
 class BuildError(ValueError):
     """A build that cannot start: a non-empty output folder without ``force``, or a bad argument."""
-
-
-def cache_dir() -> Path:
-    """Where generated datasets go: ``$LGM_CACHE`` or ``~/.cache/lgm_lite`` (never the repository)."""
-    return Path(os.environ.get("LGM_CACHE") or Path.home() / ".cache" / "lgm_lite")
 
 
 def default_dataset_dir(task: str, seed: int = 0, source: str | None = None, pairs: int | None = None) -> Path:

@@ -146,8 +146,9 @@ def masker_checkpoint(model: str = "transformer", steps: int = 30, progress: boo
     shipped = CHECKPOINTS_DIR / DEFAULT_MASKERS[model]
     if shipped.is_file() and shipped.with_suffix(".json").is_file():
         return shipped, True
-    from lgm_lite.commands.build import cache_dir, ensure_dataset
+    from lgm_lite.commands.build import ensure_dataset
     from lgm_lite.masker.train import MaskerConfig, train_masker
+    from lgm_lite.provenance import cache_dir
 
     out = cache_dir() / "guide" / f"tiny_{model}_{steps}"
     if not out.with_suffix(".safetensors").is_file():

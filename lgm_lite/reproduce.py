@@ -183,13 +183,16 @@ def run_plan(steps: Sequence[Step], out: str | Path, log: Callable[[str], None] 
     """Run ``steps`` in order with ``LGM_DATA_DIR=out``; stop at the first that fails.
 
     Returns ``{"steps": [...], "ok": bool, "wall_seconds": T}``, each step with its
-    command, exit code and wall time, and writes it to ``out/reproduce.json``.
+    command, exit code and wall time, and appends it to the ``"runs"`` of
+    ``out/reproduce.json``, so a later ``--only`` call keeps the record of the earlier ones.
     """
     from lgm_lite.provenance import atomic_write_text, git_commit
 
     log = log or (lambda text: print(text, file=sys.stderr))
     out = Path(out)
     env = {**os.environ, "LGM_DATA_DIR": str(out.resolve())}
+    record = out / "reproduce.json"
+    earlier = _earlier_runs(record)  # before anything runs: a bad record must not cost a run
     done: list[dict] = []
     start = time.perf_counter()
     for i, step in enumerate(steps, 1):
@@ -204,5 +207,17 @@ def run_plan(steps: Sequence[Step], out: str | Path, log: Callable[[str], None] 
     summary = {"ok": len(done) == len(steps) and all(d["returncode"] == 0 for d in done),
                "wall_seconds": round(time.perf_counter() - start, 1), "git_commit": git_commit(),
                "steps": done}  # fmt: skip
-    atomic_write_text(out / "reproduce.json", json.dumps(summary, indent=1))
+    atomic_write_text(record, json.dumps({"runs": [*earlier, summary]}, indent=1))
     return summary
+
+
+def _earlier_runs(record: Path) -> list[dict]:
+    """The runs already recorded in ``record``; a missing file has none, an unreadable one is refused."""
+    if not record.is_file():
+        return []
+    try:
+        runs = json.loads(record.read_text())["runs"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ReproduceError(f"{record} is not a reproduce record ({exc}); expected {{\"runs\": [...]}}; "
+                             "move it aside to start a new one") from exc
+    return list(runs)

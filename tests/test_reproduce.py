@@ -48,7 +48,14 @@ def test_a_run_writes_its_results_into_its_own_folder_and_stops_at_a_failure(tmp
     summary = run_plan([ok, bad, never], out, log=lambda _: None)
     assert not summary["ok"] and [s["returncode"] for s in summary["steps"]] == [0, 2]
     assert json.loads(results.read_text())["metrics"]["trials"] == 1
-    assert json.loads((out / "reproduce.json").read_text())["steps"][1]["name"] == "bad"
+    runs = json.loads((out / "reproduce.json").read_text())["runs"]
+    assert len(runs) == 1 and runs[0]["steps"][1]["name"] == "bad"
+    run_plan([ok], out, log=lambda _: None)
+    runs = json.loads((out / "reproduce.json").read_text())["runs"]
+    assert [len(r["steps"]) for r in runs] == [2, 1], "a second call adds to the record"
+    (out / "reproduce.json").write_text("{not json")
+    with pytest.raises(ReproduceError, match="is not a reproduce record"):
+        run_plan([never], out, log=lambda _: None)
 
 
 def test_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):

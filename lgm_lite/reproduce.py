@@ -99,7 +99,7 @@ def _world_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
 
 def _spotq_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     """Train each policy (Hundt et al.'s SPOT, §3), then test it with Good Robot's protocol."""
-    row_options = ("--lr", "1e-3", "--replay-batch", "4")
+    row_options = ("--lr", "1e-3", "--replay-batch", "4", "--place-anchor", "block")
     runs = {"stack": (s["stack_actions"], (), 15.0), "row": (s["row_actions"], row_options, 45.0)}
     steps = []
     for task, (actions, options, minutes) in runs.items():

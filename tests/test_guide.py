@@ -15,6 +15,7 @@ from lgm_lite.guide.fusion import (
     fuse,
     language_mask,
     masked_q,
+    row_room,
     segment_blocks,
     select_block,
     threshold_mask,
@@ -127,6 +128,43 @@ def test_an_unsure_row_place_mask_goes_beside_the_block_it_points_at():
     low[0:16, 0:16] = 0.3
     assert threshold_mask(low, allowed).sum() == 256  # nothing above 0.5: the argmax patch
     assert threshold_mask(low, allowed, threshold=0.1).sum() == allowed.sum()
+
+
+def ring_cells(centre: tuple[float, float], radius_cells: float) -> np.ndarray:
+    """Action-grid cells (56 x 56) about ``radius_cells`` from a pixel ``centre``."""
+    rr, cc = np.indices((56, 56)) * 4 + 2
+    distance = np.hypot(rr - centre[0], cc - centre[1]) / 4
+    return np.abs(distance - radius_cells) < 0.75
+
+
+def test_a_row_is_begun_only_where_it_can_be_finished_in_view():
+    # one block 40 px (8 cm) from the right edge: a row of 4 begun towards it cannot fit
+    color, depth = scene((100, 172, 25, RED, 0.05))
+    segments = segment_blocks(color, depth)
+    centre = (112, 184.0)
+    cells = ring_cells(centre, 8)  # places 32 px (6.4 cm) from the block, all round it
+    kept = row_room(cells, segments, goal_length=4)
+    assert kept.any() and (kept <= cells).all()
+    assert cells[28, 53] and not kept[28, 53], "straight towards the near edge is dropped"
+    towards_edge = np.nonzero(kept)[1] * 4 + 2 - centre[1]
+    assert towards_edge.max() < 8, "so is every place with much of a step towards it"
+    assert kept[28, 38], "straight away from the edge is kept"
+    assert row_room(cells, segments, goal_length=2).sum() == cells.sum(), "a row of 2 fits anywhere"
+
+
+def test_blocks_already_in_line_count_towards_the_row():
+    # two blocks in a row ending 40 px from the right edge: one more block beyond fits there
+    color, depth = scene((100, 140, 25, RED, 0.05), (100, 172, 25, BLUE, 0.05))
+    segments = segment_blocks(color, depth)
+    beyond = np.zeros((56, 56), dtype=bool)
+    beyond[28, 54] = True  # pixel (114, 218): centre 34 px beyond the blue block, in line
+    assert row_room(beyond, segments, goal_length=3)[28, 54], "the row of 3 ends at this place"
+    other_end = np.zeros((56, 56), dtype=bool)
+    other_end[28, 29] = True  # pixel (114, 118): 34 px beyond the red block, the row's other end
+    kept = row_room(beyond | other_end, segments, goal_length=4)
+    assert kept[28, 29] and not kept[28, 54], "a row of 4 has room only towards the far side"
+    nothing = row_room(beyond, segments, goal_length=5)
+    assert (nothing == beyond).all(), "when no place passes, the cells are left as they were"
 
 
 def test_q_prime_takes_the_argmax_inside_m_over_every_rotation():

@@ -111,9 +111,11 @@ class GuidedAgent:
         return masks
 
     def plan(
-        self, command: str, obs: Observation | None = None
+        self, command: str, obs: Observation | None = None, row_goal: int | None = None
     ) -> tuple[str, Observation, PredictedMasks | None, Fusion]:
         """Choose the next action for ``command`` without taking it: (task, observation, masks, fusion).
+
+        ``row_goal`` is the length of the row being built, when known (see :func:`~lgm_lite.guide.fusion.row_room`).
 
         A bad command or a colour not in the scene raises :class:`~lgm_lite.guide.commands.GuideError`
         before anything happens.
@@ -128,12 +130,13 @@ class GuidedAgent:
         policy = self.policies[task]
         predicted = None if masks is None else getattr(masks, primitive)
         q = policy.q_maps(obs)
-        fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy())
+        fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy(),
+                      row_goal=row_goal if task == "rows" else None)
         return task, obs, masks, fusion
 
-    def step(self, command: str) -> Step:
+    def step(self, command: str, row_goal: int | None = None) -> Step:
         """Take one action (a grasp, or with a block in hand a place) towards ``command``."""
-        task, obs, masks, fusion = self.plan(command)
+        task, obs, masks, fusion = self.plan(command, row_goal=row_goal)
         action = fusion.action
         result = self.policies[task].act(self.world, action)
         on = placed_on(self.world, task, result.color) if fusion.primitive == "place" else None

@@ -29,6 +29,12 @@ into a binary mask M in one of two ways:
   row's line by more than the 2 cm a row allows. When no
   pixel there passes the threshold, M is the part of that band nearest to the
   block the place mask points at (:func:`row_place_mask`).
+* **room to finish the row** (lgm_lite's addition; guided trials, which know
+  the row's length, and a masker, not RL only): a row place is kept only if
+  the blocks still to come fit in view beyond it, in line (:func:`row_room`).
+  The commands name neighbours in goal order, so the first place fixes the
+  direction in which the whole row grows; begun towards the image's edge, the
+  row cannot be finished whatever the masks say.
 
 M is then applied to every rotation of the chosen primitive's Q map and the
 action is the argmax of Q'. Q-values can be negative, and a 0 outside M would
@@ -52,6 +58,7 @@ from lgm_lite.spotq.masks import BLOCK_PRESENT_HEIGHT, action_mask
 from lgm_lite.spotq.network import DOWNSAMPLE
 from lgm_lite.spotq.policy import ROW_GAP_BAND, Action
 from lgm_lite.world.geometry import PIXEL_SIZE
+from lgm_lite.world.tasks import ROW_DISTANCE
 
 ROW_PLACE_THRESHOLD = 0.5
 """Rows: a place pixel is allowed when the masker's probability of "act here" exceeds this (its argmax class)."""
@@ -246,6 +253,51 @@ def row_place_mask(
     return threshold_mask(mask, allowed)
 
 
+def block_centres(segments: np.ndarray) -> np.ndarray:
+    """The pixel centroid (row, col) of every segmented block, ``(K, 2)``."""
+    labels = segments[segments >= 0]
+    if not labels.size:
+        return np.zeros((0, 2))
+    rows, cols = np.nonzero(segments >= 0)
+    counts = np.bincount(labels)
+    return np.stack([np.bincount(labels, rows) / counts, np.bincount(labels, cols) / counts], axis=1)
+
+
+def row_room(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: int = DOWNSAMPLE) -> np.ndarray:
+    """The row places of ``cells`` (an action-grid mask) from which a row of ``goal_length`` can still be finished.
+
+    lgm_lite's addition to App. B.1, for guided rows only. Commands name
+    neighbours in goal order, so the block set down next to *b* (its nearest
+    block) fixes the row's direction d, from *b* to the new block, and every
+    later block goes further along d. A place is kept when the blocks still to
+    come after it, at the same spacing along d, all fit in view (their centres
+    :data:`EDGE_MARGIN` inside the image); the row's length so far counts *b*
+    and the blocks in line behind it (within the 2 cm a row allows). Without the
+    rule a row begun towards the image's edge cannot be finished, whatever the
+    masks say. If no cell passes, ``cells`` is returned unchanged.
+    """
+    centres = block_centres(segments)
+    picked = np.argwhere(cells)
+    if not len(centres) or not len(picked):
+        return cells
+    h, w = segments.shape
+    margin = EDGE_MARGIN / PIXEL_SIZE
+    tolerance = ROW_DISTANCE / PIXEL_SIZE
+    keep = np.zeros_like(cells, dtype=bool)
+    for r, c in picked:
+        p = np.array([r * factor + factor // 2, c * factor + factor // 2], dtype=np.float64)
+        gaps = np.linalg.norm(centres - p, axis=1)
+        b = centres[int(np.argmin(gaps))]
+        step = p - b
+        behind = 0
+        while behind < goal_length and np.min(np.linalg.norm(centres - (b - step * (behind + 1)), axis=1)) <= tolerance:
+            behind += 1
+        still_to_come = goal_length - (behind + 2)
+        ahead = [p + step * j for j in range(1, still_to_come + 1)]
+        keep[r, c] = all(margin <= q[0] <= h - 1 - margin and margin <= q[1] <= w - 1 - margin for q in ahead)
+    return keep if keep.any() else cells
+
+
 def mask_method(task: str, primitive: str) -> str:
     """App. B.1: ``"threshold"`` for row places, ``"block"`` for everything else."""
     if primitive not in PRIMITIVES:
@@ -333,18 +385,27 @@ def fuse(
     predicted: np.ndarray | None,
     angles: np.ndarray,
     segments: np.ndarray | None = None,
+    row_goal: int | None = None,
 ) -> Fusion:
     """Q' = M ⊙ Q and its argmax for ``primitive``, from SPOT-Q's ``q`` (R, 2, 56, 56) and a predicted mask.
 
     ``predicted`` None is RL only (M = all ones, i.e. only SPOT-Q's common-sense mask).
+    ``row_goal``, the length of the row being built when it is known (guided
+    trials), keeps a masker's row places to those that leave room to finish it
+    (:func:`row_room`); RL only is left as it is.
     If M holds no action cell at all, M falls back to the common-sense mask, and
     if that is empty too, to every cell (as :meth:`SpotQPolicy.choose` does).
     """
     channel = PRIMITIVES.index(primitive)
     maps = np.asarray(q)[:, channel]
     common = action_mask(depth, primitive, task)
+    if row_goal is not None and predicted is not None and mask_method(task, primitive) == "threshold":
+        segments = segment_blocks(color, depth) if segments is None else segments
     mask = language_mask(predicted, color, depth, primitive, task, segments)
     grid = to_action_grid(mask)
+    if row_goal is not None and predicted is not None and mask_method(task, primitive) == "threshold":
+        grid = row_room(grid, segments, row_goal)
+        mask = mask & upsample(grid, DOWNSAMPLE)
     if not grid.any():
         grid = to_action_grid(common)
     if not grid.any():

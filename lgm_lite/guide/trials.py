@@ -193,7 +193,7 @@ def run_guided_trial(
         if out_of_view(world, goal):
             failure = "out_of_view"
             break
-        step = agent.step(commands[level - 1])
+        step = agent.step(commands[level - 1], row_goal=len(goal) if task == "rows" else None)
         actions += 1
         if on_step is not None:
             on_step(step)

@@ -167,6 +167,18 @@ def test_blocks_already_in_line_count_towards_the_row():
     assert (nothing == beyond).all(), "when no place passes, the cells are left as they were"
 
 
+def test_a_row_place_must_continue_the_line_and_find_its_slots_free():
+    # a row of two across the middle; one block stands where the row's third slot would be
+    color, depth = scene((100, 80, 25, RED, 0.05), (100, 112, 25, BLUE, 0.05), (100, 176, 25, RED, 0.05))
+    segments = segment_blocks(color, depth)
+    in_line, across, other_end = (np.zeros((56, 56), dtype=bool) for _ in range(3))
+    in_line[28, 38] = True  # pixel (114, 154): beyond blue, in line, but the slot after it is taken
+    across[20, 31] = True  # pixel (82, 126): next to blue, off the row's line
+    other_end[28, 15] = True  # pixel (114, 62): beyond red at the row's other end, free slots after it
+    kept = row_room(in_line | across | other_end, segments, goal_length=4)
+    assert kept[28, 15] and not kept[28, 38] and not kept[20, 31]
+
+
 def test_q_prime_takes_the_argmax_inside_m_over_every_rotation():
     color, depth = scene((40, 40, 25, RED, 0.05), (150, 150, 25, BLUE, 0.05))
     q = np.zeros((8, 2, 56, 56))

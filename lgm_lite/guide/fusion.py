@@ -31,10 +31,11 @@ into a binary mask M in one of two ways:
   block the place mask points at (:func:`row_place_mask`).
 * **room to finish the row** (lgm_lite's addition; guided trials, which know
   the row's length, and a masker, not RL only): a row place is kept only if
-  the blocks still to come fit in view beyond it, in line (:func:`row_room`).
-  The commands name neighbours in goal order, so the first place fixes the
-  direction in which the whole row grows; begun towards the image's edge, the
-  row cannot be finished whatever the masks say.
+  it continues the line of *b*'s row and the blocks still to come fit beyond
+  it, in view and on free table (:func:`row_room`). The commands name
+  neighbours in goal order, so the first place fixes the direction in which
+  the whole row grows; begun towards the image's edge, the row cannot be
+  finished whatever the masks say.
 
 M is then applied to every rotation of the chosen primitive's Q map and the
 action is the argmax of Q'. Q-values can be negative, and a 0 outside M would
@@ -58,7 +59,7 @@ from lgm_lite.spotq.masks import BLOCK_PRESENT_HEIGHT, action_mask
 from lgm_lite.spotq.network import DOWNSAMPLE
 from lgm_lite.spotq.policy import ROW_GAP_BAND, Action
 from lgm_lite.world.geometry import PIXEL_SIZE
-from lgm_lite.world.tasks import ROW_DISTANCE
+from lgm_lite.world.tasks import ROW_DISTANCE, ROW_SEPARATION
 
 ROW_PLACE_THRESHOLD = 0.5
 """Rows: a place pixel is allowed when the masker's probability of "act here" exceeds this (its argmax class)."""
@@ -72,6 +73,10 @@ EDGE_MARGIN = 0.03
 """Row places: a set-down block's centre stays this far (m) inside the image, so all of it stays in view."""
 ROW_PLACE_MARGIN = 8
 """Row places: pixels kept clear of the thresholded place mask's edge (its inner part, where the centre goes)."""
+ROW_LINE_TOLERANCE = 0.01
+"""Rows (:func:`row_room`): a place that extends a row keeps its centre this close (m) to the row's line."""
+ROW_SLOT_CLEARANCE = 0.8
+"""Rows (:func:`row_room`): a slot still to be filled is blocked by a block centre nearer than this many spacings."""
 PRIMITIVES = ("grasp", "place")
 
 
@@ -269,33 +274,76 @@ def row_room(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: 
     lgm_lite's addition to App. B.1, for guided rows only. Commands name
     neighbours in goal order, so the block set down next to *b* (its nearest
     block) fixes the row's direction d, from *b* to the new block, and every
-    later block goes further along d. A place is kept when the blocks still to
-    come after it, at the same spacing along d, all fit in view (their centres
-    :data:`EDGE_MARGIN` inside the image); the row's length so far counts *b*
-    and the blocks in line behind it (within the 2 cm a row allows). Without the
-    rule a row begun towards the image's edge cannot be finished, whatever the
-    masks say. If no cell passes, ``cells`` is returned unchanged.
+    later block goes further along d. A place is kept when
+
+    * when *b* already has a row neighbour, it continues that row's line
+      beyond *b* (within :data:`ROW_LINE_TOLERANCE` of it; a row allows 2 cm), and
+    * the blocks still to come after it, at the same spacing along d, all fit
+      in view (their centres :data:`EDGE_MARGIN` inside the image) on free table
+      (no block's centre within :data:`ROW_SLOT_CLEARANCE` of a spacing).
+
+    Without it a row begun towards the image's edge, or towards a block that
+    stays put until the last command, cannot be finished whatever the masks
+    say. If no cell passes, ``cells`` is returned unchanged.
     """
     centres = block_centres(segments)
     picked = np.argwhere(cells)
     if not len(centres) or not len(picked):
         return cells
-    h, w = segments.shape
-    margin = EDGE_MARGIN / PIXEL_SIZE
-    tolerance = ROW_DISTANCE / PIXEL_SIZE
     keep = np.zeros_like(cells, dtype=bool)
     for r, c in picked:
-        p = np.array([r * factor + factor // 2, c * factor + factor // 2], dtype=np.float64)
-        gaps = np.linalg.norm(centres - p, axis=1)
-        b = centres[int(np.argmin(gaps))]
-        step = p - b
-        behind = 0
-        while behind < goal_length and np.min(np.linalg.norm(centres - (b - step * (behind + 1)), axis=1)) <= tolerance:
-            behind += 1
-        still_to_come = goal_length - (behind + 2)
-        ahead = [p + step * j for j in range(1, still_to_come + 1)]
-        keep[r, c] = all(margin <= q[0] <= h - 1 - margin and margin <= q[1] <= w - 1 - margin for q in ahead)
+        place = np.array([r * factor + factor // 2, c * factor + factor // 2], dtype=np.float64)
+        keep[r, c] = _row_can_finish(place, centres, segments.shape, goal_length)
     return keep if keep.any() else cells
+
+
+def _row_can_finish(place: np.ndarray, centres: np.ndarray, shape: tuple[int, int], goal_length: int) -> bool:
+    """:func:`row_room`'s test for one place (pixel coordinates), given the block centres (pixels)."""
+    b = centres[int(np.argmin(np.linalg.norm(centres - place, axis=1)))]
+    step = place - b
+    if not step.any():
+        return False
+    behind = _blocks_behind(b, step, centres)
+    if behind is None:
+        return False
+    margin = EDGE_MARGIN / PIXEL_SIZE
+    h, w = shape
+    clearance = ROW_SLOT_CLEARANCE * float(np.linalg.norm(step))
+    for j in range(1, goal_length - (behind + 2) + 1):
+        q = place + step * j
+        if not (margin <= q[0] <= h - 1 - margin and margin <= q[1] <= w - 1 - margin):
+            return False
+        if np.linalg.norm(centres - q, axis=1).min() < clearance:
+            return False
+    return True
+
+
+def _blocks_behind(b: np.ndarray, step: np.ndarray, centres: np.ndarray) -> int | None:
+    """How many blocks stand in line behind *b* for a place at ``b + step``; None if the place leaves b's row.
+
+    *b*'s row neighbours are the blocks within a row's separation (8 cm) of it.
+    With none, the place begins a row (0 behind). Otherwise it must continue the
+    line from one of them through *b* (its centre within :data:`ROW_LINE_TOLERANCE`
+    of that line, beyond *b*); the blocks behind are counted along that line.
+    """
+    gaps = np.linalg.norm(centres - b, axis=1)
+    neighbours = centres[(gaps > 1.0) & (gaps <= ROW_SEPARATION / PIXEL_SIZE)]
+    if not len(neighbours):
+        return 0
+    for n in neighbours:
+        spacing = b - n
+        direction = spacing / float(np.linalg.norm(spacing))
+        along = float(step @ direction)
+        if along <= 0 or float(np.linalg.norm(step - direction * along)) > ROW_LINE_TOLERANCE / PIXEL_SIZE:
+            continue
+        behind, last = 1, n
+        while behind < len(centres):
+            further = np.linalg.norm(centres - (last - spacing), axis=1)
+            if further.min() > ROW_DISTANCE / PIXEL_SIZE:
+                break
+            last, behind = centres[int(np.argmin(further))], behind + 1
+        return behind
+    return None
 
 
 def mask_method(task: str, primitive: str) -> str:

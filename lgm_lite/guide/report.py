@@ -86,9 +86,10 @@ def table2_markdown(results_dir: Path = RESULTS_DIR, models=TABLE2_MODELS) -> st
     if diagnostics:
         lines.append("")
         lines.append(
-            "*reference masks* (a diagnostic, not in the paper): the place and grasp masks computed from the "
-            "simulator's true block poses, so the row is always extended in line; what SPOT-Q does with perfect "
-            "*where* information bounds what any masker can reach with it."
+            "*reference masks* (a diagnostic, not in the paper): the §4.1 targets computed from the simulator's "
+            "true block poses, one block-sized slot in line with *b*'s row, or beside a lone *b* on its freest "
+            "side. For stacks that is perfect *where* information; for rows it is not an upper bound, since the "
+            "slot beside a lone block is chosen for one block's room, not the whole row's."
         )
     return "\n".join(lines)
 

@@ -447,11 +447,12 @@ def fuse(
     channel = PRIMITIVES.index(primitive)
     maps = np.asarray(q)[:, channel]
     common = action_mask(depth, primitive, task)
-    if row_goal is not None and predicted is not None and mask_method(task, primitive) == "threshold":
-        segments = segment_blocks(color, depth) if segments is None else segments
+    needs_room = row_goal is not None and predicted is not None and mask_method(task, primitive) == "threshold"
+    if needs_room and segments is None:
+        segments = segment_blocks(color, depth)
     mask = language_mask(predicted, color, depth, primitive, task, segments)
     grid = to_action_grid(mask)
-    if row_goal is not None and predicted is not None and mask_method(task, primitive) == "threshold":
+    if needs_room:
         grid = row_room(grid, segments, row_goal)
         mask = mask & upsample(grid, DOWNSAMPLE)
     if not grid.any():

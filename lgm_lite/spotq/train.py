@@ -143,7 +143,7 @@ class Trainer:
         """Training wall time, summed over resumed sessions."""
         self.git_commit = git_commit()
         """The commit the run started from (kept across resumes)."""
-        self.world = BlockWorld(seed=0, num_blocks=1, place_anchor=config.place_anchor)
+        self.world = BlockWorld(seed=0, num_blocks=1)  # the policy's act() passes the place anchor
         if resume and (self.out / "checkpoint" / "state.json").is_file():
             self._load()
         else:

@@ -8,7 +8,7 @@ into a binary mask M in one of two ways:
   is a whole patch of tied pixels. Intersect it with the common-sense mask (only
   pixels on a block) and keep the *single block* with the highest mask value,
   then fill M over that block's pixels. Blocks are segmented from the
-  observation alone (:func:`segment_blocks`), never from the simulator's ids.
+  observation alone (:func:`~lgm_lite.spotq.segments.segment_blocks`), never from the simulator's ids.
   lgm_lite then keeps only the inner part of the chosen block's top face
   (:data:`BLOCK_MARGIN` from its edge). The gripper holds a block where it
   took it, so a grasp near an edge carries the block off-centre and the place
@@ -58,15 +58,12 @@ import numpy as np
 from lgm_lite.spotq.masks import BLOCK_PRESENT_HEIGHT, action_mask
 from lgm_lite.spotq.network import DOWNSAMPLE
 from lgm_lite.spotq.policy import ROW_GAP_BAND, Action
+from lgm_lite.spotq.segments import segment_blocks
 from lgm_lite.world.geometry import PIXEL_SIZE
 from lgm_lite.world.tasks import ROW_DISTANCE, ROW_SEPARATION
 
 ROW_PLACE_THRESHOLD = 0.5
 """Rows: a place pixel is allowed when the masker's probability of "act here" exceeds this (its argmax class)."""
-SEGMENT_COLOR_TOLERANCE = 24
-"""Neighbouring block pixels belong to one block when no RGB channel differs by more than this (of 255) ..."""
-SEGMENT_HEIGHT_TOLERANCE = 0.01
-"""... and their heights differ by less than this (m): a top face is flat and of one colour."""
 BLOCK_MARGIN = 8
 """Grasps and stack places: pixels (1.6 cm) kept clear of the edge of the chosen block's top face (module notes)."""
 EDGE_MARGIN = 0.03
@@ -80,50 +77,6 @@ ROW_SLOT_CLEARANCE = 0.8
 PRIMITIVES = ("grasp", "place")
 
 
-# -- segmentation --------------------------------------------------------------------------------
-def _neighbour_links(color: np.ndarray, depth: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Which pixels join their right and lower neighbour: both on a block, similar colour and height."""
-    c = color.astype(np.int16)
-    right = present[:, :-1] & present[:, 1:]
-    right &= np.abs(c[:, :-1] - c[:, 1:]).max(axis=-1) <= SEGMENT_COLOR_TOLERANCE
-    right &= np.abs(depth[:, :-1] - depth[:, 1:]) < SEGMENT_HEIGHT_TOLERANCE
-    down = present[:-1] & present[1:]
-    down &= np.abs(c[:-1] - c[1:]).max(axis=-1) <= SEGMENT_COLOR_TOLERANCE
-    down &= np.abs(depth[:-1] - depth[1:]) < SEGMENT_HEIGHT_TOLERANCE
-    return right, down
-
-
-def segment_blocks(color: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """Label the visible blocks of an observation: ``(H, W)`` int, -1 off blocks, 0..K-1 per block.
-
-    Connected components (4-neighbour) of the block-present pixels (height above
-    :data:`BLOCK_PRESENT_HEIGHT`, SPOT-Q's common-sense test), where two
-    neighbours connect only if they look alike (:data:`SEGMENT_COLOR_TOLERANCE`,
-    :data:`SEGMENT_HEIGHT_TOLERANCE`), so two touching blocks of different colours
-    stay apart. Seen from above a stack shows only its top block. Computed by
-    min-label propagation with pointer jumping, in numpy.
-    """
-    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
-    h, w = present.shape
-    right, down = _neighbour_links(np.asarray(color), np.asarray(depth, dtype=np.float32), present)
-    big = h * w
-    labels = np.where(present, np.arange(big).reshape(h, w), big)
-    while True:
-        new = labels.copy()
-        np.minimum(new[:, :-1], np.where(right, labels[:, 1:], big), out=new[:, :-1])
-        np.minimum(new[:, 1:], np.where(right, labels[:, :-1], big), out=new[:, 1:])
-        np.minimum(new[:-1], np.where(down, labels[1:], big), out=new[:-1])
-        np.minimum(new[1:], np.where(down, labels[:-1], big), out=new[1:])
-        flat = new.ravel()
-        on = flat < big
-        flat[on] = flat[flat[on]]  # pointer jumping: a label is a pixel index, follow it once
-        if np.array_equal(new, labels):
-            break
-        labels = new
-    out = np.full((h, w), -1, dtype=np.int32)
-    roots = np.unique(labels[present])
-    out[present] = np.searchsorted(roots, labels[present])
-    return out
 
 
 # -- M from a predicted mask ------------------------------------------------------------------------

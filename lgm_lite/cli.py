@@ -177,7 +177,8 @@ def cmd_spotq_eval(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     start = time.perf_counter()
-    metrics = evaluate(policy, args.trials, args.seed, args.blocks, progress=not args.no_progress)
+    metrics = evaluate(policy, args.trials, args.seed, args.blocks, progress=not args.no_progress,
+                       break_loops=not args.plain_greedy)  # fmt: skip
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_metrics(metrics, args.json)
@@ -237,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--trials", type=_positive_int, default=100)
     ev.add_argument("--seed", type=_nonnegative_int, default=0)
     ev.add_argument("--blocks", type=_positive_int, default=4)
+    ev.add_argument("--plain-greedy", action="store_true",
+                    help="Good Robot's plain greedy protocol: no loop breaking (lgm_lite.spotq.revisits)")
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--results", default=None, help="also write a results file with provenance here")
     ev.add_argument("--no-progress", action="store_true")

@@ -230,3 +230,46 @@ def test_row_exploration_draws_places_from_the_band_beside_blocks():
     assert not (region & ~mask).any()  # never on the block itself
     assert (exploration_region(depth, mask, "place", "stack") == mask).all()
     assert (exploration_region(depth, mask, "grasp", "row") == mask).all()
+
+
+# -- the test protocol ------------------------------------------------------------------------------
+class _FixedPolicy(SpotQPolicy):
+    """Q peaks at one cell for both primitives: it grasps a block there and sets it back down on the spot."""
+
+    def __init__(self, cell: tuple[int, int]) -> None:
+        super().__init__(QNet(width=8), "row")
+        self.cell = cell
+
+    def q_maps(self, obs):
+        q = np.zeros((NUM_ROTATIONS, 2, 56, 56), dtype=np.float32)
+        q[0, :, self.cell[0], self.cell[1]] = 1.0
+        return q
+
+
+def _chosen_cells(policy: SpotQPolicy, break_loops: bool) -> list[tuple[str, int, int]]:
+    from lgm_lite.spotq.evaluate import run_trial
+    from lgm_lite.world.scene import BlockWorld
+
+    cells = []
+    original = policy.choose
+
+    def spy(*args, **kwargs):
+        action = original(*args, **kwargs)
+        cells.append((action.primitive, action.row, action.col))
+        return action
+
+    policy.choose = spy
+    with BlockWorld(seed=0, num_blocks=4) as world:
+        world.reset(0, 4)
+        r, c = world.block_pixel(world.colors[0])
+        policy.cell = (r // 4, c // 4)
+        outcome = run_trial(policy, world, 0, 4, 4, 6, break_loops=break_loops)
+    assert outcome.actions == 6
+    return cells
+
+
+def test_plain_greedy_loops_and_the_revisit_memory_breaks_the_loop():
+    plain = _chosen_cells(_FixedPolicy((0, 0)), break_loops=False)
+    assert len(set(plain)) == 2, f"plain greedy repeats one grasp and one place: {plain}"
+    broken = _chosen_cells(_FixedPolicy((0, 0)), break_loops=True)
+    assert broken[:2] == plain[:2] and len(set(broken)) > 2, f"the memory moves off the repeated cells: {broken}"

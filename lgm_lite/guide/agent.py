@@ -6,7 +6,9 @@ command, as the masker was trained (its inputs are the scene before the grasp);
 the place that follows uses that prediction's place mask, with the
 common-sense mask and the block segments of the scene as it is after the grasp.
 SPOT-Q (trained without language) supplies Q, and :func:`~lgm_lite.guide.fusion.fuse`
-picks the action from Q' = M ⊙ Q.
+picks the action from Q' = M ⊙ Q. As in SPOT-Q's own test trials, a choice is
+not repeated in a scene (and for a command) already seen since the last
+:meth:`GuidedAgent.forget` (:mod:`lgm_lite.spotq.revisits`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from lgm_lite.commands.templates import SPOTQ_TASK
 from lgm_lite.guide.commands import check_in_scene
 from lgm_lite.guide.fusion import Fusion, fuse
 from lgm_lite.guide.maskers import MaskSource, PredictedMasks
+from lgm_lite.spotq.revisits import RevisitMemory
 from lgm_lite.world import tasks
 from lgm_lite.world.camera import Observation
 from lgm_lite.world.scene import ActionResult, BlockWorld
@@ -99,10 +102,12 @@ class GuidedAgent:
         self.policies = policies
         self.masks = masks
         self._prediction: tuple[str, PredictedMasks | None] | None = None
+        self.memory = RevisitMemory()
 
     def forget(self) -> None:
-        """Drop the stored prediction (after a reset, say)."""
+        """Drop the stored prediction and the scenes seen (after a reset, say)."""
         self._prediction = None
+        self.memory.forget()
 
     def predict(self, obs: Observation, command: str) -> PredictedMasks | None:
         """Both masks for ``command`` on ``obs`` (None for RL only), kept for the place that follows."""
@@ -130,14 +135,16 @@ class GuidedAgent:
         policy = self.policies[task]
         predicted = None if masks is None else getattr(masks, primitive)
         q = policy.q_maps(obs)
+        avoid = self.memory.avoid(obs, f"{command} / {primitive}", q.shape[2:])
         fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy(),
-                      row_goal=row_goal if task == "rows" else None)
+                      row_goal=row_goal if task == "rows" else None, avoid=avoid)  # fmt: skip
         return task, obs, masks, fusion
 
     def step(self, command: str, row_goal: int | None = None) -> Step:
         """Take one action (a grasp, or with a block in hand a place) towards ``command``."""
         task, obs, masks, fusion = self.plan(command, row_goal=row_goal)
         action = fusion.action
+        self.memory.record(obs, f"{command} / {fusion.primitive}", action.row, action.col)
         result = self.policies[task].act(self.world, action)
         on = placed_on(self.world, task, result.color) if fusion.primitive == "place" else None
         return Step(command, task, fusion.primitive, obs, masks, fusion, result, on)

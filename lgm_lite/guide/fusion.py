@@ -387,6 +387,7 @@ def fuse(
     angles: np.ndarray,
     segments: np.ndarray | None = None,
     row_goal: int | None = None,
+    avoid: np.ndarray | None = None,
 ) -> Fusion:
     """Q' = M ⊙ Q and its argmax for ``primitive``, from SPOT-Q's ``q`` (R, 2, 56, 56) and a predicted mask.
 
@@ -396,6 +397,8 @@ def fuse(
     (:func:`row_room`); RL only is left as it is.
     If M holds no action cell at all, M falls back to the common-sense mask, and
     if that is empty too, to every cell (as :meth:`SpotQPolicy.choose` does).
+    ``avoid`` (cells chosen before in the same scene, :class:`~lgm_lite.spotq.revisits.RevisitMemory`)
+    is then removed from M, unless that would leave no cell.
     """
     channel = PRIMITIVES.index(primitive)
     maps = np.asarray(q)[:, channel]
@@ -412,6 +415,8 @@ def fuse(
         grid = to_action_grid(common)
     if not grid.any():
         grid = np.ones(maps.shape[1:], dtype=bool)
+    if avoid is not None and (grid & ~avoid).any():
+        grid = grid & ~avoid
     fused = masked_q(maps, grid)
     k, r, c = (int(v) for v in np.unravel_index(int(np.argmax(fused)), fused.shape))
     method = "rl-only" if predicted is None else mask_method(task, primitive)

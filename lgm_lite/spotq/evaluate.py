@@ -6,6 +6,10 @@ masked Q maps. A trial is not reset when progress goes backwards: the policy
 must recover by itself. When too few blocks remain on the table to reach the
 goal, the trial ends as a failure.
 
+By default the greedy choice does not repeat itself in a scene it has already
+seen (:mod:`lgm_lite.spotq.revisits`, lgm_lite's addition); ``break_loops=False``
+is Good Robot's plain greedy protocol.
+
 * ``trial_success``: the share of trials that reached the goal;
 * ``action_efficiency``: successful trials x ideal actions / actions taken,
   the ideal being 6 (three grasp-and-place pairs) for a 4-block stack or row;
@@ -22,6 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from lgm_lite.spotq.policy import SpotQPolicy
+from lgm_lite.spotq.revisits import RevisitMemory
 from lgm_lite.world import tasks
 from lgm_lite.world.scene import BlockWorld
 
@@ -36,10 +41,19 @@ class TrialOutcome:
     max_progress: int
 
 
-def run_trial(policy: SpotQPolicy, world: BlockWorld, seed: int, blocks: int, goal: int, max_actions: int):
-    """One greedy test trial in a fresh scene for ``seed``."""
+def run_trial(
+    policy: SpotQPolicy,
+    world: BlockWorld,
+    seed: int,
+    blocks: int,
+    goal: int,
+    max_actions: int,
+    break_loops: bool = True,
+) -> TrialOutcome:
+    """One greedy test trial in a fresh scene for ``seed`` (``break_loops``: see :mod:`~lgm_lite.spotq.revisits`)."""
     world.reset(seed, blocks)
     task = policy.task
+    memory = RevisitMemory() if break_loops else None
     progress = best = tasks.progress(task, world.block_states())
     taken = 0
     while taken < max_actions and progress < goal:
@@ -48,7 +62,11 @@ def run_trial(policy: SpotQPolicy, world: BlockWorld, seed: int, blocks: int, go
             break
         obs = world.observe()
         primitive = "place" if world.held is not None else "grasp"
-        action = policy.choose(policy.q_maps(obs), obs.depth, primitive)
+        q = policy.q_maps(obs)
+        avoid = memory.avoid(obs, primitive, q.shape[2:]) if memory is not None else None
+        action = policy.choose(q, obs.depth, primitive, avoid=avoid)
+        if memory is not None:
+            memory.record(obs, primitive, action.row, action.col)
         policy.act(world, action)
         taken += 1
         progress = tasks.progress(task, world.block_states())
@@ -64,14 +82,15 @@ def evaluate(
     goal: int = 4,
     max_actions: int = 30,
     progress: bool = True,
+    break_loops: bool = True,
 ) -> dict:
-    """Run the test protocol; returns the metrics (and per-trial outcomes)."""
+    """Run the test protocol; returns the metrics, with ``failed_seeds`` (the scenes of failed trials)."""
     world = BlockWorld(seed=seed, num_blocks=blocks)
     outcomes: list[TrialOutcome] = []
     start = time.perf_counter()
     for i in tqdm(range(trials), desc=f"spotq eval {policy.task}", unit="trial", disable=not progress,
                   file=sys.stderr):  # fmt: skip
-        outcomes.append(run_trial(policy, world, seed + i, blocks, goal, max_actions))
+        outcomes.append(run_trial(policy, world, seed + i, blocks, goal, max_actions, break_loops))
     wall = time.perf_counter() - start
     world.close()
     actions = sum(o.actions for o in outcomes)
@@ -82,9 +101,11 @@ def evaluate(
         "blocks": blocks,
         "goal": goal,
         "max_actions": max_actions,
+        "break_loops": break_loops,
         "trial_success": successes / trials,
         "action_efficiency": successes * IDEAL_ACTIONS / max(actions, 1),
         "mean_actions": actions / trials,
         "mean_max_progress": float(np.mean([o.max_progress for o in outcomes])),
         "seconds_per_action": wall / max(actions, 1),
+        "failed_seeds": [o.seed for o in outcomes if not o.success],
     }

@@ -105,13 +105,20 @@ class SpotQPolicy:
         primitive: str,
         epsilon: float = 0.0,
         rng: np.random.Generator | None = None,
+        avoid: np.ndarray | None = None,
     ) -> Action:
-        """The masked argmax of ``q`` for ``primitive``, or with probability ``epsilon`` a random allowed action."""
+        """The masked argmax of ``q`` for ``primitive``, or with probability ``epsilon`` a random allowed action.
+
+        ``avoid`` (cells at the maps' resolution, from :class:`~lgm_lite.spotq.revisits.RevisitMemory`)
+        is removed from the mask, unless that would leave no cell.
+        """
         channel = 0 if primitive == "grasp" else 1
         maps = q[:, channel]
         mask = small_mask(depth, primitive, self.task)
         if not mask.any():
             mask = np.ones_like(mask)
+        if avoid is not None and (mask & ~avoid).any():
+            mask = mask & ~avoid
         explored = rng is not None and epsilon > 0 and rng.random() < epsilon
         if explored:
             rows, cols = np.nonzero(exploration_region(depth, mask, primitive, self.task))

@@ -55,3 +55,20 @@ def test_new_cells_replace_old_ones_in_grid_order():
     a, b = grid_runs(False)[0].name, grid_runs(False)[5].name
     merged = merge_cells([{"name": b, "v": 1}, {"name": a, "v": 1}], [{"name": b, "v": 2}])
     assert [(c["name"], c["v"]) for c in merged] == [(a, 1), (b, 2)]
+
+
+def test_one_cell_at_a_time_trains_with_every_core(bisk_folder, tmp_path, monkeypatch):
+    import os
+
+    from lgm_lite.masker import bisk_training
+
+    seen = []
+
+    def fake_cell(run, out_dir, steps, minutes, seed, threads, configs, directory):
+        seen.append(threads)
+        return {"name": run.name, "threads": threads}
+
+    monkeypatch.setattr(bisk_training, "run_cell", fake_cell)
+    runs = grid_runs(False)[:2]
+    bisk_training.run_grid(runs, str(tmp_path), steps=1, minutes=1.0, jobs=1, directory=str(bisk_folder))
+    assert seen == [os.cpu_count() or 1] * 2

@@ -152,6 +152,21 @@ def test_minilm_static_and_contextual_embeddings_load_offline():
     assert not torch.allclose(a[0, 3], b[0, 6])
 
 
+def test_contextual_features_precomputed_in_batches_match_one_at_a_time():
+    commands = ["stack the red block on the blue block", "move the green block next to the yellow block",
+                "put the adidas block to the left of bmw"]  # fmt: skip
+    batched = CommandEncoder("contextual")
+    assert batched.precompute(commands + commands[:1]) == 3
+    assert batched.precompute(commands) == 0, "cached commands are not encoded again"
+    a, pad_a = batched(commands)
+    b, pad_b = CommandEncoder("contextual")._context(commands[2]), None
+    assert torch.equal(pad_a[2, : len(b)], torch.zeros(len(b), dtype=torch.bool))
+    assert torch.allclose(a[2, : len(b)], b, atol=1e-4), "padding must not change a command's features"
+    assert CommandEncoder("static").precompute(commands) == 0, "only the contextual encoder caches features"
+    with pytest.raises(ValueError):
+        batched.precompute(["  "])
+
+
 def test_masker_trains_saves_and_loads_on_a_tiny_dataset(tmp_path):
     from lgm_lite.commands.build import build_dataset
     from lgm_lite.commands.dataset import load_split

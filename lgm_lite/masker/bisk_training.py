@@ -19,6 +19,7 @@ about directions and logos, and a flipped logo is not the same logo.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -121,15 +122,17 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
     best = max(summary["history"], key=lambda h: (h["block_accuracy"], -h["ies"]))
     return {**asdict(run), "name": run.name, "steps": summary["steps"], "best_step": card["step"],
             "dev_block_accuracy": best["block_accuracy"], "dev_ies": best["ies"],
-            "seconds": round(time.perf_counter() - start, 1), "test": test, "checkpoint": path,
+            "seconds": round(time.perf_counter() - start, 1), "threads": threads, "test": test, "checkpoint": path,
             "dev_history": summary["history"], "git_commit": card["git_commit"]}  # fmt: skip
 
 
 def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0, jobs: int = 2,
              configs: int | None = None, directory: str | None = None) -> list[dict]:  # fmt: skip
-    """Run cells ``jobs`` at a time (a fresh process and one thread each); results in the order of ``runs``."""
-    if jobs <= 1:
-        return [run_cell(r, out_dir, steps, minutes, seed, 1, configs, directory) for r in runs]
+    """Run cells ``jobs`` at a time, in the order of ``runs``: a fresh process and one thread each, or
+    with ``jobs`` 1, in this process with every core."""
+    if jobs <= 1:  # one cell at a time has the machine to itself
+        threads = max(1, os.cpu_count() or 1)
+        return [run_cell(r, out_dir, steps, minutes, seed, threads, configs, directory) for r in runs]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(run_cell, r, out_dir, steps, minutes, seed, 1, configs, directory) for r in runs]
         return [f.result() for f in futures]

@@ -116,6 +116,16 @@ class MiniLM:
         enc = self.tokenizer(command, return_tensors="pt")
         return self.model(**enc).last_hidden_state[0]
 
+    @torch.no_grad()
+    def contextual_batch(self, commands: Sequence[str]) -> list[torch.Tensor]:
+        """:meth:`contextual` for many commands in one padded pass (equal up to float rounding)."""
+        for command in commands:
+            words(command)
+        enc = self.tokenizer(list(commands), return_tensors="pt", padding=True)
+        hidden = self.model(**enc).last_hidden_state
+        lengths = enc["attention_mask"].sum(dim=1).tolist()
+        return [hidden[i, :n].clone() for i, n in enumerate(lengths)]
+
 
 class CommandEncoder(nn.Module):
     """Turns a batch of command strings into (B, T, dim) embeddings and a (B, T) padding mask."""
@@ -150,6 +160,20 @@ class CommandEncoder(nn.Module):
             out[b, : len(s)] = s
             padding[b, : len(s)] = False
         return out, padding
+
+    def precompute(self, commands: Sequence[str], batch: int = 64) -> int:
+        """Encode the commands not yet cached, ``batch`` at a time (contextual only); returns how many.
+
+        A frozen encoder gives each command the same features at every step, so a training run
+        computes them once, in padded batches, rather than one command at a time in its first epoch.
+        """
+        if self.kind != "contextual":
+            return 0
+        todo = sorted({c for c in commands if c not in self._contextual}, key=len)
+        for start in range(0, len(todo), batch):
+            chunk = todo[start : start + batch]
+            self._contextual.update(zip(chunk, self.minilm.contextual_batch(chunk)))
+        return len(todo)
 
     def _context(self, command: str) -> torch.Tensor:
         if command not in self._contextual:

@@ -149,6 +149,7 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
     start, step, best, history = time.perf_counter(), 0, None, []
     budget = config.minutes * 60
     steps_per_epoch = math.ceil(len(train) / config.batch)
+    masker.encoder.precompute([c for variants in train.commands for c in variants])  # frozen features, once
 
     def out_of_time() -> bool:
         return time.perf_counter() - start > budget or bool(config.max_steps and step >= config.max_steps)

@@ -61,25 +61,34 @@ SPOTQ_EVALS = [
     ("spotq_stack_eval", "stack, 4 blocks", ">= 0.90", GOOD_ROBOT_SPOTQ["stack"]),
     ("spotq_stack_eval_8blocks", "stack, 8 blocks, goal height 4", "reported", "-"),
     ("spotq_row_eval", "row, 4 blocks", ">= 0.90", GOOD_ROBOT_SPOTQ["row"]),
+    ("spotq_stack_eval_plain", "stack, 4 blocks", "reported", "-"),
+    ("spotq_stack_eval_8blocks_plain", "stack, 8 blocks, goal height 4", "reported", "-"),
+    ("spotq_row_eval_plain", "row, 4 blocks", "reported", "-"),
 ]
 
 
 def spotq_table(results_dir: Path = RESULTS_DIR) -> str:
-    """SPOT-Q under Good Robot's test protocol, from ``spotq_*_eval*.json`` and the training logs."""
+    """SPOT-Q under Good Robot's test protocol, from ``spotq_*_eval*.json`` and the training logs.
+
+    The greedy column says whether a choice could repeat itself in a scene seen
+    before ("plain", Good Robot's protocol) or not ("loops broken", :mod:`lgm_lite.spotq.revisits`).
+    """
     lines = [
-        "| policy | trials | trial success | bar | action efficiency | mean actions | s/action | Good Robot |",
-        "|---|---|---|---|---|---|---|---|",
+        "| policy | greedy | trials | trial success | bar | action efficiency | mean actions | s/action | Good Robot |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     notes = []
     for name, label, bar, paper in SPOTQ_EVALS:
         path = results_dir / f"{name}.json"
         if not path.is_file():
-            lines.append(f"| {label} | not yet run | | {bar} | | | | {paper} |")
+            if not name.endswith("_plain"):
+                lines.append(f"| {label} | | not yet run | | {bar} | | | | {paper} |")
             continue
         rec = read_results(path)
         m = rec["metrics"]
+        greedy = "loops broken" if m.get("break_loops", False) else "plain"
         lines.append(
-            f"| {label} | {m['trials']} | {m['trial_success']:.2f} | {bar} | {m['action_efficiency']:.3f} | "
+            f"| {label} | {greedy} | {m['trials']} | {m['trial_success']:.2f} | {bar} | {m['action_efficiency']:.3f} | "
             f"{m['mean_actions']:.1f} | {m['seconds_per_action']:.3f} | {paper} |"
         )
         notes.append(f"`{name}`: seed {rec['seed']}, commit `{short_commit(rec['git_commit'])}`")

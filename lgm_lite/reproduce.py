@@ -113,6 +113,9 @@ def _spotq_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
                     "--trials", str(s["spotq_trials"]), "--seed", "0", "--blocks", str(blocks), "--json",
                     "--no-progress", "--results", at.results(name))  # fmt: skip
             steps.append(Step("spotq", name, test, 8.0 if full else 0.2))
+            if task == "row":  # Good Robot's plain greedy protocol too, beside loop breaking (spotq.revisits)
+                plain = (*test[:-1], at.results(f"{name}_plain"), "--plain-greedy")
+                steps.append(Step("spotq", f"{name}_plain", plain, 8.0 if full else 0.2))
     return steps
 
 

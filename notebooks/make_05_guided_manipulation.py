@@ -20,13 +20,14 @@ from IPython.display import Markdown, display
 
 import lgm_lite
 from lgm_lite.guide.agent import GuidedAgent, load_policies
-from lgm_lite.guide.fusion import row_place_band, segment_blocks
+from lgm_lite.guide.fusion import row_place_band
 from lgm_lite.guide.maskers import NetworkMasks, masker_checkpoint
 from lgm_lite.guide.plots import fusion_figure
 from lgm_lite.guide.report import b3_markdown, table2_markdown
 from lgm_lite.guide.trials import evaluate_guided, trial_goal
 from lgm_lite.guide.widgets import GuidePanel
 from lgm_lite.masker.model import load_masker
+from lgm_lite.spotq.segments import segment_blocks
 from lgm_lite.viz import MeshcatMirror, overlay_mask, pyplot
 from lgm_lite.world import BlockWorld
 

@@ -16,12 +16,12 @@ from lgm_lite.guide.fusion import (
     language_mask,
     masked_q,
     row_room,
-    segment_blocks,
     select_block,
     threshold_mask,
     to_action_grid,
 )
 from lgm_lite.guide.trials import Standing, row_built, row_success, stack_reversal, stack_standing
+from lgm_lite.spotq.segments import segment_blocks
 from lgm_lite.world.scene import BlockState
 
 RED, BLUE, TABLE = (205, 35, 35), (35, 83, 202), (196, 191, 181)
@@ -192,6 +192,21 @@ def test_q_prime_takes_the_argmax_inside_m_over_every_rotation():
     assert fused.q_fused.shape == (8, 56, 56) and np.isneginf(fused.q_fused[:, 12, 12]).all()
     rl = fuse(q, color, depth, "grasp", "stack", None, ANGLES)  # RL only: all-ones mask
     assert (rl.action.rotation, rl.action.row, rl.action.col) == (2, 12, 12) and rl.method == "rl-only"
+
+
+def test_q_prime_avoids_cells_chosen_before_in_the_same_scene_unless_m_has_no_other():
+    color, depth = scene((40, 40, 25, RED, 0.05), (150, 150, 25, BLUE, 0.05))
+    q = np.zeros((8, 2, 56, 56))
+    q[2, 0, 12, 12] = 5.0  # the best grasp, on the red block
+    q[4, 0, 38, 38] = 1.0  # the best grasp on the blue block
+    avoid = np.zeros((56, 56), dtype=bool)
+    avoid[10:15, 10:15] = True  # the red block's best cell and its neighbours, chosen before
+    rl = fuse(q, color, depth, "grasp", "stack", None, ANGLES, avoid=avoid)
+    assert (rl.action.row, rl.action.col) == (38, 38) and rl.grid_mask[38, 38] and not rl.grid_mask[12, 12]
+    red = np.zeros((224, 224))
+    red[40:65, 40:65] = 1.0
+    kept = fuse(q, color, depth, "grasp", "stack", red, ANGLES, avoid=np.ones((56, 56), dtype=bool))
+    assert (kept.action.row, kept.action.col) == (12, 12), "an avoid mask that covers all of M is ignored"
 
 
 def test_negative_q_is_masked_with_minus_infinity_not_zero():

@@ -158,10 +158,12 @@ def test_contextual_features_precomputed_in_batches_match_one_at_a_time():
     batched = CommandEncoder("contextual")
     assert batched.precompute(commands + commands[:1]) == 3
     assert batched.precompute(commands) == 0, "cached commands are not encoded again"
-    a, pad_a = batched(commands)
-    b, pad_b = CommandEncoder("contextual")._context(commands[2]), None
-    assert torch.equal(pad_a[2, : len(b)], torch.zeros(len(b), dtype=torch.bool))
-    assert torch.allclose(a[2, : len(b)], b, atol=1e-4), "padding must not change a command's features"
+    a, padding = batched(commands)
+    one_at_a_time = CommandEncoder("contextual")
+    for i, command in enumerate(commands):  # the shortest is the most padded in its batch
+        b = one_at_a_time._context(command)
+        assert not padding[i, : len(b)].any() and padding[i, len(b) :].all()
+        assert torch.allclose(a[i, : len(b)], b, atol=1e-4), f"padding changed the features of {command!r}"
     assert CommandEncoder("static").precompute(commands) == 0, "only the contextual encoder caches features"
     with pytest.raises(ValueError):
         batched.precompute(["  "])

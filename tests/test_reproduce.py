@@ -61,6 +61,6 @@ def test_a_run_writes_its_results_into_its_own_folder_and_stops_at_a_failure(tmp
 def test_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
     assert main(["reproduce", "--dry-run", "--out", str(tmp_path), "--only", "spotq"]) == 0
     out = capsys.readouterr().out
-    assert "spotq train --task row" in out and "min in all (5 steps, quick level)" in out
+    assert "spotq train --task row" in out and "min in all (6 steps, quick level)" in out and "--plain-greedy" in out
     assert not any(tmp_path.iterdir())
     assert main(["reproduce", "--only", "nope"]) == 2

@@ -80,3 +80,27 @@ def test_choose_skips_avoided_cells_unless_nothing_else_is_allowed():
     assert (action.rotation, action.row, action.col) == (5, 37, 30)
     everything = np.ones((56, 56), dtype=bool)
     assert policy.choose(q, obs.depth, "grasp", avoid=everything).row == 15
+
+
+def test_an_empty_view_is_never_the_same_scene():
+    empty = observe()
+    assert not same_scene(visible_blocks(empty), visible_blocks(observe()))
+    memory = RevisitMemory()
+    memory.record(empty, "place", 5, 5)
+    assert memory.avoid(observe(), "place", (56, 56)) is None
+
+
+def test_the_spotq_table_names_each_protocol(tmp_path):
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.tables import spotq_table
+
+    metrics = {"trials": 100, "trial_success": 0.9, "action_efficiency": 0.5, "mean_actions": 9.0,
+               "seconds_per_action": 0.1}  # fmt: skip
+    write_results(tmp_path / "spotq_row_eval.json", results_record({**metrics, "break_loops": True}, 0, 1.0))
+    write_results(tmp_path / "spotq_row_eval_plain.json", results_record({**metrics, "break_loops": False}, 0, 1.0))
+    write_results(tmp_path / "spotq_stack_eval.json", results_record(metrics, 0, 1.0))  # predates the choice
+    rows = [line for line in spotq_table(tmp_path).splitlines() if line.startswith("| row") or line.startswith("| st")]
+    assert rows[0].startswith("| stack, 4 blocks | plain |")
+    assert "| stack, 8 blocks, goal height 4 | | not yet run |" in rows[1]
+    assert rows[2].startswith("| row, 4 blocks | loops broken |") and rows[3].startswith("| row, 4 blocks | plain |")
+    assert len(rows) == 4, "a plain-greedy file not yet run is left out, not marked"

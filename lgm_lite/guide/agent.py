@@ -135,7 +135,7 @@ class GuidedAgent:
         policy = self.policies[task]
         predicted = None if masks is None else getattr(masks, primitive)
         q = policy.q_maps(obs)
-        avoid = self.memory.avoid(obs, f"{command} / {primitive}", q.shape[2:])
+        avoid = self.memory.avoid(obs, (command, primitive), q.shape[2:])
         fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy(),
                       row_goal=row_goal if task == "rows" else None, avoid=avoid)  # fmt: skip
         return task, obs, masks, fusion
@@ -144,7 +144,7 @@ class GuidedAgent:
         """Take one action (a grasp, or with a block in hand a place) towards ``command``."""
         task, obs, masks, fusion = self.plan(command, row_goal=row_goal)
         action = fusion.action
-        self.memory.record(obs, f"{command} / {fusion.primitive}", action.row, action.col)
+        self.memory.record(obs, (command, fusion.primitive), action.row, action.col)
         result = self.policies[task].act(self.world, action)
         on = placed_on(self.world, task, result.color) if fusion.primitive == "place" else None
         return Step(command, task, fusion.primitive, obs, masks, fusion, result, on)

@@ -77,8 +77,6 @@ ROW_SLOT_CLEARANCE = 0.8
 PRIMITIVES = ("grasp", "place")
 
 
-
-
 # -- M from a predicted mask ------------------------------------------------------------------------
 def argmax_patch(mask: np.ndarray, allowed: np.ndarray | None = None, atol: float = 1e-6) -> np.ndarray:
     """``s* = argmax M``: every pixel tied with the maximum (a whole patch for a Transformer), over ``allowed``."""
@@ -398,7 +396,8 @@ def fuse(
     If M holds no action cell at all, M falls back to the common-sense mask, and
     if that is empty too, to every cell (as :meth:`SpotQPolicy.choose` does).
     ``avoid`` (cells chosen before in the same scene, :class:`~lgm_lite.spotq.revisits.RevisitMemory`)
-    is then removed from M, unless that would leave no cell.
+    is then removed from M, unless that would leave no cell. With block selection M is often
+    one block's inner face, all of it inside the avoided square; the choice then stands.
     """
     channel = PRIMITIVES.index(primitive)
     maps = np.asarray(q)[:, channel]

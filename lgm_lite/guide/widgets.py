@@ -38,6 +38,7 @@ class GuidePanel:
         import ipywidgets as w
 
         self.agent = agent
+        agent.forget()  # no scenes remembered from an earlier run (spotq.revisits)
         self.seed = seed
         self.mirror = mirror
         self.show_masks = show_masks

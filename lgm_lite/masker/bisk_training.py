@@ -131,7 +131,7 @@ def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed
     """Run cells ``jobs`` at a time, in the order of ``runs``: a fresh process and one thread each, or
     with ``jobs`` 1, in this process with every core."""
     if jobs <= 1:  # one cell at a time has the machine to itself
-        threads = max(1, os.cpu_count() or 1)
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
         return [run_cell(r, out_dir, steps, minutes, seed, threads, configs, directory) for r in runs]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(run_cell, r, out_dir, steps, minutes, seed, 1, configs, directory) for r in runs]

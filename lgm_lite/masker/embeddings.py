@@ -169,7 +169,7 @@ class CommandEncoder(nn.Module):
         """
         if self.kind != "contextual":
             return 0
-        todo = sorted({c for c in commands if c not in self._contextual}, key=len)
+        todo = sorted({c for c in commands if c not in self._contextual}, key=lambda c: (len(c), c))
         for start in range(0, len(todo), batch):
             chunk = todo[start : start + batch]
             self._contextual.update(zip(chunk, self.minilm.contextual_batch(chunk)))

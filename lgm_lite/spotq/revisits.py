@@ -8,8 +8,8 @@ policy at plain greedy were such loops (README, SPOT-Q).
 
 :class:`RevisitMemory` is lgm_lite's addition to the test protocol. It is not
 part of Good Robot. Within one trial it keeps, per primitive (and per
-command, for guided trials), each observation and the action cell chosen in
-it. When a later observation shows the same scene, the cells chosen there
+command, for guided trials), a summary of each scene (its blocks) and the
+action cell chosen in it. When a later observation shows the same scene, the cells chosen there
 before, and their neighbours, are removed from the argmax. So the policy takes
 its next-best action instead of repeating one it already knows leads back here.
 Scenes are compared by the blocks segmented from the colour image and
@@ -19,6 +19,7 @@ state, and nothing changes in a trial that does not revisit a scene.
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,8 +52,11 @@ def visible_blocks(obs: Observation) -> np.ndarray:
 
 
 def same_scene(a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether two :func:`visible_blocks` summaries show the same blocks in the same places."""
-    if len(a) != len(b):
+    """Whether two :func:`visible_blocks` summaries show the same blocks in the same places.
+
+    An empty view (every block in hand or out of sight) is never "the same": it says nothing about where things are.
+    """
+    if len(a) != len(b) or not len(a):
         return False
     unmatched = list(range(len(b)))
     for block in a:
@@ -71,19 +75,29 @@ class RevisitMemory:
     """The scenes seen in one trial and the cells chosen in them, to avoid repeating a choice."""
 
     radius: int = AVOID_RADIUS
-    _seen: list[tuple[str, np.ndarray, int, int]] = field(default_factory=list)
+    _seen: list[tuple[Hashable, np.ndarray, int, int]] = field(default_factory=list)
+    _last: tuple[Observation, np.ndarray] | None = None
 
     def forget(self) -> None:
         """Start a new trial."""
         self._seen.clear()
+        self._last = None
 
-    def record(self, obs: Observation, key: str, row: int, col: int) -> None:
+    def _summary(self, obs: Observation) -> np.ndarray:
+        """:func:`visible_blocks` of ``obs``, segmented once for the ``avoid`` and ``record`` of one step."""
+        if self._last is None or self._last[0] is not obs:
+            self._last = (obs, visible_blocks(obs))
+        return self._last[1]
+
+    def record(self, obs: Observation, key: Hashable, row: int, col: int) -> None:
         """Remember that cell (``row``, ``col``) was chosen in ``obs`` under ``key`` (the primitive, say)."""
-        self._seen.append((key, visible_blocks(obs), row, col))
+        self._seen.append((key, self._summary(obs), row, col))
 
-    def avoid(self, obs: Observation, key: str, shape: tuple[int, int]) -> np.ndarray | None:
+    def avoid(self, obs: Observation, key: Hashable, shape: tuple[int, int]) -> np.ndarray | None:
         """Cells of a ``shape`` grid chosen before in this scene under ``key``, with their neighbours; None if none."""
-        here = visible_blocks(obs)
+        if not any(k == key for k, *_ in self._seen):
+            return None
+        here = self._summary(obs)
         chosen = [(r, c) for k, seen, r, c in self._seen if k == key and same_scene(seen, here)]
         if not chosen:
             return None

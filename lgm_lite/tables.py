@@ -64,6 +64,8 @@ SPOTQ_EVALS = [
     ("spotq_stack_eval_plain", "stack, 4 blocks", "reported", "-"),
     ("spotq_stack_eval_8blocks_plain", "stack, 8 blocks, goal height 4", "reported", "-"),
     ("spotq_row_eval_plain", "row, 4 blocks", "reported", "-"),
+    ("spotq_row_eval_seed2000", "row, 4 blocks, fresh scenes 2000-2099", "reported", "-"),
+    ("spotq_row_eval_seed2000_plain", "row, 4 blocks, fresh scenes 2000-2099", "reported", "-"),
 ]
 
 
@@ -81,7 +83,7 @@ def spotq_table(results_dir: Path = RESULTS_DIR) -> str:
     for name, label, bar, paper in SPOTQ_EVALS:
         path = results_dir / f"{name}.json"
         if not path.is_file():
-            if not name.endswith("_plain"):
+            if not name.endswith(("_plain", "_seed2000")):
                 lines.append(f"| {label} | | not yet run | | {bar} | | | | {paper} |")
             continue
         rec = read_results(path)

@@ -107,15 +107,16 @@ def _spotq_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
                  "--out", str(at.runs / f"spotq_{task}"), "--export", at.checkpoint(f"spotq_{task}"),
                  "--json", "--no-progress")  # fmt: skip
         steps.append(Step("spotq", f"spotq_{task}_train", train, minutes if full else 0.5))
-        for blocks in (4, 8) if task == "stack" else (4,):
-            name = f"spotq_{task}_eval" + ("" if blocks == 4 else f"_{blocks}blocks")
+        evals = [(f"spotq_{task}_eval", 4, ())]
+        if task == "stack":
+            evals.append((f"spotq_{task}_eval_8blocks", 8, ()))
+        else:  # Good Robot's plain greedy protocol too, beside loop breaking (spotq.revisits)
+            evals.append((f"spotq_{task}_eval_plain", 4, ("--plain-greedy",)))
+        for name, blocks, extra in evals:
             test = ("spotq", "eval", "--task", task, "--checkpoint", at.checkpoint(f"spotq_{task}.safetensors"),
-                    "--trials", str(s["spotq_trials"]), "--seed", "0", "--blocks", str(blocks), "--json",
+                    "--trials", str(s["spotq_trials"]), "--seed", "0", "--blocks", str(blocks), *extra, "--json",
                     "--no-progress", "--results", at.results(name))  # fmt: skip
             steps.append(Step("spotq", name, test, 8.0 if full else 0.2))
-            if task == "row":  # Good Robot's plain greedy protocol too, beside loop breaking (spotq.revisits)
-                plain = (*test[:-1], at.results(f"{name}_plain"), "--plain-greedy")
-                steps.append(Step("spotq", f"{name}_plain", plain, 8.0 if full else 0.2))
     return steps
 
 

@@ -24,6 +24,7 @@ from lgm_lite.guide.commands import check_in_scene
 from lgm_lite.guide.fusion import Fusion, fuse
 from lgm_lite.guide.maskers import MaskSource, PredictedMasks
 from lgm_lite.spotq.revisits import RevisitMemory
+from lgm_lite.spotq.segments import segment_blocks
 from lgm_lite.world import tasks
 from lgm_lite.world.camera import Observation
 from lgm_lite.world.scene import ActionResult, BlockWorld
@@ -135,9 +136,10 @@ class GuidedAgent:
         policy = self.policies[task]
         predicted = None if masks is None else getattr(masks, primitive)
         q = policy.q_maps(obs)
-        avoid = self.memory.avoid(obs, (command, primitive), q.shape[2:])
+        segments = segment_blocks(obs.color, obs.depth)  # once, for the fusion and the memory
+        avoid = self.memory.avoid(obs, (command, primitive), q.shape[2:], segments)
         fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy(),
-                      row_goal=row_goal if task == "rows" else None, avoid=avoid)  # fmt: skip
+                      segments=segments, row_goal=row_goal if task == "rows" else None, avoid=avoid)  # fmt: skip
         return task, obs, masks, fusion
 
     def step(self, command: str, row_goal: int | None = None) -> Step:

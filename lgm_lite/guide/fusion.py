@@ -58,7 +58,8 @@ import numpy as np
 from lgm_lite.spotq.masks import BLOCK_PRESENT_HEIGHT, action_mask
 from lgm_lite.spotq.network import DOWNSAMPLE
 from lgm_lite.spotq.policy import ROW_GAP_BAND, Action
-from lgm_lite.spotq.segments import segment_blocks
+from lgm_lite.spotq.revisits import without
+from lgm_lite.spotq.segments import block_centres, segment_blocks
 from lgm_lite.world.geometry import PIXEL_SIZE
 from lgm_lite.world.tasks import ROW_DISTANCE, ROW_SEPARATION
 
@@ -207,16 +208,6 @@ def row_place_mask(
         if beside.any():
             return beside
     return threshold_mask(mask, allowed)
-
-
-def block_centres(segments: np.ndarray) -> np.ndarray:
-    """The pixel centroid (row, col) of every segmented block, ``(K, 2)``."""
-    labels = segments[segments >= 0]
-    if not labels.size:
-        return np.zeros((0, 2))
-    rows, cols = np.nonzero(segments >= 0)
-    counts = np.bincount(labels)
-    return np.stack([np.bincount(labels, rows) / counts, np.bincount(labels, cols) / counts], axis=1)
 
 
 def row_room(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: int = DOWNSAMPLE) -> np.ndarray:
@@ -414,8 +405,7 @@ def fuse(
         grid = to_action_grid(common)
     if not grid.any():
         grid = np.ones(maps.shape[1:], dtype=bool)
-    if avoid is not None and (grid & ~avoid).any():
-        grid = grid & ~avoid
+    grid = without(grid, avoid)
     fused = masked_q(maps, grid)
     k, r, c = (int(v) for v in np.unravel_index(int(np.argmax(fused)), fused.shape))
     method = "rl-only" if predicted is None else mask_method(task, primitive)

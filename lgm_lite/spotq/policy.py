@@ -16,6 +16,7 @@ import torch
 
 from lgm_lite.spotq.masks import action_mask
 from lgm_lite.spotq.network import DOWNSAMPLE, NUM_ROTATIONS, QNet, encode_observation, rotation_angles
+from lgm_lite.spotq.revisits import without
 from lgm_lite.world.camera import Observation
 from lgm_lite.world.geometry import PIXEL_SIZE
 from lgm_lite.world.scene import ActionResult, BlockWorld, check_place_anchor
@@ -117,8 +118,7 @@ class SpotQPolicy:
         mask = small_mask(depth, primitive, self.task)
         if not mask.any():
             mask = np.ones_like(mask)
-        if avoid is not None and (mask & ~avoid).any():
-            mask = mask & ~avoid
+        mask = without(mask, avoid)
         explored = rng is not None and epsilon > 0 and rng.random() < epsilon
         if explored:
             rows, cols = np.nonzero(exploration_region(depth, mask, primitive, self.task))

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lgm_lite.spotq.segments import segment_blocks
+from lgm_lite.spotq.segments import block_centres, segment_blocks, segment_means
 from lgm_lite.world.camera import Observation
 from lgm_lite.world.geometry import PIXEL_SIZE
 
@@ -40,15 +40,22 @@ AVOID_RADIUS = 2
 """Cells (at the Q maps' resolution, 8 mm each) around a remembered choice that are avoided too."""
 
 
-def visible_blocks(obs: Observation) -> np.ndarray:
-    """One row per block seen from above: centroid (m, in image axes), mean height (m) and mean RGB."""
-    labels = segment_blocks(obs.color, obs.depth)
-    rows = []
-    for k in range(int(labels.max()) + 1):
-        r, c = np.nonzero(labels == k)
-        colour = obs.color[r, c].astype(np.float64).mean(axis=0)
-        rows.append([r.mean() * PIXEL_SIZE, c.mean() * PIXEL_SIZE, float(obs.depth[r, c].mean()), *colour])
-    return np.asarray(rows, dtype=np.float64).reshape(-1, 6)
+def visible_blocks(obs: Observation, segments: np.ndarray | None = None) -> np.ndarray:
+    """One row per block seen from above: centroid (m, in image axes), mean height (m) and mean RGB.
+
+    ``segments`` is :func:`~lgm_lite.spotq.segments.segment_blocks` of ``obs``, when already computed.
+    """
+    segments = segment_blocks(obs.color, obs.depth) if segments is None else segments
+    centres = block_centres(segments) * PIXEL_SIZE
+    heights = segment_means(segments, obs.depth)[:, None]
+    return np.concatenate([centres, heights, segment_means(segments, obs.color)], axis=1).reshape(-1, 6)
+
+
+def without(mask: np.ndarray, avoid: np.ndarray | None) -> np.ndarray:
+    """``mask`` less the ``avoid`` cells (from :meth:`RevisitMemory.avoid`), unless that would leave no cell."""
+    if avoid is None or not (mask & ~avoid).any():
+        return mask
+    return mask & ~avoid
 
 
 def same_scene(a: np.ndarray, b: np.ndarray) -> bool:
@@ -83,21 +90,24 @@ class RevisitMemory:
         self._seen.clear()
         self._last = None
 
-    def _summary(self, obs: Observation) -> np.ndarray:
-        """:func:`visible_blocks` of ``obs``, segmented once for the ``avoid`` and ``record`` of one step."""
+    def _summary(self, obs: Observation, segments: np.ndarray | None) -> np.ndarray:
+        """:func:`visible_blocks` of ``obs``, computed once for the ``avoid`` and ``record`` of one step."""
         if self._last is None or self._last[0] is not obs:
-            self._last = (obs, visible_blocks(obs))
+            self._last = (obs, visible_blocks(obs, segments))
         return self._last[1]
 
-    def record(self, obs: Observation, key: Hashable, row: int, col: int) -> None:
-        """Remember that cell (``row``, ``col``) was chosen in ``obs`` under ``key`` (the primitive, say)."""
-        self._seen.append((key, self._summary(obs), row, col))
+    def record(self, obs: Observation, key: Hashable, row: int, col: int, segments: np.ndarray | None = None) -> None:
+        """Remember that cell (``row``, ``col``) was chosen in ``obs`` under ``key`` (the primitive, say).
 
-    def avoid(self, obs: Observation, key: Hashable, shape: tuple[int, int]) -> np.ndarray | None:
+        ``segments``, when given, is ``obs``'s :func:`~lgm_lite.spotq.segments.segment_blocks` (saves segmenting again).
+        """
+        self._seen.append((key, self._summary(obs, segments), row, col))
+
+    def avoid(
+        self, obs: Observation, key: Hashable, shape: tuple[int, int], segments: np.ndarray | None = None
+    ) -> np.ndarray | None:
         """Cells of a ``shape`` grid chosen before in this scene under ``key``, with their neighbours; None if none."""
-        if not any(k == key for k, *_ in self._seen):
-            return None
-        here = self._summary(obs)
+        here = self._summary(obs, segments)  # kept for this step's record
         chosen = [(r, c) for k, seen, r, c in self._seen if k == key and same_scene(seen, here)]
         if not chosen:
             return None

@@ -62,3 +62,20 @@ def segment_blocks(color: np.ndarray, depth: np.ndarray) -> np.ndarray:
     roots = np.unique(labels[present])
     out[present] = np.searchsorted(roots, labels[present])
     return out
+
+
+def segment_means(segments: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The mean of per-pixel ``values`` (H, W) or (H, W, C) over each segmented block: ``(K,)`` or ``(K, C)``."""
+    labels = segments[segments >= 0]
+    on = np.asarray(values)[segments >= 0].astype(np.float64)
+    if not labels.size:
+        return np.zeros((0, *on.shape[1:]))
+    counts = np.bincount(labels)
+    if on.ndim == 1:
+        return np.bincount(labels, on) / counts
+    return np.stack([np.bincount(labels, on[:, k]) / counts for k in range(on.shape[1])], axis=1)
+
+
+def block_centres(segments: np.ndarray) -> np.ndarray:
+    """The pixel centroid (row, col) of every segmented block, ``(K, 2)``."""
+    return segment_means(segments, np.stack(np.indices(segments.shape), axis=-1))

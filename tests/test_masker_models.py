@@ -225,3 +225,14 @@ def test_masker_names_the_expected_input_and_takes_other_shapes():
     assert out["grasp_mask"].shape == (2, 2, 16, 16) and out["place_state"].shape == (2, 21, 16, 16)
     with pytest.raises(ValueError, match="unknown network sizes"):
         Masker("unet", "learned", vocab, shape={"depth": 3})
+
+
+def test_network_side_matches_the_built_network():
+    from lgm_lite.masker.model import Masker, network_side
+
+    vocab = Vocabulary.from_commands(["move the red block"])
+    for model, config, shape in (("transformer", "cpu", None), ("transformer", "paper", None), ("unet", "cpu", None),
+                                 ("transformer", "cpu", {"image_size": 64, "patch": 4})):  # fmt: skip
+        assert network_side(model, config, shape) == Masker(model, "learned", vocab, config, shape).size
+    with pytest.raises(ValueError, match="unknown model 'lstm'"):
+        network_side("lstm", "cpu")

@@ -51,6 +51,17 @@ def build_network(model: str, config: str, embed_dim: int, shape: dict | None = 
     return net(kind(**{**base.__dict__, "embed_dim": embed_dim, **shape}))
 
 
+def network_side(model: str, config: str, shape: dict | None = None) -> int:
+    """The input side of ``model``'s network in the named config (``shape`` may override it), without building it."""
+    if model == "transformer":
+        base = PAPER_CONFIG if config == "paper" else CPU_CONFIG
+    elif model == "unet":
+        base = UNetConfig()
+    else:
+        raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
+    return int((shape or {}).get("image_size", base.image_size))
+
+
 class Masker(nn.Module):
     """Image (B, 4, 224, 224) + commands -> grasp/place mask and state logits at the network's resolution."""
 

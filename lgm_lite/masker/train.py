@@ -24,7 +24,7 @@ from lgm_lite.commands.dataset import CommandDataset, load_split
 from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.metrics import argmax_location, chosen_block
-from lgm_lite.masker.model import Masker, pool_targets, save_masker
+from lgm_lite.masker.model import Masker, network_side, pool_targets, save_masker
 from lgm_lite.masker.transformer import loss_eq2, noam_lr
 from lgm_lite.provenance import git_commit
 from lgm_lite.world.geometry import BLOCK_SIZE, PIXEL_SIZE
@@ -39,7 +39,8 @@ class MaskerConfig:
     minutes: float = 10.0
     batch: int = 16
     warmup: int = 400
-    noam_factor: float = 0.3
+    noam_factor: float = 0.6
+    """Scale of the Noam rate; 0.6 learns the row places in fewer steps than 0.3 (1.0 diverged early)."""
     unet_lr: float = 1e-3
     reconstruction_weight: float = 0.1
     positive_weight: float = 5.0
@@ -121,13 +122,10 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     for f in folders:
         dev = load_split(f, dev_split, augment=False)
         devs[dev.task] = dev
-    commands = [c for s in splits for ex in range(s.base_size) for c in [str(s.examples["command"][ex])]]
-    vocab = Vocabulary.from_commands(commands) if config.embed == "learned" else None
+    train = TrainingSet.from_command_datasets(splits, network_side(config.model, config.config))
+    # every flip of every command: flipped commands may hold direction words that the base commands lack
+    vocab = Vocabulary.from_commands([c for v in train.commands for c in v]) if config.embed == "learned" else None
     masker = Masker(config.model, config.embed, vocab, config.config)
-    train = TrainingSet.from_command_datasets(splits, masker.size)
-    if vocab is not None:  # flipped commands may hold direction words that the base commands lack
-        vocab = Vocabulary.from_commands([c for variants in train.commands for c in variants])
-        masker = Masker(config.model, config.embed, vocab, config.config)
     card = {"data": [str(f) for f in folders], "tasks": sorted(devs)}
     return fit_masker(masker, train, devs, config, out, card, progress)
 

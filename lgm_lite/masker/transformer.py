@@ -44,10 +44,10 @@ class TransformerConfig:
     """Dropout on the attention weights. Off in the CPU config: drawing a mask over every (B, heads,
     L, L) attention map cost more than half of a training step on the CPU, and forces the slow
     attention kernel."""
-    positions: str = "flat"
+    positions: str = "grid"
     """Patch positional encoding: ``"grid"`` (2-D, :func:`grid_encoding`) or ``"flat"`` (1-D over the
     flattened patch index, as for the tokens). Both are fixed sinusoids."""
-    relative_bias: bool = False
+    relative_bias: bool = True
     """Add a learned bias per head and patch offset to the attention scores (:class:`Attention`)."""
     num_classes: int = 9
     """C: background plus one class per block colour."""
@@ -62,10 +62,16 @@ class TransformerConfig:
 CPU_CONFIG = TransformerConfig()
 """Chosen for a 2-core CPU: 112 x 112 input (4 mm per pixel), 8-pixel patches
 (14 x 14 = 196 patches, 3.2 cm each, so a 5 cm block spans 2 x 2 patches),
-width 64, 2 shared and 2 + 2 split layers."""
+width 64, 2 shared and 2 + 2 split layers, a 2-D patch encoding and a relative-offset
+attention bias. The last two are lgm_lite's additions: a row place lies one block beside
+the named block, on the side away from its row neighbour, and both make "beside" and
+"away from" a matter of patch offsets. They cost about 45% more time per step; the README's
+Table 1 notes give what they bought on the rows IES."""
 
-PAPER_CONFIG = TransformerConfig(image_size=224, patch=8, hidden=256, ff=512, heads=8, shared_layers=2, split_layers=2)
-"""The paper's widths (hidden 256, feed-forward 512, App. A.2) at full resolution, for a GPU."""
+PAPER_CONFIG = TransformerConfig(image_size=224, patch=8, hidden=256, ff=512, heads=8, shared_layers=2, split_layers=2,
+                                 positions="flat", relative_bias=False)  # fmt: skip
+"""The paper's model (hidden 256, feed-forward 512, App. A.2; 1-D sinusoids, no relative bias) at full
+resolution, for a GPU."""
 
 
 def sinusoidal_encoding(length: int, dim: int) -> torch.Tensor:
@@ -115,8 +121,8 @@ class Attention(nn.Module):
 
     The bias (Shaw et al. 2018; Raffel et al. 2020) lets a patch attend to "the patch two to my left"
     without recovering that offset from the absolute sinusoidal encodings; it is 0 for every pair
-    that involves a word token. An option beyond the paper's model, off by default
-    (``TransformerConfig.relative_bias``).
+    that involves a word token. An addition to the paper's model, on in the CPU config and off in the
+    paper config (``TransformerConfig.relative_bias``).
     """
 
     def __init__(self, dim: int, heads: int, dropout: float = 0.0, grid: int | None = None) -> None:

@@ -236,3 +236,15 @@ def test_network_side_matches_the_built_network():
         assert network_side(model, config, shape) == Masker(model, "learned", vocab, config, shape).size
     with pytest.raises(ValueError, match="unknown model 'lstm'"):
         network_side("lstm", "cpu")
+
+
+def test_relative_bias_plot_has_one_panel_per_head():
+    from dataclasses import replace
+
+    from lgm_lite.masker.plots import show_relative_bias
+
+    model = TransformerMasker(replace(TINY, relative_bias=True))
+    fig = show_relative_bias(model, "place", 0)
+    assert len(fig.axes) == TINY.heads
+    with pytest.raises(ValueError, match="no relative-offset bias"):
+        show_relative_bias(TransformerMasker(replace(TINY, relative_bias=False)))

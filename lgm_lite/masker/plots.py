@@ -31,14 +31,36 @@ def show_patches(image: np.ndarray, patch: int, title: str = "") -> Figure:
     return fig
 
 
-def show_positional_encoding(encoding: torch.Tensor, grid: int) -> Figure:
-    """The sinusoidal encoding as a (position x dimension) heatmap, and one dimension laid out over the patch grid."""
+def show_positional_encoding(encoding: torch.Tensor, grid: int, dims: Sequence[int] = (0, 8),
+                             title: str = "sinusoidal encoding") -> Figure:  # fmt: skip
+    """The sinusoidal encoding as a (position x dimension) heatmap, and two dimensions laid out over the patch grid."""
     fig, axes = pyplot().subplots(1, 3, figsize=(12, 3.6), layout="constrained")
     axes[0].imshow(encoding.numpy(), aspect="auto", cmap="RdBu", vmin=-1, vmax=1, interpolation="nearest")
-    axes[0].set(xlabel="dimension", ylabel="position", title="sinusoidal encoding")
-    for ax, dim in zip(axes[1:], (0, 8)):
+    axes[0].set(xlabel="dimension", ylabel="position", title=title)
+    for ax, dim in zip(axes[1:], dims):
         ax.imshow(encoding[: grid * grid, dim].reshape(grid, grid).numpy(), cmap="RdBu", vmin=-1, vmax=1)
         ax.set_title(f"dimension {dim} over the {grid} x {grid} patch grid", fontsize=10)
+        ax.axis("off")
+    return fig
+
+
+def show_relative_bias(model: torch.nn.Module, encoder: str = "place", layer: int = 0) -> Figure:
+    """A Transformer masker's learned attention bias per patch offset, one panel per head.
+
+    Panel centre: a patch attending to itself; a pixel ``(dr, dc)`` from the centre: the bias added
+    when the patch ``dr`` rows and ``dc`` columns away is attended to. ``encoder``: ``"shared"``,
+    ``"grasp"`` or ``"place"``.
+    """
+    if not model.config.relative_bias:
+        raise ValueError("this Transformer has no relative-offset bias; expected one with relative_bias=True")
+    stack = model.shared if encoder == "shared" else model.split[encoder]
+    bias = stack.layers[layer].attn.rel_bias.detach()
+    heads, span = bias.shape[0], int(round(bias.shape[1] ** 0.5))
+    fig, axes = pyplot().subplots(1, heads, figsize=(3 * heads, 3.2), layout="constrained", squeeze=False)
+    limit = float(bias.abs().max()) or 1.0
+    for head, ax in enumerate(axes[0]):
+        ax.imshow(bias[head].reshape(span, span).numpy(), cmap="RdBu_r", vmin=-limit, vmax=limit)
+        ax.set_title(f"{encoder} layer {layer}, head {head}", fontsize=10)
         ax.axis("off")
     return fig
 

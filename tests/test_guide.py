@@ -15,6 +15,7 @@ from lgm_lite.guide.fusion import (
     fuse,
     language_mask,
     masked_q,
+    roomy_row_place,
     row_room,
     select_block,
     threshold_mask,
@@ -177,6 +178,20 @@ def test_a_row_place_must_continue_the_line_and_find_its_slots_free():
     other_end[28, 15] = True  # pixel (114, 62): beyond red at the row's other end, free slots after it
     kept = row_room(in_line | across | other_end, segments, goal_length=4)
     assert kept[28, 15] and not kept[28, 38] and not kept[20, 31]
+
+
+def test_a_confident_row_place_without_room_gives_way_to_the_band_beside_its_block():
+    # one block right of centre; the masker is sure of the place to its right, where a row of 4 has no room
+    color, depth = scene((100, 130, 25, RED, 0.05))
+    segments = segment_blocks(color, depth)
+    allowed = ~(depth > 0.02)
+    mask = np.full((224, 224), 0.05)
+    mask[100:125, 170:185] = 0.9
+    m, grid = roomy_row_place(mask, color, depth, allowed, segments, row_goal=4)
+    assert m.any() and (to_action_grid(m) <= grid).all()
+    assert not m[:, 165:].any() and m[:, :130].any(), "the row turns away from the right, where it can be finished"
+    short, _ = roomy_row_place(mask, color, depth, allowed, segments, row_goal=2)
+    assert short[:, 170:185].any() and not short[:, :130].any(), "a row of 2 fits: the masker's side stands"
 
 
 def test_q_prime_takes_the_argmax_inside_m_over_every_rotation():

@@ -51,6 +51,7 @@ is. The 224 x 224 masks are kept for plots.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,35 +180,46 @@ def row_place_band(depth: np.ndarray, band: tuple[float, float] = ROW_GAP_BAND) 
     return (distance >= band[0]) & (distance <= band[1]) & inside
 
 
-def row_place_mask(
+def row_place_candidates(
     mask: np.ndarray, color: np.ndarray, depth: np.ndarray, allowed: np.ndarray, segments: np.ndarray | None = None
-) -> np.ndarray:
-    """Binary M for a row place: the thresholded mask (its inner part if that is in the band) where a block
-    fits beside a neighbour.
+) -> Iterator[np.ndarray]:
+    """The binary row-place masks M to try, best first; :func:`row_place_mask` takes the first non-empty one.
 
-    When no pixel there passes the threshold (the masker is unsure where beside
-    its block to go), M is the part of that band whose nearest block is the one
-    the place mask points at (chosen as for grasps): "next to *b*" in the
-    template data means that *b* is the nearest block to where the block was
-    set down (§4.1; :mod:`lgm_lite.commands.recording`). Failing that, M is the
-    plain threshold over ``allowed``.
+    1. the thresholded mask's inner part, where a block fits beside a neighbour (the band);
+    2. the whole thresholded mask, in the band;
+    3. when no pixel there passes the threshold (the masker is unsure where beside
+       its block to go): the part of the band whose nearest block is the one the
+       place mask points at (chosen as for grasps). "Next to *b*" in the template
+       data means that *b* is the nearest block to where the block was set down
+       (§4.1; :mod:`lgm_lite.commands.recording`);
+    4. the plain threshold over ``allowed``.
+
+    A guided trial that knows its row's length keeps, of each candidate, the places that leave room to
+    finish the row (:func:`row_room`), and moves on to the next candidate when none is left.
     """
     band = row_place_band(depth) & allowed
     above = np.asarray(mask) > ROW_PLACE_THRESHOLD
     for region in (erode(above, ROW_PLACE_MARGIN), above):
-        fitted = region & band
-        if fitted.any():
-            return fitted
+        yield region & band
     if segments is None:
         segments = segment_blocks(color, depth)
     present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
     label = select_block(mask, segments, present)
     if label is not None:
         to_b = block_distance(segments == label)
-        beside = band & (to_b <= ROW_GAP_BAND[1]) & (to_b <= block_distance(present & (segments != label)))
-        if beside.any():
-            return beside
-    return threshold_mask(mask, allowed)
+        yield band & (to_b <= ROW_GAP_BAND[1]) & (to_b <= block_distance(present & (segments != label)))
+    yield threshold_mask(mask, allowed)
+
+
+def row_place_mask(
+    mask: np.ndarray, color: np.ndarray, depth: np.ndarray, allowed: np.ndarray, segments: np.ndarray | None = None
+) -> np.ndarray:
+    """Binary M for a row place: the first non-empty of :func:`row_place_candidates`."""
+    candidate = np.zeros_like(allowed, dtype=bool)
+    for candidate in row_place_candidates(mask, color, depth, allowed, segments):
+        if candidate.any():
+            return candidate
+    return candidate
 
 
 def row_room(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: int = DOWNSAMPLE) -> np.ndarray:
@@ -228,15 +240,21 @@ def row_room(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: 
     stays put until the last command, cannot be finished whatever the masks
     say. If no cell passes, ``cells`` is returned unchanged.
     """
+    keep = roomy_cells(cells, segments, goal_length, factor)
+    return keep if keep.any() else cells
+
+
+def roomy_cells(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: int = DOWNSAMPLE) -> np.ndarray:
+    """The cells that :func:`row_room` keeps, possibly none (with no block in view, all of them)."""
     centres = block_centres(segments)
     picked = np.argwhere(cells)
     if not len(centres) or not len(picked):
-        return cells
+        return np.asarray(cells, dtype=bool)
     keep = np.zeros_like(cells, dtype=bool)
     for r, c in picked:
         place = np.array([r * factor + factor // 2, c * factor + factor // 2], dtype=np.float64)
         keep[r, c] = _row_can_finish(place, centres, segments.shape, goal_length)
-    return keep if keep.any() else cells
+    return keep
 
 
 def _row_can_finish(place: np.ndarray, centres: np.ndarray, shape: tuple[int, int], goal_length: int) -> bool:
@@ -366,6 +384,31 @@ class Fusion:
     action: Action
 
 
+def roomy_row_place(predicted: np.ndarray, color: np.ndarray, depth: np.ndarray, allowed: np.ndarray,
+                    segments: np.ndarray, row_goal: int) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """M (224 x 224) and its action grid for a row place that leaves room for a row of ``row_goal``.
+
+    The first of :func:`row_place_candidates` with a place that :func:`row_room` keeps, narrowed to
+    those places; when none has one, the first non-empty candidate as it is (the row cannot be
+    finished from any of them). So a confident place mask on a side without room gives way to the
+    band beside the block it points at.
+    """
+    fallback = None
+    for candidate in row_place_candidates(predicted, color, depth, allowed, segments):
+        grid = to_action_grid(candidate)
+        if not grid.any():
+            continue
+        roomy = roomy_cells(grid, segments, row_goal)
+        if roomy.any():
+            return candidate & upsample(roomy, DOWNSAMPLE), roomy
+        if fallback is None:
+            fallback = (candidate, grid)
+    if fallback is None:
+        h, w = allowed.shape
+        return np.zeros((h, w), dtype=bool), np.zeros((h // DOWNSAMPLE, w // DOWNSAMPLE), dtype=bool)
+    return fallback
+
+
 def fuse(
     q: np.ndarray,
     color: np.ndarray,
@@ -396,11 +439,11 @@ def fuse(
     needs_room = row_goal is not None and predicted is not None and mask_method(task, primitive) == "threshold"
     if needs_room and segments is None:
         segments = segment_blocks(color, depth)
-    mask = language_mask(predicted, color, depth, primitive, task, segments)
-    grid = to_action_grid(mask)
     if needs_room:
-        grid = row_room(grid, segments, row_goal)
-        mask = mask & upsample(grid, DOWNSAMPLE)
+        mask, grid = roomy_row_place(predicted, color, depth, common, segments, row_goal)
+    else:
+        mask = language_mask(predicted, color, depth, primitive, task, segments)
+        grid = to_action_grid(mask)
     if not grid.any():
         grid = to_action_grid(common)
     if not grid.any():

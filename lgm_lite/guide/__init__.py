@@ -11,5 +11,5 @@ Importing this package is cheap (no torch): the command line reads the names bel
 
 GUIDE_TASKS = ("stacks", "rows")
 GUIDE_MODELS = ("rl-only", "unet", "transformer", "reference")
-"""Table 2's RL only, UNet and TFMR, plus the simulator's reference masks (a diagnostic upper bound)."""
+"""Table 2's RL only, UNet and TFMR, plus the simulator's reference masks (a diagnostic)."""
 TABLE2_MODELS = ("rl-only", "unet", "transformer")

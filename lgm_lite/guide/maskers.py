@@ -71,7 +71,7 @@ class NetworkMasks:
 
 
 class ReferenceMasks:
-    """The §4.1 reference masks, computed from the simulator's true block poses (a diagnostic upper bound)."""
+    """The §4.1 reference masks from the simulator's true block poses (a diagnostic; an upper bound for stacks)."""
 
     name = "reference"
 

@@ -16,8 +16,8 @@ from lgm_lite.provenance import RESULTS_DIR, read_results
 MODEL_LABELS = {"rl-only": "RL only", "unet": "UNet", "transformer": "TFMR", "reference": "reference masks"}
 TASK_LABELS = {"rows": "Rows", "stacks": "Stacks"}
 DIAGNOSTIC_MODELS = ("reference",)
-"""Shown under a cell's task when their results file exists: masks computed from the simulator's true poses,
-an upper bound on what any masker can give this SPOT-Q policy (not part of the paper's table)."""
+"""Shown under a cell's task when their results file exists: masks computed from the simulator's true poses
+(not part of the paper's table); perfect *where* information for stacks, one slot per command for rows."""
 
 
 def table2_path(task: str, model: str, results_dir: Path = RESULTS_DIR) -> Path:
@@ -88,8 +88,9 @@ def table2_markdown(results_dir: Path = RESULTS_DIR, models=TABLE2_MODELS) -> st
         lines.append(
             "*reference masks* (a diagnostic, not in the paper): the §4.1 targets computed from the simulator's "
             "true block poses, one block-sized slot in line with *b*'s row, or beside a lone *b* on its freest "
-            "side. For stacks that is perfect *where* information; for rows it is not an upper bound, since the "
-            "slot beside a lone block is chosen for one block's room, not the whole row's."
+            "side. For stacks that is perfect *where* information. For rows it is not an upper bound: the slot "
+            "beside a lone block is chosen for one block's room, not the whole row's, and when it leaves no room "
+            "the row-room rule moves the place to the band beside *b*, as for any masker."
         )
     return "\n".join(lines)
 

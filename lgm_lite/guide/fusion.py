@@ -35,7 +35,9 @@ into a binary mask M in one of two ways:
   it, in view and on free table (:func:`row_room`). The commands name
   neighbours in goal order, so the first place fixes the direction in which
   the whole row grows; begun towards the image's edge, the row cannot be
-  finished whatever the masks say.
+  finished whatever the masks say. The row-place candidates above are tried
+  in order and the first with such a place wins (:func:`roomy_row_place`), so a
+  mask sure of a side without room gives way to the band beside its block.
 
 M is then applied to every rotation of the chosen primitive's Q map and the
 action is the argmax of Q'. Q-values can be negative, and a 0 outside M would

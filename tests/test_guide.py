@@ -164,8 +164,7 @@ def test_blocks_already_in_line_count_towards_the_row():
     other_end[28, 29] = True  # pixel (114, 118): 34 px beyond the red block, the row's other end
     kept = row_room(beyond | other_end, segments, goal_length=4)
     assert kept[28, 29] and not kept[28, 54], "a row of 4 has room only towards the far side"
-    nothing = row_room(beyond, segments, goal_length=5)
-    assert (nothing == beyond).all(), "when no place passes, the cells are left as they were"
+    assert not row_room(beyond, segments, goal_length=5).any(), "a row of 5 has no room beyond blue"
 
 
 def test_a_row_place_must_continue_the_line_and_find_its_slots_free():
@@ -192,6 +191,9 @@ def test_a_confident_row_place_without_room_gives_way_to_the_band_beside_its_blo
     assert not m[:, 165:].any() and m[:, :130].any(), "the row turns away from the right, where it can be finished"
     short, _ = roomy_row_place(mask, color, depth, allowed, segments, row_goal=2)
     assert short[:, 170:185].any() and not short[:, :130].any(), "a row of 2 fits: the masker's side stands"
+    first = language_mask(mask, color, depth, "place", "row", segments)
+    nowhere, nowhere_grid = roomy_row_place(mask, color, depth, allowed, segments, row_goal=9)
+    assert (nowhere == first).all() and nowhere_grid.any(), "with no room anywhere, M is left as it was"
 
 
 def test_q_prime_takes_the_argmax_inside_m_over_every_rotation():

@@ -216,12 +216,9 @@ def row_place_candidates(
 def row_place_mask(
     mask: np.ndarray, color: np.ndarray, depth: np.ndarray, allowed: np.ndarray, segments: np.ndarray | None = None
 ) -> np.ndarray:
-    """Binary M for a row place: the first non-empty of :func:`row_place_candidates`."""
-    candidate = np.zeros_like(allowed, dtype=bool)
-    for candidate in row_place_candidates(mask, color, depth, allowed, segments):
-        if candidate.any():
-            return candidate
-    return candidate
+    """Binary M for a row place: the first non-empty of :func:`row_place_candidates` (else an empty M)."""
+    candidates = row_place_candidates(mask, color, depth, allowed, segments)
+    return next((c for c in candidates if c.any()), np.zeros_like(allowed, dtype=bool))
 
 
 def row_room(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: int = DOWNSAMPLE) -> np.ndarray:
@@ -240,14 +237,9 @@ def row_room(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: 
 
     Without it a row begun towards the image's edge, or towards a block that
     stays put until the last command, cannot be finished whatever the masks
-    say. If no cell passes, ``cells`` is returned unchanged.
+    say. The result may be empty; with no block in view every cell is kept.
+    :func:`roomy_row_place` decides what to do when nothing is kept.
     """
-    keep = roomy_cells(cells, segments, goal_length, factor)
-    return keep if keep.any() else cells
-
-
-def roomy_cells(cells: np.ndarray, segments: np.ndarray, goal_length: int, factor: int = DOWNSAMPLE) -> np.ndarray:
-    """The cells that :func:`row_room` keeps, possibly none (with no block in view, all of them)."""
     centres = block_centres(segments)
     picked = np.argwhere(cells)
     if not len(centres) or not len(picked):
@@ -400,7 +392,7 @@ def roomy_row_place(predicted: np.ndarray, color: np.ndarray, depth: np.ndarray,
         grid = to_action_grid(candidate)
         if not grid.any():
             continue
-        roomy = roomy_cells(grid, segments, row_goal)
+        roomy = row_room(grid, segments, row_goal)
         if roomy.any():
             return candidate & upsample(roomy, DOWNSAMPLE), roomy
         if fallback is None:

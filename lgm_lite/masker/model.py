@@ -37,13 +37,10 @@ def build_network(model: str, config: str, embed_dim: int, shape: dict | None = 
     card stores them all); :data:`SHAPE_KEYS` are the ones another dataset changes.
     """
     shape = {k: v for k, v in (shape or {}).items() if k != "embed_dim"}
-    if model == "transformer":
-        base, kind = (PAPER_CONFIG if config == "paper" else CPU_CONFIG), TransformerConfig
-    elif model == "unet":
+    base = base_config(model, config)
+    kind = type(base)
+    if model == "unet":
         shape.pop("patch", None)
-        base, kind = UNetConfig(), UNetConfig
-    else:
-        raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
     unknown = set(shape) - set(base.__dict__)
     if unknown:
         raise ValueError(f"unknown network sizes {sorted(unknown)}; expected fields of {kind.__name__}")
@@ -51,15 +48,18 @@ def build_network(model: str, config: str, embed_dim: int, shape: dict | None = 
     return net(kind(**{**base.__dict__, "embed_dim": embed_dim, **shape}))
 
 
+def base_config(model: str, config: str) -> TransformerConfig | UNetConfig:
+    """The sizes of ``model``'s network in the named config (``"cpu"`` or ``"paper"``), before any override."""
+    if model == "transformer":
+        return PAPER_CONFIG if config == "paper" else CPU_CONFIG
+    if model == "unet":
+        return UNetConfig()
+    raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
+
+
 def network_side(model: str, config: str, shape: dict | None = None) -> int:
     """The input side of ``model``'s network in the named config (``shape`` may override it), without building it."""
-    if model == "transformer":
-        base = PAPER_CONFIG if config == "paper" else CPU_CONFIG
-    elif model == "unet":
-        base = UNetConfig()
-    else:
-        raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
-    return int((shape or {}).get("image_size", base.image_size))
+    return int((shape or {}).get("image_size", base_config(model, config).image_size))
 
 
 class Masker(nn.Module):

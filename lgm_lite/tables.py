@@ -108,10 +108,12 @@ def spotq_table(results_dir: Path = RESULTS_DIR) -> str:
 MODEL_LABEL = {"unet": "UNet", "transformer": "TFMR"}
 TABLE1_BARS = {("both", "stacks"): (0.95, 0.4), ("both", "rows"): (0.95, 0.6)}
 """TFMR trained on both tasks: (block accuracy at least, IES at most)."""
+ROWS_IES_BAR = TABLE1_BARS[("both", "rows")][1]
 
 
 def _provenance(rec: dict) -> str:
-    return f"`{rec['command']}`, seed {rec['seed']}, commit `{short_commit(rec['git_commit'])}`, {rec['machine']}"
+    seed = "" if rec["seed"] is None else f", seed {rec['seed']}"
+    return f"`{rec['command']}`{seed}, commit `{short_commit(rec['git_commit'])}`, {rec['machine']}"
 
 
 def masker_table1(results_dir: Path = RESULTS_DIR) -> str:
@@ -148,6 +150,36 @@ def masker_table1(results_dir: Path = RESULTS_DIR) -> str:
               f"{longest['seconds'] / 60:.1f} min, training and testing.",
               f"* TFMR inference at batch 1: at most {ms:.1f} ms per example.",
               f"* {_provenance(rec)}."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
+    """The rows IES by *b*'s row context, from ``masker_row_sides.json`` (:mod:`lgm_lite.masker.row_sides`)."""
+    from lgm_lite.masker.row_sides import CONTEXTS, SIDES
+
+    path = results_dir / "masker_row_sides.json"
+    if not path.is_file():
+        return "Not yet run (`python -m lgm_lite masker row-sides --results data/results/masker_row_sides.json`)."
+    rec = read_results(path)
+    m = rec["metrics"]
+    lines = [f"| *b* before the move | test examples | IES | on the reference's side | side-blind floor | "
+             f"policy's side in train ({' / '.join(SIDES)}) |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for context in CONTEXTS:
+        c = m["contexts"].get(context)
+        if c is None:
+            continue
+        sides = m["policy_sides"]["train"].get(context, {})
+        lines.append(f"| {context} | {c['examples']} | {c['ies']:.2f} | {c['same_side']:.0%} | "
+                     f"{c['side_blind_ies']:.2f} | {' / '.join(str(sides.get(s, 0)) for s in SIDES)} |")  # fmt: skip
+    lines += ["", f"* `{Path(m['checkpoint']).stem}` on the rows {m['split']} split: IES {m['ies']:.2f} over "
+              f"{m['examples']} examples. Sides are image directions, counted on the unflipped train pairs."]
+    end = m["contexts"].get("end of a row")
+    if end:  # the end-of-row IES at which the whole would meet the bar, the other contexts unchanged
+        others = sum(c["ies"] * c["examples"] for k, c in m["contexts"].items() if k != "end of a row")
+        need = (ROWS_IES_BAR * m["examples"] - others) / end["examples"]
+        lines.append(f"* For the rows IES to reach the bar of {ROWS_IES_BAR} with the other contexts as they "
+                     f"are, the end-of-row cases would need an IES of at most {need:.2f} (they have {end['ies']:.2f}).")
+    lines.append(f"* {_provenance(rec)}.")
     return "\n".join(lines)
 
 
@@ -275,6 +307,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "world_bench": world_bench_table,
     "spotq": spotq_table,
     "masker_table1": masker_table1,
+    "masker_row_sides": masker_row_sides,
     "masker_table3": masker_table3,
     "guide_table2": lambda: _guide("table2_markdown"),
     "guide_b3": lambda: _guide("b3_markdown"),

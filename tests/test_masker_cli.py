@@ -99,3 +99,19 @@ def test_table1_cells_follow_the_papers_rows():
     means = {c["design"]: c for c in table3_cells(fold)}
     assert means["unseen"]["block_accuracy"] == pytest.approx(0.6) and means["unseen"]["ies"] == pytest.approx(1.5)
     assert means["random"]["folds"] == 1
+
+
+def test_row_sides_splits_the_rows_ies_that_eval_reports(data, tmp_path, capsys):
+    shipped = "data/checkpoints/masker_transformer.safetensors"
+    status, whole, _ = run(capsys, "masker", "eval", "--checkpoint", shipped, "--data", str(data), "--task", "rows",
+                           "--json")  # fmt: skip
+    results = tmp_path / "sides.json"
+    status, sides, _ = run(capsys, "masker", "row-sides", "--checkpoint", shipped, "--data", str(data),
+                           "--results", str(results), "--json")  # fmt: skip
+    assert status == 0 and sides["examples"] == whole["examples"]
+    assert sides["ies"] == pytest.approx(whole["ies"])
+    counts = sum(c["examples"] for c in sides["contexts"].values())
+    assert counts == whole["examples"] and set(sides["policy_sides"]) == {"train", "test"}
+    assert json.loads(results.read_text())["metrics"]["ies"] == pytest.approx(whole["ies"])
+    status, _, err = run(capsys, "masker", "row-sides", "--checkpoint", shipped, "--data", str(tmp_path))
+    assert status == 2 and "is not a `commands build` folder" in err and len(err.strip().splitlines()) == 1

@@ -5,6 +5,8 @@
   epoch and keeps the best checkpoint at ``PATH`` (.safetensors + .json).
 * ``masker eval --checkpoint PATH --data DIR --split test --json`` prints ``block_accuracy``, ``ies``
   and ``ms_per_example``.
+* ``masker row-sides --checkpoint PATH --data DIR --json`` splits the rows IES by *b*'s row context
+  (:mod:`lgm_lite.masker.row_sides`).
 """
 
 from __future__ import annotations
@@ -91,6 +93,30 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_masker_row_sides(args: argparse.Namespace) -> int:
+    """``masker row-sides``: the rows IES by *b*'s row context, and the sides the policy chose."""
+    from lgm_lite.commands.dataset import load_split
+    from lgm_lite.commands.storage import DatasetError
+    from lgm_lite.masker.experiments import dataset_folders
+    from lgm_lite.masker.model import MaskerError, load_masker
+    from lgm_lite.masker.row_sides import row_sides_report
+    from lgm_lite.provenance import results_record, write_results
+
+    start = time.perf_counter()
+    try:
+        masker, _ = load_masker(args.checkpoint)
+        folder = dataset_folders(args.data, ["rows"])["rows"]
+        report = row_sides_report(masker, load_split(folder, "train", augment=False),
+                                  load_split(folder, args.split, augment=False))  # fmt: skip
+    except (MaskerError, DatasetError, ValueError, OSError) as exc:
+        return _fail(exc)
+    metrics = {"checkpoint": args.checkpoint, "split": args.split, **report}
+    if args.results:
+        write_results(args.results, results_record(metrics, None, time.perf_counter() - start))
+    _emit_json(metrics) if args.json else print(json.dumps(metrics, indent=2))
+    return 0
+
+
 def cmd_masker_table(args: argparse.Namespace) -> int:
     """``masker table1`` / ``masker table3``: every run of the table, then one results file."""
     from lgm_lite.commands.storage import DatasetError
@@ -167,6 +193,13 @@ def add_parser(stages) -> None:
     ev.add_argument("--results", default=None)
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=cmd_masker_eval)
+    sides = verbs.add_parser("row-sides", help="rows IES by how much of a row the named block already has")
+    sides.add_argument("--checkpoint", required=True)
+    sides.add_argument("--data", default=None, help=DATA_HELP)
+    sides.add_argument("--split", default="test")
+    sides.add_argument("--results", default=None)
+    sides.add_argument("--json", action="store_true")
+    sides.set_defaults(func=cmd_masker_row_sides)
     for verb, steps, what in (("table1", 2000, "Table 1: UNet and TFMR trained on rows, stacks and both"),
                               ("table3", 800, "Table 3: TFMR on unseen colour pairs vs random splits")):  # fmt: skip
         table = verbs.add_parser(verb, help=what)

@@ -1,0 +1,68 @@
+"""The rows IES split by *b*'s row context (lgm_lite.masker.row_sides), on hand-made states and a stub masker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from lgm_lite.masker.row_sides import ies_by_context, row_context, side_blind_ies, side_of
+from lgm_lite.world.colors import COLOR_NAMES
+
+BLOCK = 25  # a 5 cm block in 2 mm pixels
+
+
+def state_with(blocks: dict[str, tuple[int, int]], side: int = 224) -> np.ndarray:
+    """A state map with a 25 x 25 block of each colour, its top-left corner at the given pixel."""
+    state = np.zeros((side, side), dtype=np.int64)
+    for name, (row, col) in blocks.items():
+        state[row : row + BLOCK, col : col + BLOCK] = COLOR_NAMES.index(name) + 1
+    return state
+
+
+def test_row_context_counts_the_neighbours_of_b_but_not_a():
+    alone = state_with({"red": (100, 100), "blue": (20, 20), "green": (100, 135)})
+    assert row_context(alone, a="green", b="red") == "alone"  # a beside b is the block being moved
+    end = state_with({"red": (100, 100), "blue": (100, 131), "green": (20, 20)})
+    assert row_context(end, a="green", b="red") == "end of a row"  # 6.2 cm centre to centre
+    far = state_with({"red": (100, 100), "blue": (100, 145), "green": (20, 20)})
+    assert row_context(far, a="green", b="red") == "alone"  # 9 cm: not in b's row
+    middle = state_with({"red": (100, 100), "blue": (100, 131), "yellow": (100, 69), "green": (20, 20)})
+    assert row_context(middle, a="green", b="red") == "two or more"
+    with pytest.raises(ValueError, match="block 'purple' is not in the state; expected one of"):
+        row_context(alone, a="green", b="purple")
+
+
+def test_side_of_names_image_directions_and_side_blind_ies_is_the_distance_from_b():
+    assert [side_of(v) for v in ((-5, 1), (5, -1), (1, -5), (-1, 5))] == ["up", "down", "left", "right"]
+    assert side_blind_ies(np.array([100.0, 100.0]), np.array([100.0, 131.0]), BLOCK) == pytest.approx(31 / BLOCK)
+
+
+class StubMasker:
+    """Puts its place mask's peak on one pixel of the 224 x 224 input, whatever the command."""
+
+    def __init__(self, peak: tuple[int, int]) -> None:
+        self.peak = peak
+
+    def eval(self) -> None:
+        pass
+
+    def __call__(self, images: torch.Tensor, commands: list[str]) -> dict:
+        logits = torch.zeros(len(commands), 2, 224, 224)
+        logits[:, 1, self.peak[0], self.peak[1]] = 10.0
+        return {"place_mask": logits}
+
+
+def sample(state: np.ndarray, command: str, place: tuple[int, int]) -> dict:
+    return {"command": command, "input": torch.zeros(4, 224, 224), "grasp_state": torch.from_numpy(state),
+            "place_pixel": torch.tensor(place)}  # fmt: skip
+
+
+def test_ies_by_context_scores_the_place_and_its_side_per_context():
+    state = state_with({"red": (100, 100), "green": (20, 20)})  # red's centre is (112, 112)
+    data = [sample(state, "move the green block next to the red block", (112, 143))]  # the reference: right of red
+    right = ies_by_context(StubMasker((112, 143)), data)["alone"]
+    assert right["examples"] == 1 and right["ies"] == pytest.approx(0.0) and right["same_side"] == 1.0
+    assert right["side_blind_ies"] == pytest.approx(31 / BLOCK)
+    left = ies_by_context(StubMasker((112, 81)), data)["alone"]
+    assert left["ies"] == pytest.approx(62 / BLOCK) and left["same_side"] == 0.0

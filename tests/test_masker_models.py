@@ -248,3 +248,21 @@ def test_relative_bias_plot_has_one_panel_per_head():
     assert len(fig.axes) == TINY.heads
     with pytest.raises(ValueError, match="no relative-offset bias"):
         show_relative_bias(TransformerMasker(replace(TINY, relative_bias=False)))
+
+
+def test_written_out_biased_attention_equals_sdpa_with_its_gradients():
+    from lgm_lite.masker.transformer import _biased_attention
+
+    g = torch.Generator().manual_seed(0)
+    q, k, v = (torch.randn(2, 4, 30, 16, generator=g, requires_grad=True) for _ in range(3))
+    mask = torch.randn(1, 4, 30, 30, generator=g) + torch.zeros(2, 1, 1, 30).index_fill_(3, torch.arange(25, 30), -1e9)
+    mask.requires_grad_()
+    grads = []
+    for attend in (_biased_attention, lambda *t: torch.nn.functional.scaled_dot_product_attention(*t[:3], t[3])):
+        for t in (q, k, v, mask):
+            t.grad = None
+        out = attend(q, k, v, mask)
+        out.pow(2).sum().backward()
+        grads.append([out.detach(), *(t.grad.clone() for t in (q, k, v, mask))])
+    for ours, sdpa in zip(*grads):
+        torch.testing.assert_close(ours, sdpa, rtol=1e-5, atol=1e-6)

@@ -150,9 +150,25 @@ class Attention(nn.Module):
     def forward(self, x: torch.Tensor, padding: torch.Tensor | None) -> torch.Tensor:
         b, length, dim = x.shape
         q, k, v = self.qkv(x).view(b, length, 3, self.heads, dim // self.heads).permute(2, 0, 3, 1, 4)
-        out = F.scaled_dot_product_attention(q, k, v, attn_mask=self._mask(length, padding),
-                                             dropout_p=self.dropout if self.training else 0.0)  # fmt: skip
+        dropout = self.dropout if self.training else 0.0
+        mask = self._mask(length, padding)
+        if self.grid and not dropout:
+            out = _biased_attention(q, k, v, mask)
+        else:
+            out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=dropout)
         return self.out(out.transpose(1, 2).reshape(b, length, dim))
+
+
+def _biased_attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """softmax(q k^T / sqrt(d) + mask) v, written out.
+
+    It gives exactly what ``scaled_dot_product_attention`` gives with a float mask (forward and
+    backward), but a mask that needs a gradient (the learned bias) sends that call to its generic
+    kernel, whose guard against all-masked rows costs about a tenth of a CPU training step.
+    No row is all masked here: the patches are never padding.
+    """
+    scores = torch.matmul(q, k.transpose(-1, -2)) * q.shape[-1] ** -0.5 + mask
+    return torch.matmul(torch.softmax(scores, dim=-1), v)
 
 
 class PreNormLayer(nn.Module):

@@ -109,8 +109,8 @@ def ies_by_context(masker, dataset) -> dict[str, dict]:
         factor = sample["input"].shape[-1] / place.shape[-1]
         predicted = (np.array(argmax_location(place)) + 0.5) * factor - 0.5
         error = float(np.linalg.norm(predicted - reference) / block_pixels)
-        rows[context].append((error, side_of(predicted - b_centre) == side, side_blind_ies(b_centre, reference,
-                                                                                           block_pixels)))  # fmt: skip
+        same_side = side_of(predicted - b_centre) == side
+        rows[context].append((error, same_side, side_blind_ies(b_centre, reference, block_pixels)))
     return {
         c: {"examples": len(v), "ies": float(np.mean([e for e, _, _ in v])),
             "same_side": float(np.mean([s for _, s, _ in v])), "side_blind_ies": float(np.mean([f for _, _, f in v]))}

@@ -47,7 +47,8 @@ def covers(mask: np.ndarray, block: np.ndarray) -> bool:
     return seen > 0 and overlap >= COVERAGE * seen and overlap >= PRECISION * int(mask.sum())
 
 
-def _centroid(pixels: np.ndarray) -> np.ndarray | None:
+def centroid(pixels: np.ndarray) -> np.ndarray | None:
+    """(row, col) mean of a boolean mask's pixels, or None when it has none."""
     rows, cols = np.nonzero(pixels)
     return np.array([rows.mean(), cols.mean()]) if len(rows) else None
 
@@ -57,7 +58,7 @@ def _nearest_seen(state: np.ndarray, pixel: Sequence[int], exclude: int) -> int 
     for cls in np.unique(state):
         if cls in (0, exclude):
             continue
-        centre = _centroid(state == cls)
+        centre = centroid(state == cls)
         distance = float(np.hypot(*(centre - np.asarray(pixel, dtype=float))))
         if distance < best_distance:
             best, best_distance = int(cls), distance
@@ -75,11 +76,11 @@ def check_sample(task: str, t: dict) -> dict[str, bool]:
     grasp_ok = covers(t["grasp_mask"], before == ca)
     place = t["place_mask"]
     if task == "stacks":
-        placed, target = _centroid(after == ca), _centroid(place)
+        placed, target = centroid(after == ca), centroid(place)
         on_it = placed is not None and target is not None and float(np.hypot(*(placed - target))) <= ON_TOP_PIXELS
         place_ok = covers(place, before == cb) and on_it
     else:
-        centre = _centroid(after == ca)
+        centre = centroid(after == ca)
         row, col = t["place_pixel"]
         inside = centre is not None and bool(place[int(round(centre[0])), int(round(centre[1]))])
         place_ok = bool(place[row, col]) and inside and _nearest_seen(before, t["place_pixel"], ca) == cb

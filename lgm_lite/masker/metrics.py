@@ -46,6 +46,17 @@ def block_accuracy(grasp_scores: np.ndarray, ids: np.ndarray, target_id: int) ->
     return chosen_block(grasp_scores, ids) == int(target_id)
 
 
+def ies_at_input(place_scores: np.ndarray, place_pixel: np.ndarray, factor: float, block_pixels: float) -> float:
+    """IES of a place map ``factor`` times coarser than the input whose reference pixel is ``place_pixel``.
+
+    The reference is moved to the map's pixel grid (pixel centres aligned), and the distance is measured
+    in input pixels and divided by ``block_pixels``, a block's side at the input's resolution.
+    """
+    row, col = argmax_location(place_scores)
+    ref = (np.asarray(place_pixel) + 0.5) / factor - 0.5
+    return float(np.hypot(row - ref[0], col - ref[1]) * factor / block_pixels)
+
+
 def ies(place_scores: np.ndarray, reference: tuple[float, float], pixel_size: float = PIXEL_SIZE) -> float:
     """Distance, in block lengths, from the place mask's argmax to the reference location (row, col).
 

@@ -24,8 +24,9 @@ from collections.abc import Iterable
 import numpy as np
 import torch
 
+from lgm_lite.commands.labels import centroid
 from lgm_lite.commands.templates import parse_command
-from lgm_lite.masker.metrics import argmax_location
+from lgm_lite.masker.metrics import argmax_location, ies_at_input
 from lgm_lite.world.colors import COLOR_NAMES
 from lgm_lite.world.geometry import BLOCK_SIZE, PIXEL_SIZE
 
@@ -40,16 +41,15 @@ CONTEXTS: tuple[str, ...] = ("alone", "end of a row", "two or more")
 def centroids(state: np.ndarray) -> dict[str, np.ndarray]:
     """Colour name -> (row, col) centre of that block's pixels, from a state map (0 background, k colour k-1)."""
     state = np.asarray(state)
-    out = {}
-    for k in np.unique(state[state > 0]):
-        rows, cols = np.nonzero(state == k)
-        out[COLOR_NAMES[int(k) - 1]] = np.array([rows.mean(), cols.mean()])
-    return out
+    return {COLOR_NAMES[int(k) - 1]: centroid(state == k) for k in np.unique(state[state > 0])}
 
 
 def row_context(state: np.ndarray, a: str, b: str, pixel_size: float = PIXEL_SIZE) -> str:
     """One of :data:`CONTEXTS`: how many blocks other than *a* lie in *b*'s row before the move."""
-    cents = centroids(state)
+    return _context(centroids(state), a, b, pixel_size)
+
+
+def _context(cents: dict[str, np.ndarray], a: str, b: str, pixel_size: float = PIXEL_SIZE) -> str:
     if b not in cents:
         raise ValueError(f"block {b!r} is not in the state; expected one of {sorted(cents)}")
     radius = NEIGHBOUR_RADIUS / pixel_size
@@ -77,9 +77,10 @@ def side_blind_ies(b_centre: np.ndarray, reference: np.ndarray, block_pixels: fl
 def _row_example(command: str, state: np.ndarray, place_pixel: np.ndarray) -> tuple[str, str, np.ndarray, np.ndarray]:
     """(context, reference side, b's centre, reference pixel) of one rows example."""
     a, b = parse_command("rows", command)
-    b_centre = centroids(state)[b]
+    cents = centroids(state)
+    context = _context(cents, a, b)
     reference = np.asarray(place_pixel, dtype=np.float64)
-    return row_context(state, a, b), side_of(reference - b_centre), b_centre, reference
+    return context, side_of(reference - cents[b]), cents[b], reference
 
 
 def policy_sides(dataset) -> dict[str, dict[str, int]]:
@@ -108,7 +109,7 @@ def ies_by_context(masker, dataset) -> dict[str, dict]:
         place = torch.softmax(out["place_mask"], 1)[0, 1].numpy()
         factor = sample["input"].shape[-1] / place.shape[-1]
         predicted = (np.array(argmax_location(place)) + 0.5) * factor - 0.5
-        error = float(np.linalg.norm(predicted - reference) / block_pixels)
+        error = ies_at_input(place, reference, factor, block_pixels)
         same_side = side_of(predicted - b_centre) == side
         rows[context].append((error, same_side, side_blind_ies(b_centre, reference, block_pixels)))
     return {

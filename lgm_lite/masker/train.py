@@ -23,7 +23,7 @@ from tqdm import tqdm
 from lgm_lite.commands.dataset import CommandDataset, load_split
 from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
-from lgm_lite.masker.metrics import argmax_location, chosen_block
+from lgm_lite.masker.metrics import chosen_block, ies_at_input
 from lgm_lite.masker.model import Masker, network_side, pool_targets, save_masker
 from lgm_lite.masker.transformer import loss_eq2, noam_lr
 from lgm_lite.provenance import git_commit
@@ -86,9 +86,7 @@ def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
             named = ids[targets["grasp_mask"][i].numpy() > 0]
             target = int(np.bincount(named[named >= 0]).argmax()) if (named >= 0).any() else -1
             correct.append(chosen_block(grasp[i], ids) == target)
-            row, col = argmax_location(place[i])
-            ref = (b["place_pixel"][i].numpy() + 0.5) / factor - 0.5
-            errors.append(np.hypot(row - ref[0], col - ref[1]) * factor / block_pixels)
+            errors.append(ies_at_input(place[i], b["place_pixel"][i].numpy(), factor, block_pixels))
     x, cmd = first["input"][None], [first["command"]]
     masker(x, cmd)
     start = time.perf_counter()

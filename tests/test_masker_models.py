@@ -266,3 +266,16 @@ def test_written_out_biased_attention_equals_sdpa_with_its_gradients():
         grads.append([out.detach(), *(t.grad.clone() for t in (q, k, v, mask))])
     for ours, sdpa in zip(*grads):
         torch.testing.assert_close(ours, sdpa, rtol=1e-5, atol=1e-6)
+
+
+def test_dev_curves_draw_one_line_per_cell_with_a_history():
+    from lgm_lite.masker.plots import show_dev_curves
+
+    history = [{"step": 10, "block_accuracy": 0.5, "ies": 2.0, "seconds": 60.0},
+               {"step": 20, "block_accuracy": 0.8, "ies": 1.5, "seconds": 120.0}]  # fmt: skip
+    cell = {"model": "transformer", "embed": "static", "input": "state", "patch": 4, "reconstruction": True}
+    cells = [{**cell, "dev_history": history}, {**cell, "model": "unet", "dev_history": history}, dict(cell)]
+    fig = show_dev_curves(cells, "Table 7")
+    accuracy, ies = fig.axes[:2]
+    assert len(accuracy.lines) == 2 and len(ies.lines) == 2  # the cell without a history is left out
+    assert accuracy.lines[1].get_linestyle() == "--" and list(accuracy.lines[0].get_xdata()) == [1.0, 2.0]

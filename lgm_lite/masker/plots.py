@@ -124,3 +124,27 @@ def show_table(cells: list[dict], paper: dict, key: Sequence[str], label: str) -
     ax.set(ylabel="block accuracy", ylim=(0, 1.05), title=label)
     ax.legend(loc="lower right")
     return fig
+
+
+def show_dev_curves(cells: list[dict], title: str = "") -> Figure:
+    """Dev block accuracy and IES against wall-clock minutes, one line per grid cell (Tables 7-8).
+
+    ``cells`` are the rows of a ``bisk grid`` results file, each with its ``dev_history``; UNet cells
+    are dashed and TFMR cells solid, so the two models' learning within the time cap can be compared.
+    """
+    plt = pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.8), layout="constrained")
+    colours = plt.get_cmap("tab20").colors
+    for i, c in enumerate(cell for cell in cells if cell.get("dev_history")):
+        history = c["dev_history"]
+        minutes = [h["seconds"] / 60 for h in history]
+        style = "--" if c["model"] == "unet" else "-"
+        label = f"{c['model']} {c['embed']} {c['input']} k{c['patch']} {'recon' if c['reconstruction'] else 'no recon'}"
+        colour = colours[i % len(colours)]
+        a.plot(minutes, [h["block_accuracy"] for h in history], style, marker=".", color=colour, label=label)
+        b.plot(minutes, [h["ies"] for h in history], style, marker=".", color=colour)
+    a.set(xlabel="minutes of training", ylabel="dev block accuracy", title=title)
+    b.set(xlabel="minutes of training", ylabel="dev IES (block lengths)")
+    if a.lines:
+        fig.legend(*a.get_legend_handles_labels(), loc="outside right center", fontsize=7)
+    return fig

@@ -303,6 +303,32 @@ def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+def _cell_summary(c: dict | None) -> str:
+    if c is None:
+        return "not yet run | | "
+    k = f"k = {c['patch']}, " if c["model"] == "transformer" else ""
+    return (f"{EMBED_LABEL[c['embed']].split(' → ')[-1]}, {k}{'recon' if c['reconstruction'] else 'no recon'} | "
+            f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}")  # fmt: skip
+
+
+def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
+    """Issue 7's comparison: per data and input, the UNet and the TFMR cell best on dev, and their test figures."""
+    lines = ["| data | input | UNet cell | UNet block acc. | UNet IES | TFMR cell | TFMR block acc. | TFMR IES "
+             "| TFMR ahead |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for feasible in (False, True):
+        cells, _ = _bisk_cells(results_dir, feasible)
+        for inp in ("state", "image"):
+            unet, tfmr = (_best(cells, model=m, input=inp) for m in ("unet", "transformer"))
+            ahead = "" if unet is None or tfmr is None else (
+                "yes" if tfmr["test"]["block_accuracy"] > unet["test"]["block_accuracy"] else "no")  # fmt: skip
+            lines.append(f"| {'feasible' if feasible else 'full'} | {inp} | {_cell_summary(unet)} | "
+                         f"{_cell_summary(tfmr)} | {ahead} |")  # fmt: skip
+    lines += ["", "* Each model's cell with the highest dev block accuracy (then dev IES), over embeddings, k and "
+              "the reconstruction loss, among the cells run; test metrics shown. From `bisk_table7.json` and "
+              "`bisk_table8.json` (provenance under Tables 4 and 5)."]  # fmt: skip
+    return "\n".join(lines)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "world_bench": world_bench_table,
     "spotq": spotq_table,
@@ -314,6 +340,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_table6": lambda: _bisk_table6(),
     "bisk_table4": bisk_table4,
     "bisk_table5": bisk_table5,
+    "bisk_tfmr_vs_unet": bisk_tfmr_vs_unet,
     "bisk_table7": bisk_grid_table,
     "bisk_table8": lambda: bisk_grid_table(feasible=True),
 }

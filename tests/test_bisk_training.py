@@ -72,3 +72,23 @@ def test_one_cell_at_a_time_trains_with_every_core(bisk_folder, tmp_path, monkey
     runs = grid_runs(False)[:2]
     bisk_training.run_grid(runs, str(tmp_path), steps=1, minutes=1.0, jobs=1, directory=str(bisk_folder))
     assert seen == [os.cpu_count() or 1] * 2
+
+
+def test_tfmr_vs_unet_table_takes_each_models_best_cell_on_dev(tmp_path):
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.tables import bisk_tfmr_vs_unet
+
+    def cell(model, embed, inp, dev, test, recon=True):
+        run = BiskRun(model, embed, inp, 4 if model == "transformer" else 1, recon)
+        return {**run.__dict__, "name": run.name, "dev_block_accuracy": dev, "dev_ies": 1.0,
+                "test": {"block_accuracy": test, "ies": 1.5}}  # fmt: skip
+
+    cells = [cell("unet", "static", "state", 0.90, 0.95), cell("unet", "static", "state", 0.80, 0.99, recon=False),
+             cell("transformer", "contextual", "state", 0.92, 0.96), cell("transformer", "static", "image", 0.7, 0.8)]
+    write_results(tmp_path / "bisk_table7.json", results_record({"cells": cells}, 0, 1.0, "test"))
+    lines = bisk_tfmr_vs_unet(tmp_path).splitlines()
+    state, image, feasible_state = lines[2], lines[3], lines[4]
+    # the UNet's best on dev (0.90) is the one shown, not its better test figure (0.99)
+    assert "| 0.950 |" in state and "| 0.960 |" in state and state.endswith("| yes |")
+    assert "not yet run" in image and image.endswith("|  |")  # no UNet image cell: nothing to compare
+    assert feasible_state.count("not yet run") == 2

@@ -249,22 +249,32 @@ def _cell_key(c: dict) -> tuple:
     return (c["model"], c["embed"], c["reconstruction"], c["input"], c["patch"])
 
 
+def _recipe(c: dict) -> str:
+    """The cell's training recipe (:data:`~lgm_lite.masker.bisk_training.RECIPES`); cells run before recipes: paper."""
+    return c.get("recipe", "paper")
+
+
 def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> str:
-    """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run."""
+    """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run, then the
+    cells run with lgm_lite's recipe, each beside the paper's figures for the same cell."""
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
     cells, rec = _bisk_cells(results_dir, feasible)
-    ours = {_cell_key(c): c for c in cells}
+    ours = {_cell_key(c): c for c in cells if _recipe(c) == "paper"}
     lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | paper block acc. "
              "| paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    for key, (acc, ies) in paper.items():
+    rows = [(key, ours.get(key), "") for key in paper]
+    rows += [(_cell_key(c), c, f" ({_recipe(c)} recipe)") for c in cells if _recipe(c) != "paper"]
+    for key, c, label in rows:
         model, embed, recon, inp, k = key
-        c = ours.get(key)
+        acc, ies = paper[key]
         got = (f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f} | {c['steps']} | {c['seconds'] / 60:.1f}"
                if c else "not yet run | | | ")  # fmt: skip
-        lines.append(f"| {MODEL_LABEL[model]} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | {k} | "
-                     f"{got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
+        lines.append(f"| {MODEL_LABEL[model]}{label} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | "
+                     f"{k} | {got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
     if rec is not None:
-        lines += ["", f"* {len(cells)} of {len(paper)} cells run; {_bisk_footer(cells, rec)}."]
+        extra = len(cells) - len(ours)
+        recipes = f", and {extra} with the lgm recipe (see the notes under the comparison)" if extra else ""
+        lines += ["", f"* {len(ours)} of {len(paper)} cells run{recipes}; {_bisk_footer(cells, rec)}."]
     return "\n".join(lines)
 
 
@@ -274,6 +284,14 @@ def _best(cells: list[dict], **match) -> dict | None:
     return max(pool, key=lambda c: (c["dev_block_accuracy"], -c["dev_ies"]), default=None)
 
 
+def _best_summary(c: dict | None) -> str:
+    """``k | block acc. | IES`` of a best cell for Tables 4 and 5; a cell of the lgm recipe says so beside k."""
+    if c is None:
+        return "| not yet run |"
+    recipe = "" if _recipe(c) == "paper" else f" ({_recipe(c)} recipe)"
+    return f"{c['patch']}{recipe} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}"
+
+
 def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
     """Table 4 (§5.2): per model, embedding and input, the cell best on dev, its test metrics, full data."""
     cells, rec = _bisk_cells(results_dir, False)
@@ -281,7 +299,7 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for (model, embed, inp), (pk, acc, ies) in PAPER_TABLE4.items():
         c = _best(cells, model=model, embed=embed, input=inp)
-        got = f"{c['patch']} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}" if c else "| not yet run |"
+        got = _best_summary(c)
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {inp} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
         lines += ["", "* Best = highest dev block accuracy (then dev IES) among the cells run; test metrics shown.",
@@ -296,7 +314,7 @@ def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for (model, embed), (pk, acc, ies) in PAPER_TABLE5.items():
         c = _best(cells, model=model, embed=embed, input="image")
-        got = f"{c['patch']} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}" if c else "| not yet run |"
+        got = _best_summary(c)
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
         lines += ["", f"* {_bisk_footer(cells, rec)}."]
@@ -307,7 +325,9 @@ def _cell_summary(c: dict | None) -> str:
     if c is None:
         return "not yet run | | "
     k = f"k = {c['patch']}, " if c["model"] == "transformer" else ""
-    return (f"{EMBED_LABEL[c['embed']].split(' → ')[-1]}, {k}{'recon' if c['reconstruction'] else 'no recon'} | "
+    recipe = "" if _recipe(c) == "paper" else f", {_recipe(c)} recipe"
+    return (f"{EMBED_LABEL[c['embed']].split(' → ')[-1]}, {k}{'recon' if c['reconstruction'] else 'no recon'}"
+            f"{recipe} | "
             f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}")  # fmt: skip
 
 

@@ -92,3 +92,44 @@ def test_tfmr_vs_unet_table_takes_each_models_best_cell_on_dev(tmp_path):
     assert "| 0.950 |" in state and "| 0.960 |" in state and state.endswith("| yes |")
     assert "not yet run" in image and image.endswith("|  |")  # no UNet image cell: nothing to compare
     assert feasible_state.count("not yet run") == 2
+
+
+def test_lgm_recipe_cells_are_named_ordered_and_tabled_beside_the_paper_cells(tmp_path):
+    from lgm_lite.bisk.cli import RECIPE_NAMES
+    from lgm_lite.masker.bisk_training import RECIPES
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.tables import bisk_grid_table, bisk_tfmr_vs_unet
+
+    assert tuple(RECIPES) == RECIPE_NAMES
+    paper, lgm = grid_runs(False)[4], grid_runs(False, "lgm")[4]
+    assert lgm.name == paper.name + "_lgm" and lgm.recipe == "lgm" and paper.recipe == "paper"
+    with pytest.raises(ValueError, match="unknown recipe 'fast'"):
+        BiskRun("unet", "static", "state", 1, True, recipe="fast")
+    # a lgm cell sorts after every paper cell, and replaces none
+    merged = merge_cells([{"name": lgm.name}], [{"name": paper.name}, {"name": grid_runs(True)[0].name}])
+    assert [c["name"] for c in merged] == [paper.name, grid_runs(True)[0].name, lgm.name]
+
+    def cell(run, test):
+        return {**run.__dict__, "name": run.name, "dev_block_accuracy": test, "dev_ies": 1.0, "steps": 10,
+                "seconds": 60.0, "git_commit": "0" * 40, "test": {"block_accuracy": test, "ies": 1.5}}  # fmt: skip
+
+    old = cell(paper, 0.5)
+    del old["recipe"]  # cells run before recipes existed are the paper's
+    write_results(tmp_path / "bisk_table7.json", results_record({"cells": [old, cell(lgm, 0.9)]}, 0, 1.0, "t"))
+    table = bisk_grid_table(tmp_path)
+    assert "| 0.500 |" in table and "(lgm recipe)" in table and "| 0.900 |" in table
+    assert "1 of 20 cells run, and 1 with the lgm recipe" in table
+    assert "lgm recipe | 0.900 |" in bisk_tfmr_vs_unet(tmp_path), "the best on dev is the lgm cell, and says so"
+
+
+def test_train_with_the_lgm_recipe_records_it_in_the_checkpoint(bisk_folder, tmp_path, capsys):
+    from lgm_lite.masker.model import load_masker
+
+    argv = ["bisk", "train", "--model", "unet", "--embed", "learned", "--k", "1", "--recipe", "lgm", "--out",
+            str(tmp_path / "runs"), "--steps", "2", "--threads", "1", "--dir", str(bisk_folder), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    trained = last_json(capsys)
+    assert trained["checkpoint"].endswith("_lgm")
+    _, card = load_masker(trained["checkpoint"])
+    assert card["bisk_run"]["recipe"] == "lgm"
+    assert card["train_config"]["location_weight"] == 1.0 and card["train_config"]["cooldown"] == 0.3

@@ -279,3 +279,46 @@ def test_dev_curves_draw_one_line_per_cell_with_a_history():
     accuracy, ies = fig.axes[:2]
     assert len(accuracy.lines) == 2 and len(ies.lines) == 2  # the cell without a history is left out
     assert accuracy.lines[1].get_linestyle() == "--" and list(accuracy.lines[0].get_xdata()) == [1.0, 2.0]
+
+
+def test_cooldown_takes_the_rate_linearly_to_zero_at_the_end_of_the_budget(tmp_path):
+    from lgm_lite.commands.build import build_dataset
+    from lgm_lite.masker.model import load_masker
+    from lgm_lite.masker.train import MaskerConfig, cooldown_factor, train_masker
+
+    assert cooldown_factor(0.5, 0.0) == 1.0 and cooldown_factor(1.0, 0.0) == 1.0, "share 0: the paper's schedule"
+    assert cooldown_factor(0.6, 0.3) == 1.0 and cooldown_factor(1.0, 0.3) == 0.0
+    assert cooldown_factor(0.85, 0.3) == pytest.approx(0.5) and cooldown_factor(1.2, 0.3) == 0.0
+    data = tmp_path / "data"
+    build_dataset("stacks", data, seed=0, pairs=12, source="oracle", progress=False)
+    def trained(steps: int, share: float) -> dict:
+        config = MaskerConfig(epochs=1, max_steps=steps, batch=4, threads=1, cooldown=share)
+        train_masker(data, tmp_path / f"m{steps}_{share}", config, progress=False)
+        return load_masker(tmp_path / f"m{steps}_{share}")[0].state_dict()
+
+    # two steps, the second in a cooldown of half the budget: its rate is 0, so only the first step counts
+    one, cooled, two = trained(1, 0.0), trained(2, 0.5), trained(2, 0.0)
+    assert all(torch.equal(one[k], cooled[k]) for k in one), "a zero rate must leave the weights alone"
+    assert not all(torch.equal(one[k], two[k]) for k in one), "without the cooldown the second step trains"
+
+
+def test_location_loss_makes_the_locations_compete_for_the_target():
+    from lgm_lite.masker.transformer import location_loss
+
+    positive = torch.zeros(1, 4, 4)
+    positive[0, 1, 2] = 1.0
+    on_target, elsewhere, flat = torch.zeros(3, 1, 2, 4, 4)
+    on_target[0, 1, 1, 2] = 5.0
+    elsewhere[0, 1, 3, 3] = 5.0
+    assert location_loss(flat, positive).item() == pytest.approx(np.log(16)), "uniform odds: log of the locations"
+    assert location_loss(on_target, positive) < location_loss(flat, positive) < location_loss(elsewhere, positive)
+    # a confident second candidate costs the loss even when the target is just as confident;
+    # the per-location loss of Eq. (2) would not see the difference
+    both = on_target.clone()
+    both[0, 1, 3, 3] = 5.0
+    assert location_loss(both, positive) > location_loss(on_target, positive) + 0.5
+    out = {f"{t}_mask": both for t in ("grasp", "place")}
+    out.update({f"{t}_state": torch.zeros(1, 3, 4, 4) for t in ("grasp", "place")})
+    targets = {f"{t}_mask": positive.long() for t in ("grasp", "place")}
+    targets.update({f"{t}_state": torch.zeros(1, 4, 4, dtype=torch.long) for t in ("grasp", "place")})
+    assert loss_eq2(out, targets, location_weight=1.0) > loss_eq2(out, targets) + 1.0

@@ -128,7 +128,7 @@ def _bisk_run(args: argparse.Namespace):
         raise ValueError(f"--k {args.k} with --model unet; the UNet has no patches, expected --k 1")
     if args.model == "transformer" and args.k not in (2, 4):
         raise ValueError(f"--k {args.k}; expected 2 or 4 for the Transformer (§5.2)")
-    return BiskRun(args.model, args.embed, args.input, args.k, not args.no_recon, args.feasible)
+    return BiskRun(args.model, args.embed, args.input, args.k, not args.no_recon, args.feasible, args.recipe)
 
 
 def cmd_bisk_train(args: argparse.Namespace) -> int:
@@ -173,7 +173,7 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     from lgm_lite.masker.bisk_training import grid_runs, merge_cells, run_grid
     from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, read_results, results_record, write_results
 
-    runs = grid_runs(args.feasible)
+    runs = grid_runs(args.feasible, args.recipe)
     names = [r.name for r in runs]
     if args.only:
         unknown = [n for n in args.only if n not in names]
@@ -212,7 +212,13 @@ def _ship_best(cells: list[dict], folder) -> None:
             atomic_write_bytes(Path(folder) / f"bisk_tfmr_{inp}{suffix}", source.read_bytes())
 
 
+RECIPE_NAMES = ("paper", "lgm")
+"""The keys of :data:`lgm_lite.masker.bisk_training.RECIPES` (named here so that ``--help`` needs no torch)."""
+
+
 def _cell_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--recipe", choices=RECIPE_NAMES, default="paper",
+                        help="paper: Eq. (2) and the paper's rates; lgm: plus the location loss and a cooldown")
     parser.add_argument("--steps", type=_positive_int, default=1000, help="training steps (batch 16)")
     parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per training run")
     parser.add_argument("--seed", type=_nonnegative_int, default=0)

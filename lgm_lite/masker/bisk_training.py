@@ -38,6 +38,11 @@ IMAGE_SIDE = 56
 """The image model's input side: 224 pooled by 4."""
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
 """The paper's embedding each MiniLM stand-in replaces (README, differences)."""
+RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, "cooldown": 0.3}}
+"""How a cell is trained, as :class:`MaskerConfig` overrides. ``paper``: the loss of Eq. (2), the
+Noam rate for the TFMR and a constant Adam rate for the UNet. ``lgm``: lgm_lite's recipe for both
+models, Eq. (2) plus the location loss (:func:`~lgm_lite.masker.transformer.location_loss`), and
+the rate cooled linearly to 0 over the last 30% of the time cap (:func:`~lgm_lite.masker.train.cooldown_factor`)."""
 
 
 @dataclass(frozen=True)
@@ -50,12 +55,19 @@ class BiskRun:
     patch: int
     reconstruction: bool
     feasible: bool = False
+    recipe: str = "paper"
+    """A key of :data:`RECIPES`."""
+
+    def __post_init__(self) -> None:
+        if self.recipe not in RECIPES:
+            raise ValueError(f"unknown recipe {self.recipe!r}; expected one of {', '.join(RECIPES)}")
 
     @property
     def name(self) -> str:
         recon = "recon" if self.reconstruction else "norecon"
         data = "feasible" if self.feasible else "full"
-        return f"bisk_{data}_{self.model}_{self.embed}_{self.input}_k{self.patch}_{recon}"
+        suffix = "" if self.recipe == "paper" else f"_{self.recipe}"
+        return f"bisk_{data}_{self.model}_{self.embed}_{self.input}_k{self.patch}_{recon}{suffix}"
 
     def shape(self) -> dict:
         side = 64 if self.input == "state" else IMAGE_SIDE
@@ -64,14 +76,16 @@ class BiskRun:
         return {**shape, "patch": self.patch} if self.model == "transformer" else shape
 
 
-def grid_runs(feasible: bool) -> list[BiskRun]:
-    """Every cell of the paper's Table 7 (``feasible=False``) or Table 8: UNet + GloVe, and TFMR with both."""
-    runs = [BiskRun("unet", "static", inp, 1, rec, feasible) for inp in ("state", "image") for rec in (True, False)]
+def grid_runs(feasible: bool, recipe: str = "paper") -> list[BiskRun]:
+    """Every cell of the paper's Table 7 (``feasible=False``) or Table 8: UNet + GloVe, and TFMR with both,
+    each trained with ``recipe``."""
+    runs = [BiskRun("unet", "static", inp, 1, rec, feasible, recipe) for inp in ("state", "image")
+            for rec in (True, False)]  # fmt: skip
     for embed in ("static", "contextual"):
         for inp in ("state", "image"):
             for k in (4, 2):
                 for rec in (True, False):
-                    runs.append(BiskRun("transformer", embed, inp, k, rec, feasible))
+                    runs.append(BiskRun("transformer", embed, inp, k, rec, feasible, recipe))
     return runs
 
 
@@ -111,8 +125,8 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
     from lgm_lite.masker.model import load_masker
 
     weight = 0.1 if run.reconstruction else 0.0
-    config = MaskerConfig(model=run.model, embed=run.embed, seed=seed, minutes=minutes, max_steps=steps,
-                          epochs=1000, threads=threads, reconstruction_weight=weight)  # fmt: skip
+    config = MaskerConfig(model=run.model, embed=run.embed, seed=seed, minutes=minutes, max_steps=steps, epochs=1000,
+                          threads=threads, reconstruction_weight=weight, **RECIPES[run.recipe])  # fmt: skip
     start = time.perf_counter()
     path = f"{out_dir}/{run.name}"
     summary = train_bisk(run, path, config, configs, progress=False, directory=directory)
@@ -142,7 +156,8 @@ def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
     """Cells of a results file updated with newly run ones (same name: the new one wins), in grid order."""
     by_name = {c["name"]: c for c in old}
     by_name.update({c["name"]: c for c in new})
-    order = {r.name: i for feasible in (False, True) for i, r in enumerate(grid_runs(feasible))}
+    runs = [r for recipe in RECIPES for feasible in (False, True) for r in grid_runs(feasible, recipe)]
+    order = {r.name: i for i, r in enumerate(runs)}
     return sorted(by_name.values(), key=lambda c: order.get(c["name"], len(order)))
 
 

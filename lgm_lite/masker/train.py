@@ -4,7 +4,10 @@ Training runs epochs over the (augmented) train split under a wall-clock
 budget, evaluates block accuracy and IES on dev after each epoch, and keeps
 the best checkpoint (by block accuracy, then IES). The Transformer follows
 the Noam warmup schedule (Vaswani et al. 2017, as in App. A.2); the UNet uses
-a constant Adam rate.
+a constant Adam rate. Two additions of lgm_lite are off unless asked for: a
+cooldown of either rate to 0 at the end of the time cap, and the location loss
+of :func:`~lgm_lite.masker.transformer.location_loss` (the Bisk cells' ``lgm``
+recipe turns both on).
 """
 
 from __future__ import annotations
@@ -48,6 +51,23 @@ class MaskerConfig:
     threads: int = 2
     max_steps: int | None = None
     """Stop after this many steps (quick runs); None for no limit."""
+    location_weight: float = 0.0
+    """lgm_lite's addition: weight of :func:`~lgm_lite.masker.transformer.location_loss` in the loss; 0 is Eq. (2)."""
+    cooldown: float = 0.0
+    """lgm_lite's addition: the rate falls linearly to zero over this last share of the budget
+    (:func:`cooldown_factor`); 0 keeps the paper's schedules."""
+
+
+def cooldown_factor(progress: float, share: float) -> float:
+    """The rate multiplier at ``progress`` (0 to 1) through the budget: 1, then linear to 0 over the last ``share``.
+
+    Training here is capped by wall time, so the budget's end is known in advance; annealing
+    into it settles the weights that the last dev evaluation sees, instead of stopping at
+    the full Noam (or constant Adam) rate.
+    """
+    if share <= 0:
+        return 1.0
+    return min(1.0, max(0.0, (1.0 - progress) / share))
 
 
 def collate(samples: list[dict]) -> dict:
@@ -139,8 +159,7 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
     vocab = masker.encoder.vocabulary
     card = {**(card or {}), "git_commit": git_commit()}
     params = [p for p in masker.parameters() if p.requires_grad]
-    base_lr = 1.0 if config.model == "transformer" else config.unet_lr
-    optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.98))
+    optimizer = torch.optim.Adam(params, lr=config.unet_lr, betas=(0.9, 0.98))  # the rate is set every step
     generator = torch.Generator().manual_seed(config.seed)
     start, step, best, history = time.perf_counter(), 0, None, []
     budget = config.minutes * 60
@@ -150,6 +169,9 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
     def out_of_time() -> bool:
         return time.perf_counter() - start > budget or bool(config.max_steps and step >= config.max_steps)
 
+    def spent() -> float:  # the share of the budget spent: wall time or steps, whichever binds first
+        return max((time.perf_counter() - start) / budget, step / config.max_steps if config.max_steps else 0.0)
+
     for epoch in range(config.epochs):
         masker.train()
         bar = tqdm(train.epoch(config.batch, generator), total=steps_per_epoch, desc=f"{config.model} epoch {epoch}",
@@ -157,10 +179,13 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
         for b in bar:
             step += 1
             if config.model == "transformer":
-                for g in optimizer.param_groups:
-                    g["lr"] = noam_lr(step, masker.net.config.hidden, config.warmup, config.noam_factor)
+                rate = noam_lr(step, masker.net.config.hidden, config.warmup, config.noam_factor)
+            else:
+                rate = config.unet_lr
+            for g in optimizer.param_groups:
+                g["lr"] = rate * cooldown_factor(spent(), config.cooldown)
             loss = loss_eq2(masker.logits(b["input"], b["command"]), b, config.reconstruction_weight,
-                            config.positive_weight)  # fmt: skip
+                            config.positive_weight, config.location_weight)  # fmt: skip
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()

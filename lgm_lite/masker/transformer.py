@@ -323,24 +323,44 @@ def soft_cross_entropy(
     return -(w * F.log_softmax(logits, 1)).sum() / w.sum()
 
 
+def location_loss(logits: torch.Tensor, positive: torch.Tensor) -> torch.Tensor:
+    """lgm_lite's addition to Eq. (2): cross-entropy of one softmax over every location of the map.
+
+    ``logits`` (B, 2, g, g) mask logits; ``positive`` (B, g, g) each location's share of target pixels.
+    The metrics of §5.1 read only the argmax of a mask, but Eq. (2) scores each location on its
+    own, so two candidate blocks can both be called likely at no cost. Here the locations compete:
+    the log-odds of every location share one softmax, whose target is the mask spread evenly
+    over its pixels.
+    """
+    odds = (logits[:, 1] - logits[:, 0]).flatten(1)
+    target = positive.flatten(1)
+    target = target / target.sum(1, keepdim=True).clamp_min(1e-8)
+    return -(target * F.log_softmax(odds, 1)).sum(1).mean()
+
+
 def loss_eq2(
     out: dict[str, torch.Tensor],
     targets: dict[str, torch.Tensor],
     reconstruction_weight: float = 0.1,
     positive_weight: float = 5.0,
+    location_weight: float = 0.0,
 ) -> torch.Tensor:
     """Eq. (2): per-pixel mask cross-entropy + lambda * state cross-entropy, summed over grasp and place.
 
     ``out`` holds logits ``{t}_mask`` (B, 2, g, g) and ``{t}_state`` (B, C, g, g), per patch or per
     pixel; ``targets`` holds ``{t}_mask`` (B, n, n) in {0, 1} and ``{t}_state`` (B, n, n) class ids at a
     resolution that is a multiple of g. The rare positive pixels get ``positive_weight``. The value
-    is the per-pixel loss at the targets' resolution (see :func:`soft_cross_entropy`).
+    is the per-pixel loss at the targets' resolution (see :func:`soft_cross_entropy`), plus
+    ``location_weight`` times :func:`location_loss` (0 in the paper).
     """
     total = 0.0
     for t in ("grasp", "place"):
         logits = out[f"{t}_mask"]
         weight = torch.tensor([1.0, positive_weight], device=logits.device)
-        total = total + soft_cross_entropy(logits, _patch_fractions(targets[f"{t}_mask"], logits.shape[-1], 2), weight)
+        fractions = _patch_fractions(targets[f"{t}_mask"], logits.shape[-1], 2)
+        total = total + soft_cross_entropy(logits, fractions, weight)
+        if location_weight > 0:
+            total = total + location_weight * location_loss(logits, fractions[:, 1])
         if reconstruction_weight > 0:
             state = out[f"{t}_state"]
             fractions = _patch_fractions(targets[f"{t}_state"], state.shape[-1], state.shape[1])

@@ -133,3 +133,26 @@ def test_train_with_the_lgm_recipe_records_it_in_the_checkpoint(bisk_folder, tmp
     _, card = load_masker(trained["checkpoint"])
     assert card["bisk_run"]["recipe"] == "lgm"
     assert card["train_config"]["location_weight"] == 1.0 and card["train_config"]["cooldown"] == 0.3
+
+
+def test_shipping_takes_the_best_cell_on_dev_or_leaves_the_shipped_one(tmp_path, capsys):
+    from lgm_lite.bisk.cli import _ship_best
+
+    def cell(name, inp, dev, on_disk=True):
+        path = tmp_path / "runs" / name
+        if on_disk:
+            path.parent.mkdir(exist_ok=True)
+            for suffix in (".safetensors", ".json"):
+                path.with_name(name + suffix).write_text(name)
+        return {"name": name, "model": "transformer", "input": inp, "dev_block_accuracy": dev, "dev_ies": 1.0,
+                "checkpoint": str(path)}  # fmt: skip
+
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "bisk_tfmr_image.json").write_text("old")
+    cells = [cell("state_a", "state", 0.90), cell("state_b", "state", 0.95),
+             cell("image_gone", "image", 0.96, on_disk=False), cell("image_worse", "image", 0.80)]  # fmt: skip
+    _ship_best(cells, shipped)
+    assert (shipped / "bisk_tfmr_state.json").read_text() == "state_b"
+    assert (shipped / "bisk_tfmr_image.json").read_text() == "old", "a lesser cell must not replace the shipped one"
+    assert "not shipping bisk_tfmr_image: the best cell on dev, image_gone" in capsys.readouterr().err

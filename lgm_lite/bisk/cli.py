@@ -196,17 +196,24 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
 
 
 def _ship_best(cells: list[dict], folder) -> None:
-    """Copy the best-on-dev state-input and image-input TFMR checkpoints to ``data/checkpoints/bisk_tfmr_{input}``."""
+    """Copy the best-on-dev state-input and image-input TFMR checkpoints to ``data/checkpoints/bisk_tfmr_{input}``.
+
+    The best is taken over every cell of the results file; when its checkpoint is no longer on disk
+    (an earlier run's folder), the shipped one is left as it is rather than replaced by a lesser cell.
+    """
     from pathlib import Path
 
     from lgm_lite.provenance import atomic_write_bytes
 
     for inp in ("state", "image"):
-        pool = [c for c in cells if c["model"] == "transformer" and c["input"] == inp
-                and Path(c["checkpoint"] + ".json").is_file()]  # fmt: skip
+        pool = [c for c in cells if c["model"] == "transformer" and c["input"] == inp]
         if not pool:
             continue
         best = max(pool, key=lambda c: (c["dev_block_accuracy"], -c["dev_ies"]))
+        if not Path(best["checkpoint"] + ".json").is_file():
+            print(f"not shipping bisk_tfmr_{inp}: the best cell on dev, {best['name']}, has no checkpoint at "
+                  f"{best['checkpoint']}; expected its .safetensors and .json there", file=sys.stderr)  # fmt: skip
+            continue
         for suffix in (".safetensors", ".json"):
             source = Path(best["checkpoint"] + suffix)
             atomic_write_bytes(Path(folder) / f"bisk_tfmr_{inp}{suffix}", source.read_bytes())

@@ -343,9 +343,9 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
                 "yes" if tfmr["test"]["block_accuracy"] > unet["test"]["block_accuracy"] else "no")  # fmt: skip
             lines.append(f"| {'feasible' if feasible else 'full'} | {inp} | {_cell_summary(unet)} | "
                          f"{_cell_summary(tfmr)} | {ahead} |")  # fmt: skip
-    lines += ["", "* Each model's cell with the highest dev block accuracy (then dev IES), over embeddings, k and "
-              "the reconstruction loss, among the cells run; test metrics shown. From `bisk_table7.json` and "
-              "`bisk_table8.json` (provenance under Tables 4 and 5)."]  # fmt: skip
+    lines += ["", "* Each model's cell with the highest dev block accuracy (then dev IES), over embeddings, k, "
+              "the reconstruction loss and the recipe, among the cells run; test metrics shown. From "
+              "`bisk_table7.json` and `bisk_table8.json` (provenance under Tables 4 and 5)."]  # fmt: skip
     return "\n".join(lines)
 
 

@@ -254,6 +254,11 @@ def _recipe(c: dict) -> str:
     return c.get("recipe", "paper")
 
 
+def _recipe_note(c: dict, form: str = " ({} recipe)") -> str:
+    """``form`` filled with the cell's recipe, or nothing for the paper's: how a table marks lgm_lite's cells."""
+    return "" if _recipe(c) == "paper" else form.format(_recipe(c))
+
+
 def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> str:
     """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run, then the
     cells run with lgm_lite's recipe, each beside the paper's figures for the same cell."""
@@ -263,7 +268,7 @@ def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> 
     lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | paper block acc. "
              "| paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     rows = [(key, ours.get(key), "") for key in paper]
-    rows += [(_cell_key(c), c, f" ({_recipe(c)} recipe)") for c in cells if _recipe(c) != "paper"]
+    rows += [(_cell_key(c), c, _recipe_note(c)) for c in cells if _recipe(c) != "paper"]
     for key, c, label in rows:
         model, embed, recon, inp, k = key
         acc, ies = paper[key]
@@ -288,8 +293,7 @@ def _best_summary(c: dict | None) -> str:
     """``k | block acc. | IES`` of a best cell for Tables 4 and 5; a cell of the lgm recipe says so beside k."""
     if c is None:
         return "| not yet run |"
-    recipe = "" if _recipe(c) == "paper" else f" ({_recipe(c)} recipe)"
-    return f"{c['patch']}{recipe} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}"
+    return f"{c['patch']}{_recipe_note(c)} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}"
 
 
 def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
@@ -325,9 +329,8 @@ def _cell_summary(c: dict | None) -> str:
     if c is None:
         return "not yet run | | "
     k = f"k = {c['patch']}, " if c["model"] == "transformer" else ""
-    recipe = "" if _recipe(c) == "paper" else f", {_recipe(c)} recipe"
     return (f"{EMBED_LABEL[c['embed']].split(' → ')[-1]}, {k}{'recon' if c['reconstruction'] else 'no recon'}"
-            f"{recipe} | "
+            f"{_recipe_note(c, ', {} recipe')} | "
             f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}")  # fmt: skip
 
 

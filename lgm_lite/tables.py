@@ -163,14 +163,17 @@ def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
     rec = read_results(path)
     m = rec["metrics"]
     lines = [f"| *b* before the move | test examples | IES | on the reference's side | side-blind floor | "
-             f"policy's side in train ({' / '.join(SIDES)}) |", "|---|---|---|---|---|---|"]  # fmt: skip
+             f"policy's side in train ({' / '.join(SIDES)}) | train places facing the centre |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
     for context in CONTEXTS:
         c = m["contexts"].get(context)
         if c is None:
             continue
         sides = m["policy_sides"]["train"].get(context, {})
+        facing = m.get("towards_centre", {}).get("train", {}).get(context)
         lines.append(f"| {context} | {c['examples']} | {c['ies']:.2f} | {c['same_side']:.0%} | "
-                     f"{c['side_blind_ies']:.2f} | {' / '.join(str(sides.get(s, 0)) for s in SIDES)} |")  # fmt: skip
+                     f"{c['side_blind_ies']:.2f} | {' / '.join(str(sides.get(s, 0)) for s in SIDES)} | "
+                     f"{'-' if facing is None else f'{facing:.0%}'} |")  # fmt: skip
     lines += ["", f"* `{Path(m['checkpoint']).stem}` on the rows {m['split']} split: IES {m['ies']:.2f} over "
               f"{m['examples']} examples. Sides are image directions, counted on the unflipped train pairs."]
     end = m["contexts"].get("end of a row")

@@ -39,6 +39,7 @@ import numpy as np
 from tqdm import tqdm
 
 from lgm_lite import provenance
+from lgm_lite.commands import row_start
 from lgm_lite.commands.targets import grasp_target, place_target
 from lgm_lite.commands.templates import SPOTQ_TASK, check_task, make_command
 from lgm_lite.world import tasks
@@ -422,6 +423,24 @@ def _set_threads(count: int) -> int:
     return previous
 
 
+def start_rows_on_centre_face(world: BlockWorld, policy, q: np.ndarray, depth: np.ndarray, action, rng):
+    """SPOT-Q's row place, chosen again within *b*'s face towards the centre when *b* stands alone.
+
+    *b* is the block in view nearest the chosen place. The convention and why: :mod:`lgm_lite.commands.row_start`.
+    An explored place is drawn again at random within those cells, a greedy one is their argmax.
+    """
+    states = world.block_states()
+    held = world.held.index if world.held is not None else -1
+    xy = world.workspace.pixel_to_world(*action.pixel)
+    b, distance = nearest_block(states, xy, exclude=held, workspace=world.workspace)
+    if b < 0 or distance > NEXT_TO_DISTANCE or not row_start.is_lone(states, b, held, world.workspace):
+        return action
+    face = row_start.centre_face(states[b], world.workspace)
+    side = q.shape[-1]
+    cells = row_start.face_cells(states[b], face, side, world.workspace.pixels // side, world.workspace)
+    return policy.choose(q, depth, "place", 1.0 if action.explored else 0.0, rng, avoid=~cells)
+
+
 def spotq_episode(world: BlockWorld, task: str, policy, rng: np.random.Generator, recorder: PairRecorder) -> None:
     """One trial of Good Robot's protocol: act until the goal, 30 actions, or too few blocks on the table."""
     goal = SCENES[task].goal
@@ -433,7 +452,10 @@ def spotq_episode(world: BlockWorld, task: str, policy, rng: np.random.Generator
             break
         obs = world.observe()
         primitive = "place" if world.held is not None else "grasp"
-        action = policy.choose(policy.q_maps(obs), obs.depth, primitive, SPOTQ_EPSILON, rng)
+        q = policy.q_maps(obs)
+        action = policy.choose(q, obs.depth, primitive, SPOTQ_EPSILON, rng)
+        if primitive == "place" and task == "rows":
+            action = start_rows_on_centre_face(world, policy, q, obs.depth, action, rng)
         if primitive == "grasp":
             before = recorder.before_grasp(obs)
             grasp = policy.act(world, action)

@@ -6,14 +6,15 @@ can do depends on whether that side can be read from the image:
 
 * **end of a row** (*b* has one neighbour within :data:`NEIGHBOUR_RADIUS`): the policy
   extends the row, on the side of *b* away from the neighbour, and the image shows it;
-* **alone** (*b* has no neighbour): any side starts a row. The recorded side is the
-  policy's habit in the image frame, and the four flips of §4.1 that augment the
-  training data spread it evenly over the four sides, so no image cue is left to learn.
+* **alone** (*b* has no neighbour): any side starts a row. Left to itself, SPOT-Q's side
+  is a habit in the image frame, which the four flips of §4.1 spread over the four sides,
+  so no image cue is left to learn. The rows data is therefore recorded under
+  :mod:`lgm_lite.commands.row_start`'s convention: *b*'s face towards the workspace centre.
 
 :func:`side_blind_ies` is the least IES that a masker blind to the side can reach (it
 hedges towards *b*): the floor for the alone cases when the side cannot be read.
-:func:`row_sides_report` gathers, for one checkpoint, the IES per row context and the
-sides the policy chose in each, as ``masker row-sides`` prints it.
+:func:`row_sides_report` gathers, for one checkpoint, the IES per row context, the
+sides the policy chose in each, and how often they face the centre, as ``masker row-sides`` prints it.
 """
 
 from __future__ import annotations
@@ -25,13 +26,12 @@ import numpy as np
 import torch
 
 from lgm_lite.commands.labels import centroid
+from lgm_lite.commands.row_start import NEIGHBOUR_RADIUS
 from lgm_lite.commands.templates import parse_command
 from lgm_lite.masker.metrics import argmax_location, ies_at_input
 from lgm_lite.world.colors import COLOR_NAMES
 from lgm_lite.world.geometry import BLOCK_SIZE, PIXEL_SIZE
 
-NEIGHBOUR_RADIUS = 0.08
-"""A block whose centre lies within 8 cm of *b*'s (a gap of at most 3 cm) is in *b*'s row."""
 SIDES: dict[str, tuple[int, int]] = {"up": (-1, 0), "down": (1, 0), "left": (0, -1), "right": (0, 1)}
 """Image directions as (row, col) steps: up is towards row 0."""
 CONTEXTS: tuple[str, ...] = ("alone", "end of a row", "two or more")
@@ -83,14 +83,30 @@ def _row_example(command: str, state: np.ndarray, place_pixel: np.ndarray) -> tu
     return context, side_of(reference - cents[b]), cents[b], reference
 
 
+def _base_examples(dataset) -> Iterable[tuple[str, str, bool]]:
+    """(context, side, whether the place lies on the image centre's side of *b*) per base example (no flips)."""
+    for i in range(dataset.base_size):
+        t = dataset.targets(i)
+        context, side, b_centre, reference = _row_example(t["command"], t["grasp_state"], t["place_pixel"])
+        centre = (np.array(t["grasp_state"].shape, dtype=np.float64) - 1) / 2
+        yield context, side, bool((reference - b_centre) @ (centre - b_centre) > 0)
+
+
 def policy_sides(dataset) -> dict[str, dict[str, int]]:
     """Per row context, how often the recorded place lies on each side of *b* (base examples, no flips)."""
     counts: dict[str, Counter] = {c: Counter() for c in CONTEXTS}
-    for i in range(dataset.base_size):
-        t = dataset.targets(i)
-        context, side, _, _ = _row_example(t["command"], t["grasp_state"], t["place_pixel"])
+    for context, side, _ in _base_examples(dataset):
         counts[context][side] += 1
     return {c: {s: counts[c][s] for s in SIDES} for c in CONTEXTS if counts[c]}
+
+
+def towards_centre(dataset) -> dict[str, float]:
+    """Per row context, the share of base examples whose place lies on the workspace centre's side of *b*:
+    1.0 for the alone cases under :mod:`lgm_lite.commands.row_start`'s convention."""
+    hits: dict[str, list[bool]] = {c: [] for c in CONTEXTS}
+    for context, _, facing in _base_examples(dataset):
+        hits[context].append(facing)
+    return {c: float(np.mean(v)) for c, v in hits.items() if v}
 
 
 @torch.no_grad()
@@ -120,9 +136,11 @@ def ies_by_context(masker, dataset) -> dict[str, dict]:
 
 
 def row_sides_report(masker, train, test) -> dict:
-    """``ies`` and ``contexts`` (from :func:`ies_by_context` on ``test``), and the policy's sides on both splits."""
+    """``ies`` and ``contexts`` (from :func:`ies_by_context` on ``test``), and the policy's sides on both splits
+    (:func:`policy_sides`, :func:`towards_centre`)."""
     contexts = ies_by_context(masker, test)
     total = sum(c["examples"] for c in contexts.values())
     ies = sum(c["ies"] * c["examples"] for c in contexts.values()) / total
     return {"examples": total, "ies": ies, "contexts": contexts,
-            "policy_sides": {"train": policy_sides(train), "test": policy_sides(test)}}  # fmt: skip
+            "policy_sides": {"train": policy_sides(train), "test": policy_sides(test)},
+            "towards_centre": {"train": towards_centre(train), "test": towards_centre(test)}}  # fmt: skip

@@ -47,6 +47,8 @@ def test_bad_cells_and_checkpoints_are_one_line_errors(bisk_folder, tmp_path, ca
     assert "expected --k 1" in capsys.readouterr().err
     assert main(["bisk", "grid", "--only", "bisk_full_tfmr", "--dir", str(bisk_folder)]) == 2
     assert "unknown cell 'bisk_full_tfmr'" in capsys.readouterr().err
+    assert main(["bisk", "grid", "--feasible", "--ship", "--dir", folder, "--out", str(tmp_path / "grid")]) == 2
+    assert "--ship with --feasible" in capsys.readouterr().err and not (tmp_path / "grid").exists()
     assert main(["bisk", "eval", "--checkpoint", str(tmp_path / "none"), "--dir", str(bisk_folder)]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from lgm_lite.masker.row_sides import ies_by_context, row_context, side_blind_ies, side_of
+from lgm_lite.masker.row_sides import ies_by_context, policy_sides, row_context, side_blind_ies, side_of, towards_centre
 from lgm_lite.world.colors import COLOR_NAMES
 
 BLOCK = 25  # a 5 cm block in 2 mm pixels
@@ -66,3 +66,28 @@ def test_ies_by_context_scores_the_place_and_its_side_per_context():
     assert right["side_blind_ies"] == pytest.approx(31 / BLOCK)
     left = ies_by_context(StubMasker((112, 81)), data)["alone"]
     assert left["ies"] == pytest.approx(62 / BLOCK) and left["same_side"] == 0.0
+
+
+class StubBuild:
+    """The two calls policy_sides and towards_centre make of a split: base_size and targets(i)."""
+
+    def __init__(self, examples: list[dict]) -> None:
+        self.examples = examples
+        self.base_size = len(examples)
+
+    def targets(self, i: int) -> dict:
+        return self.examples[i]
+
+
+def test_policy_sides_and_towards_centre_count_the_recorded_places_per_context():
+    lone_top_left = state_with({"red": (40, 40), "green": (180, 180)})  # red at (52, 52): centre down-right
+    end_of_row = state_with({"red": (100, 60), "blue": (100, 91), "green": (20, 20)})  # red at (112, 72)
+    command = "move the green block next to the red block"
+    build = StubBuild([
+        {"command": command, "grasp_state": lone_top_left, "place_pixel": (52, 83)},  # right of red: towards the centre
+        {"command": command, "grasp_state": lone_top_left, "place_pixel": (21, 52)},  # above red: away from it
+        {"command": command, "grasp_state": end_of_row, "place_pixel": (112, 41)},  # left of red, away from blue
+    ])  # fmt: skip
+    assert policy_sides(build) == {"alone": {"up": 1, "down": 0, "left": 0, "right": 1},
+                                   "end of a row": {"up": 0, "down": 0, "left": 1, "right": 0}}  # fmt: skip
+    assert towards_centre(build) == {"alone": 0.5, "end of a row": 0.0}

@@ -173,6 +173,9 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     from lgm_lite.masker.bisk_training import grid_runs, merge_cells, run_grid
     from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, read_results, results_record, write_results
 
+    if args.ship and args.feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
+        return _fail(ValueError("--ship with --feasible: the shipped TFMRs are the best of Table 7 on the full "
+                                "data's dev split; expected --ship without --feasible"))  # fmt: skip
     runs = grid_runs(args.feasible, args.recipe)
     names = [r.name for r in runs]
     if args.only:

@@ -169,6 +169,30 @@ def test_contextual_features_precomputed_in_batches_match_one_at_a_time():
         batched.precompute(["  "])
 
 
+def test_contextual_features_come_from_the_chosen_minilm_layer_and_the_card_keeps_it(tmp_path):
+    from lgm_lite.masker.embeddings import MINILM_LAYERS, MiniLM
+    from lgm_lite.masker.model import Masker, load_masker, save_masker
+
+    command = "put the adidas block to the left of bmw"
+    minilm = MiniLM()
+    enc = minilm.tokenizer(command, return_tensors="pt")
+    with torch.no_grad():
+        states = minilm.model(**enc, output_hidden_states=True).hidden_states
+    assert len(states) == MINILM_LAYERS + 1
+    assert torch.allclose(CommandEncoder("contextual")._context(command), states[-1][0], atol=1e-5)
+    third = CommandEncoder("contextual", layer=3)
+    third.precompute([command])
+    assert torch.allclose(third._context(command), states[3][0], atol=1e-5)
+    assert not torch.allclose(states[3][0], states[-1][0], atol=1e-2)
+    for bad in (7, -1, 2.5):
+        with pytest.raises(ValueError, match=f"MiniLM layer {bad!r} does not exist; expected an integer from 0 to 6"):
+            CommandEncoder("contextual", layer=bad)
+    masker = Masker("transformer", "contextual", None, layer=3)
+    save_masker(masker, tmp_path / "m", {})
+    loaded, card = load_masker(tmp_path / "m")
+    assert card["minilm_layer"] == 3 and loaded.encoder.layer == 3
+
+
 def test_masker_trains_saves_and_loads_on_a_tiny_dataset(tmp_path):
     from lgm_lite.commands.build import build_dataset
     from lgm_lite.commands.dataset import load_split

@@ -222,7 +222,7 @@ def _ship_best(cells: list[dict], folder) -> None:
             atomic_write_bytes(Path(folder) / f"bisk_tfmr_{inp}{suffix}", source.read_bytes())
 
 
-RECIPE_NAMES = ("paper", "lgm")
+RECIPE_NAMES = ("paper", "lgm", "layer3")
 """The keys of :data:`lgm_lite.masker.bisk_training.RECIPES` (named here so that ``--help`` needs no torch)."""
 
 

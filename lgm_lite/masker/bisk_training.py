@@ -38,11 +38,15 @@ IMAGE_SIDE = 56
 """The image model's input side: 224 pooled by 4."""
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
 """The paper's embedding each MiniLM stand-in replaces (README, differences)."""
-RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, "cooldown": 0.3}}
+RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, "cooldown": 0.3},
+                            "layer3": {"minilm_layer": 3}}  # fmt: skip
 """How a cell is trained, as :class:`MaskerConfig` overrides. ``paper``: the loss of Eq. (2), the
 Noam rate for the TFMR and a constant Adam rate for the UNet. ``lgm``: lgm_lite's recipe for both
 models, Eq. (2) plus the location loss (:func:`~lgm_lite.masker.transformer.location_loss`), and
-the rate cooled linearly to 0 over the last 30% of the time cap (:func:`~lgm_lite.masker.train.cooldown_factor`)."""
+the rate cooled linearly to 0 over the last 30% of the time cap (:func:`~lgm_lite.masker.train.cooldown_factor`).
+``layer3``: the paper's training, with ``contextual`` embeddings taken from MiniLM's layer 3 of 6 instead of
+its last, where a linear probe tells the block a command moves from the other blocks it names best
+(``bisk probe``); the same as ``paper`` for the other embeddings."""
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,7 @@ def train_bisk(run: BiskRun, out: str, config: MaskerConfig, configs: int | None
     dev = load_run_data(run, "dev", configs, progress, directory)
     vocab = Vocabulary.from_commands([train.examples[i].command for i in range(len(train))])
     vocab = vocab if config.embed == "learned" else None
-    masker = Masker(config.model, config.embed, vocab, config.config, run.shape())
+    masker = Masker(config.model, config.embed, vocab, config.config, run.shape(), config.minilm_layer)
     data = training_set(train, masker.size)
     card = {"bisk_run": asdict(run), "tasks": ["bisk"]}
     return fit_masker(masker, data, {"bisk": dev}, config, out, card, progress)

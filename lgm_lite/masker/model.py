@@ -15,7 +15,7 @@ from torch import nn
 
 from lgm_lite.checkpoints import read_checkpoint, write_checkpoint
 from lgm_lite.masker import MODELS
-from lgm_lite.masker.embeddings import CommandEncoder, Vocabulary, check_kind
+from lgm_lite.masker.embeddings import MINILM_LAYERS, CommandEncoder, Vocabulary, check_kind
 from lgm_lite.masker.transformer import CPU_CONFIG, PAPER_CONFIG, TransformerConfig, TransformerMasker, to_pixels
 from lgm_lite.masker.unet import UNetConfig, UNetMasker
 
@@ -66,12 +66,13 @@ class Masker(nn.Module):
     """Image (B, 4, 224, 224) + commands -> grasp/place mask and state logits at the network's resolution."""
 
     def __init__(
-        self, model: str, embed: str, vocabulary: Vocabulary | None, config: str = "cpu", shape: dict | None = None
+        self, model: str, embed: str, vocabulary: Vocabulary | None, config: str = "cpu", shape: dict | None = None,
+        layer: int = MINILM_LAYERS,
     ) -> None:
         super().__init__()
         self.model_name, self.embed_kind, self.config_name = model, check_kind(embed), config
         self.shape = dict(shape or {})
-        self.encoder = CommandEncoder(embed, vocabulary, dim=64)
+        self.encoder = CommandEncoder(embed, vocabulary, dim=64, layer=layer)
         self.net = build_network(model, config, self.encoder.dim, self.shape)
         self.size = self.net.config.image_size
         self.channels = self.net.config.in_channels
@@ -99,7 +100,8 @@ class Masker(nn.Module):
         vocab = self.encoder.vocabulary.itos if self.encoder.vocabulary is not None else None
         return {"kind": KIND, "model": self.model_name, "embed": self.embed_kind, "config": self.config_name,
                 "shape": {k: v for k, v in self.net.config.__dict__.items() if k != "embed_dim"},
-                "vocabulary": vocab}  # fmt: skip
+                "vocabulary": vocab,
+                **({"minilm_layer": self.encoder.layer} if self.embed_kind == "contextual" else {})}  # fmt: skip
 
 
 def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:
@@ -123,7 +125,8 @@ def load_masker(path: str | Path) -> tuple[Masker, dict]:
     # the stored word list is <pad>, <unk>, then sorted words: rebuilding from it gives the same indices
     vocab = Vocabulary(card["vocabulary"]) if card.get("vocabulary") else None
     try:
-        masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"), card.get("shape"))
+        masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"), card.get("shape"),
+                        card.get("minilm_layer", MINILM_LAYERS))
     except (KeyError, TypeError, ValueError) as exc:
         raise MaskerError(f"masker checkpoint {path} has a card that names no valid model ({exc})") from None
     try:

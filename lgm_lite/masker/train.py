@@ -56,6 +56,9 @@ class MaskerConfig:
     cooldown: float = 0.0
     """lgm_lite's addition: the rate falls linearly to zero over this last share of the budget
     (:func:`cooldown_factor`); 0 keeps the paper's schedules."""
+    minilm_layer: int = 6
+    """``contextual`` embeddings: the MiniLM layer whose hidden states they are (6, the last, by default;
+    :mod:`lgm_lite.masker.embeddings`)."""
 
 
 def cooldown_factor(progress: float, share: float) -> float:
@@ -143,7 +146,7 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     train = TrainingSet.from_command_datasets(splits, network_side(config.model, config.config))
     # every flip of every command: flipped commands may hold direction words that the base commands lack
     vocab = Vocabulary.from_commands([c for v in train.commands for c in v]) if config.embed == "learned" else None
-    masker = Masker(config.model, config.embed, vocab, config.config)
+    masker = Masker(config.model, config.embed, vocab, config.config, layer=config.minilm_layer)
     card = {"data": [str(f) for f in folders], "tasks": sorted(devs)}
     return fit_masker(masker, train, devs, config, out, card, progress)
 

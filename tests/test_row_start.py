@@ -1,5 +1,5 @@
-"""lgm_lite's row-start convention (lgm_lite.commands.row_start): a row begun beside a lone block goes on
-its face towards the workspace centre. Hand-made block states, then a short SPOT-Q recording."""
+"""The row-start option (lgm_lite.commands.row_start): a row begun beside a lone block goes on its face
+towards the workspace centre. Hand-made block states, then short SPOT-Q recordings."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from lgm_lite.commands import row_start
 from lgm_lite.commands.labels import _states
-from lgm_lite.commands.recording import record_pairs
+from lgm_lite.commands.recording import RecordingError, record_pairs
 from lgm_lite.world.geometry import Workspace
 from lgm_lite.world.scene import BlockState
 
@@ -57,8 +57,19 @@ def test_face_cells_are_the_wedge_beside_the_block_that_the_face_looks_out_on():
         assert not cells[cell(x, y)]
 
 
+def test_row_start_is_checked_and_the_default_keeps_spotqs_own_places():
+    with pytest.raises(RecordingError, match="unknown row start 'middle'; expected one of policy, centre"):
+        record_pairs("rows", 1, seed=0, source="spotq", row_start="middle")
+    with pytest.raises(RecordingError, match="--row-start centre applies to rows recorded from SPOT-Q"):
+        record_pairs("stacks", 1, seed=0, source="spotq", row_start="centre")
+    default, info = record_pairs("rows", 4, seed=0, source="spotq", progress=False)
+    policy, _ = record_pairs("rows", 4, seed=0, source="spotq", progress=False, row_start="policy")
+    assert info["row_start"] == "policy" and [p.place_pixel for p in default] == [p.place_pixel for p in policy]
+
+
 def test_spotq_rows_begun_beside_a_lone_block_face_the_centre():
-    pairs, _ = record_pairs("rows", 12, seed=0, source="spotq", progress=False)
+    pairs, info = record_pairs("rows", 12, seed=0, source="spotq", progress=False, row_start="centre")
+    assert info["row_start"] == "centre"
     lone = 0
     for pair in pairs:
         states = _states(pair.poses, pair.colors)

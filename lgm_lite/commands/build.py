@@ -29,7 +29,7 @@ import numpy as np
 from lgm_lite.commands.augment import FLIPS, NOISE_COPIES, NOISE_SIGMA
 from lgm_lite.commands.dataset import augmentation_of, load_split, split_names, split_path
 from lgm_lite.commands.labels import check_labels
-from lgm_lite.commands.recording import record_pairs, resolve_source
+from lgm_lite.commands.recording import check_row_start, record_pairs, resolve_source
 from lgm_lite.commands.splits import MAIN_SPLITS, compositional_folds, fold_split_name, main_splits
 from lgm_lite.commands.storage import SCHEMA_VERSION, concatenate, pairs_to_arrays, read_split, take, write_split
 from lgm_lite.commands.targets import PLACE_SQUARE, STATE_CLASS_NAMES
@@ -53,10 +53,11 @@ def default_dataset_dir(task: str, seed: int = 0, source: str | None = None, pai
     return cache_dir() / "commands" / f"{task}_{source}_seed{seed}_{pairs or PAPER_PAIRS[task]}"
 
 
-def build_command(task: str, seed: int, source: str, pairs: int) -> str:
+def build_command(task: str, seed: int, source: str, pairs: int, row_start: str = "policy") -> str:
     """The command that regenerates a dataset's split files (the output folder does not change them)."""
     command = f"python -m lgm_lite commands build --task {task} --out DIR --seed {seed} --source {source}"
-    return command + ("" if pairs == PAPER_PAIRS[task] else f" --pairs {pairs}")
+    command += "" if pairs == PAPER_PAIRS[task] else f" --pairs {pairs}"
+    return command + ("" if row_start == "policy" else f" --row-start {row_start}")
 
 
 def _check_out(out: Path, force: bool) -> None:
@@ -82,8 +83,12 @@ def build_dataset(
     pairs: int | None = None,
     force: bool = False,
     progress: bool = True,
+    row_start: str = "policy",
 ) -> dict:
-    """Record, split and write the dataset for ``task`` into ``out``; returns the build's summary."""
+    """Record, split and write the dataset for ``task`` into ``out``; returns the build's summary.
+
+    ``row_start``: see :mod:`lgm_lite.commands.row_start` (rows recorded from SPOT-Q only).
+    """
     check_task(task)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise BuildError(f"seed={seed!r}; expected a non-negative integer")
@@ -93,14 +98,15 @@ def build_dataset(
     out = Path(out)
     _check_out(out, force)
     source = resolve_source(task, source)
+    check_row_start(task, source, row_start)
     start = time.perf_counter()
-    recorded, description = record_pairs(task, pairs, seed, source, progress=progress)
+    recorded, description = record_pairs(task, pairs, seed, source, progress=progress, row_start=row_start)
     arrays = pairs_to_arrays(recorded, range(pairs))
     del recorded  # the arrays hold everything now; keep one copy of the images in memory
     base = {
         "task": task,
         "seed": int(seed),
-        "command": build_command(task, seed, source, pairs),
+        "command": build_command(task, seed, source, pairs, row_start),
         "source": description,
         "pairs_total": pairs,
         "template": TEMPLATES[task],

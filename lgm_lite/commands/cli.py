@@ -1,6 +1,7 @@
 """``python -m lgm_lite commands build|stats``: the template-command dataset from the command line.
 
-* ``commands build --task {rows,stacks} --out DIR --seed S [--source {spotq,oracle}] [--pairs N] [--force]``
+* ``commands build --task {rows,stacks} --out DIR --seed S [--source {spotq,oracle}] [--pairs N] [--force]
+  [--row-start {policy,centre}]``
   records, splits and writes the dataset (§4.1, §4.3); it refuses a non-empty ``DIR`` without ``--force``.
 * ``commands stats DIR [--json]``: counts per split (base and augmented), the colour-pair
   histograms, the vocabulary, the held-out pairs of each fold and the label check.
@@ -18,6 +19,7 @@ import sys
 
 from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
 from lgm_lite.commands.recording import SOURCES, RecordingError
+from lgm_lite.commands.row_start import ROW_STARTS
 from lgm_lite.commands.storage import DatasetError
 from lgm_lite.commands.templates import TASKS, CommandError
 
@@ -51,8 +53,9 @@ def cmd_commands_build(args: argparse.Namespace) -> int:
 
     try:
         summary = build_dataset(
-            args.task, args.out, args.seed, args.source, args.pairs, force=args.force, progress=not args.no_progress
-        )
+            args.task, args.out, args.seed, args.source, args.pairs, force=args.force,
+            progress=not args.no_progress, row_start=args.row_start,
+        )  # fmt: skip
     except (BuildError, CheckpointError, WorldError, *ERRORS) as exc:
         return _fail(exc)
     print(f"wrote {args.out} in {summary['wall_seconds']:.1f} s", file=sys.stderr)
@@ -100,6 +103,11 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     build.add_argument(
         "--pairs", type=_positive_int, default=None, help="base pairs (default: the paper's, 460 rows or 748 stacks)"
     )
+    build.add_argument(
+        "--row-start", choices=ROW_STARTS, default="policy",
+        help="rows from SPOT-Q: a row begun beside a lone block goes where SPOT-Q puts it (default), or on the "
+        "block's face towards the workspace centre (lgm_lite/commands/row_start.py)",
+    )  # fmt: skip
     build.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     build.add_argument("--json", action="store_true")
     build.add_argument("--no-progress", action="store_true")

@@ -39,7 +39,7 @@ import numpy as np
 from tqdm import tqdm
 
 from lgm_lite import provenance
-from lgm_lite.commands import row_start
+from lgm_lite.commands import row_start as row_start_module
 from lgm_lite.commands.targets import grasp_target, place_target
 from lgm_lite.commands.templates import SPOTQ_TASK, check_task, make_command
 from lgm_lite.world import tasks
@@ -396,6 +396,17 @@ def resolve_source(task: str, source: str | None) -> str:
     return source
 
 
+def check_row_start(task: str, source: str, row_start: str) -> str:
+    """``row_start`` if it is one of :data:`~lgm_lite.commands.row_start.ROW_STARTS` and fits the task and source."""
+    if row_start not in row_start_module.ROW_STARTS:
+        expected = ", ".join(row_start_module.ROW_STARTS)
+        raise RecordingError(f"unknown row start {row_start!r}; expected one of {expected}")
+    if row_start != "policy" and (task, source) != ("rows", "spotq"):
+        raise RecordingError(f"--row-start {row_start} applies to rows recorded from SPOT-Q; expected --task rows "
+                             f"--source spotq (got --task {task} --source {source})")  # fmt: skip
+    return row_start
+
+
 def load_spotq(task: str):
     """The shipped SPOT-Q policy for ``task`` and a description of it for the dataset's metadata."""
     from lgm_lite.spotq.checkpoint import load_policy
@@ -433,16 +444,20 @@ def start_rows_on_centre_face(world: BlockWorld, policy, q: np.ndarray, depth: n
     held = world.held.index if world.held is not None else -1
     xy = world.workspace.pixel_to_world(*action.pixel)
     b, distance = nearest_block(states, xy, exclude=held, workspace=world.workspace)
-    if b < 0 or distance > NEXT_TO_DISTANCE or not row_start.is_lone(states, b, held, world.workspace):
+    if b < 0 or distance > NEXT_TO_DISTANCE or not row_start_module.is_lone(states, b, held, world.workspace):
         return action
-    face = row_start.centre_face(states[b], world.workspace)
+    face = row_start_module.centre_face(states[b], world.workspace)
     side = q.shape[-1]
-    cells = row_start.face_cells(states[b], face, side, world.workspace.pixels // side, world.workspace)
+    cells = row_start_module.face_cells(states[b], face, side, world.workspace.pixels // side, world.workspace)
     return policy.choose(q, depth, "place", 1.0 if action.explored else 0.0, rng, avoid=~cells)
 
 
-def spotq_episode(world: BlockWorld, task: str, policy, rng: np.random.Generator, recorder: PairRecorder) -> None:
-    """One trial of Good Robot's protocol: act until the goal, 30 actions, or too few blocks on the table."""
+def spotq_episode(world: BlockWorld, task: str, policy, rng: np.random.Generator, recorder: PairRecorder,
+                  row_start: str = "policy") -> None:  # fmt: skip
+    """One trial of Good Robot's protocol: act until the goal, 30 actions, or too few blocks on the table.
+
+    With ``row_start="centre"``, row places beside a lone block follow :mod:`lgm_lite.commands.row_start`.
+    """
     goal = SCENES[task].goal
     before: _Before | None = None
     grasp: ActionResult | None = None
@@ -454,7 +469,7 @@ def spotq_episode(world: BlockWorld, task: str, policy, rng: np.random.Generator
         primitive = "place" if world.held is not None else "grasp"
         q = policy.q_maps(obs)
         action = policy.choose(q, obs.depth, primitive, SPOTQ_EPSILON, rng)
-        if primitive == "place" and task == "rows":
+        if primitive == "place" and task == "rows" and row_start == "centre":
             action = start_rows_on_centre_face(world, policy, q, obs.depth, action, rng)
         if primitive == "grasp":
             before = recorder.before_grasp(obs)
@@ -481,6 +496,7 @@ def record_pairs(
     source: str | None = None,
     noise: ExplorationNoise | None = None,
     progress: bool = True,
+    row_start: str = "policy",
 ) -> tuple[list[Pair], dict]:
     """Record ``pairs`` successful pairs for ``task``; returns them and a description of how.
 
@@ -490,6 +506,7 @@ def record_pairs(
     """
     check_task(task)
     source = resolve_source(task, source)
+    check_row_start(task, source, row_start)
     noise = noise or ExplorationNoise()
     scene = SCENES[task]
     collected: list[Pair] = []
@@ -517,7 +534,7 @@ def record_pairs(
                 if policy is None:
                     oracle_episode(world, task, rng, recorder, noise)
                 else:
-                    spotq_episode(world, task, policy, rng, recorder)
+                    spotq_episode(world, task, policy, rng, recorder, row_start)
             finally:
                 bar.update(len(collected) - before)
                 episode += 1
@@ -534,5 +551,6 @@ def record_pairs(
         "actions": recorder.actions,
         "scene": {"blocks": scene.blocks, "goal": scene.goal},
         **info,
+        **({"row_start": row_start} if source == "spotq" and task == "rows" else {}),
     }
     return collected, description

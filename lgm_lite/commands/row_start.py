@@ -11,11 +11,12 @@ example is the side that the recording policy chose, and IES (§5.1) scores a ma
   the paper's rows IES these cases sat at the floor of a side-blind guess
   (``masker row-sides`` measured 1.22 against a floor of 1.34, 17 of the 46 test examples).
 
-So when lgm_lite records SPOT-Q's row places, a place beside a lone *b* is kept to the cells
-on *b*'s **face towards the workspace centre** (the side with the most room), and SPOT-Q
-chooses the pixel and angle within them, greedily or, when it explores, at random, as it
-would anywhere. The workspace centre is the image centre, which the four flips leave where
-it is, so the flipped examples obey the same rule and it can be read from the image.
+``commands build --row-start centre`` (an option; the default, ``policy``, keeps SPOT-Q's own
+choice, as the paper did) keeps a place beside a lone *b* to the cells on *b*'s **face towards
+the workspace centre** (the side with the most room), and SPOT-Q chooses the pixel and angle
+within them, greedily or, when it explores, at random, as it would anywhere. The workspace
+centre is the image centre, which the four flips leave where it is, so the flipped examples
+obey the same rule and it can be read from the image.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ import numpy as np
 from lgm_lite.world.geometry import Workspace
 from lgm_lite.world.scene import BlockState
 
+ROW_STARTS: tuple[str, ...] = ("policy", "centre")
+"""Where a row begun beside a lone block goes: where SPOT-Q puts it, or on the block's face towards the centre."""
 NEIGHBOUR_RADIUS = 0.08
 """A block whose centre lies within 8 cm of *b*'s (a gap of at most 3 cm) is in *b*'s row."""
 START_RADIUS = 0.09

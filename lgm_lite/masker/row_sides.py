@@ -8,8 +8,8 @@ can do depends on whether that side can be read from the image:
   extends the row, on the side of *b* away from the neighbour, and the image shows it;
 * **alone** (*b* has no neighbour): any side starts a row. Left to itself, SPOT-Q's side
   is a habit in the image frame, which the four flips of §4.1 spread over the four sides,
-  so no image cue is left to learn. The rows data is therefore recorded under
-  :mod:`lgm_lite.commands.row_start`'s convention: *b*'s face towards the workspace centre.
+  so no image cue is left to learn. ``commands build --row-start centre``
+  (:mod:`lgm_lite.commands.row_start`) records *b*'s face towards the workspace centre instead.
 
 :func:`side_blind_ies` is the least IES that a masker blind to the side can reach (it
 hedges towards *b*): the floor for the alone cases when the side cannot be read.

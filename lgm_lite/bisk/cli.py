@@ -1,4 +1,4 @@
-"""``python -m lgm_lite bisk filter|stats|port|train|eval|grid``: the Bisk et al. data (§4.4, §5.2, App. C).
+"""``python -m lgm_lite bisk filter|stats|port|train|eval|grid|probe``: the Bisk et al. data (§4.4, §5.2, App. C).
 
 * ``bisk filter --out FILE [--json]``: the physical-feasibility filter; writes the kept
   moves as JSON lines ``{"filename", "start", "finish"}`` and prints kept/total per split.
@@ -8,6 +8,8 @@
 * ``bisk train --model M --embed E --input I --k K [--no-recon] [--feasible] --out DIR``: one cell
   of Tables 7/8; ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] --json``: its metrics;
   ``bisk grid [--feasible] [--only CELL ...]``: cells into ``data/results/bisk_table{7,8}.json``.
+* ``bisk probe [--train N]``: which MiniLM layer tells the block a command moves from the other
+  blocks it names (:mod:`lgm_lite.masker.role_probe`), into ``data/results/bisk_role_probe.json``.
 
 Every verb takes ``--dir`` (default: ``LGM_BISK_DIR``, else the cache, downloading when online),
 ``--configs N`` (the first N configurations of each split) and ``--no-progress``.
@@ -222,6 +224,36 @@ def _ship_best(cells: list[dict], folder) -> None:
             atomic_write_bytes(Path(folder) / f"bisk_tfmr_{inp}{suffix}", source.read_bytes())
 
 
+def cmd_bisk_probe(args: argparse.Namespace) -> int:
+    """``bisk probe``: which MiniLM layer tells the moved block from the others a command names."""
+    from lgm_lite.bisk.examples import examples_of, usable_moves
+    from lgm_lite.bisk.loader import BiskError, load_split
+    from lgm_lite.masker.role_probe import run_probe
+    from lgm_lite.provenance import RESULTS_DIR, results_record, write_results
+
+    start = time.perf_counter()
+    try:
+        examples = {split: examples_of(usable_moves(load_split(split, args.dir)[: args.configs])[0])
+                    for split in ("train", "dev")}  # fmt: skip
+    except (BiskError, OSError) as exc:
+        return _fail(exc)
+    import torch
+
+    torch.set_num_threads(1)  # one thread: the same sums, so the same probe, from run to run
+    try:
+        metrics = run_probe(examples["train"], examples["dev"], args.train, args.seed, progress=not args.no_progress)
+    except ValueError as exc:
+        return _fail(exc)
+    path = args.results or str(RESULTS_DIR / "bisk_role_probe.json")
+    write_results(path, results_record(metrics, args.seed, time.perf_counter() - start))
+    for layer, acc in enumerate(metrics["dev_accuracy_by_layer"]):
+        print(f"layer {layer}: {acc:.3f} of {metrics['dev_commands']} dev commands name the moved block highest")
+    print(f"first block named: {metrics['first_named_baseline']:.3f}; wrote {path}")
+    if args.json:
+        _emit_json(metrics)
+    return 0
+
+
 RECIPE_NAMES = ("paper", "lgm", "layer3")
 """The keys of :data:`lgm_lite.masker.bisk_training.RECIPES` (named here so that ``--help`` needs no torch)."""
 
@@ -294,4 +326,11 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     _cell_options(grid)
     _common(grid)
     grid.set_defaults(func=cmd_bisk_grid)
+
+    probe = verbs.add_parser("probe", help="which MiniLM layer tells the moved block from the others a command names")
+    probe.add_argument("--train", type=_positive_int, default=4000, help="train commands to fit the probe on")
+    probe.add_argument("--seed", type=_nonnegative_int, default=0)
+    probe.add_argument("--results", default=None, help="default: data/results/bisk_role_probe.json")
+    _common(probe)
+    probe.set_defaults(func=cmd_bisk_probe)
     return bisk

@@ -9,6 +9,7 @@ a test checks that the README and the results agree.
 from __future__ import annotations
 
 import re
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
@@ -280,8 +281,9 @@ def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> 
         lines.append(f"| {MODEL_LABEL[model]}{label} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | "
                      f"{k} | {got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
     if rec is not None:
-        extra = len(cells) - len(ours)
-        recipes = f", and {extra} with the lgm recipe (see the notes under the comparison)" if extra else ""
+        extra = Counter(_recipe(c) for c in cells if _recipe(c) != "paper")
+        recipes = (", and " + ", ".join(f"{n} with the {r} recipe" for r, n in extra.items())
+                   + " (see the notes under the comparison)") if extra else ""  # fmt: skip
         lines += ["", f"* {len(ours)} of {len(paper)} cells run{recipes}; {_bisk_footer(cells, rec)}."]
     return "\n".join(lines)
 
@@ -355,6 +357,26 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+def bisk_role_probe(results_dir: Path = RESULTS_DIR) -> str:
+    """Per MiniLM layer, the dev share of commands whose moved block the role probe scores highest
+    (:mod:`lgm_lite.masker.role_probe`), from ``bisk_role_probe.json``."""
+    path = results_dir / "bisk_role_probe.json"
+    if not path.is_file():
+        return "Not yet run (`python -m lgm_lite bisk probe`)."
+    rec = read_results(path)
+    m = rec["metrics"]
+    accs = m["dev_accuracy_by_layer"]
+    labels = ["input embeddings" if i == 0 else f"layer {i}" + (" (last)" if i == len(accs) - 1 else "")
+              for i in range(len(accs))]  # fmt: skip
+    lines = ["| MiniLM states | moved block scored highest (dev) |", "|---|---|"]
+    lines += [f"| {label}{' **best**' if i == m['best_layer'] else ''} | {a:.3f} |"
+              for i, (label, a) in enumerate(zip(labels, accs))]  # fmt: skip
+    lines += ["", f"* {m['dev_commands']} dev commands that name two or more blocks, the moved one among them; "
+              f"the probe is fit on {m['train_commands']} such train commands. Naming the first block mentioned "
+              f"scores {m['first_named_baseline']:.3f}.", f"* {_provenance(rec)}."]  # fmt: skip
+    return "\n".join(lines)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "world_bench": world_bench_table,
     "spotq": spotq_table,
@@ -367,6 +389,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_table4": bisk_table4,
     "bisk_table5": bisk_table5,
     "bisk_tfmr_vs_unet": bisk_tfmr_vs_unet,
+    "bisk_role_probe": bisk_role_probe,
     "bisk_table7": bisk_grid_table,
     "bisk_table8": lambda: bisk_grid_table(feasible=True),
 }

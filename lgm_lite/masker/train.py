@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from lgm_lite.commands.dataset import CommandDataset, load_split
 from lgm_lite.masker.data import TrainingSet
-from lgm_lite.masker.embeddings import Vocabulary
+from lgm_lite.masker.embeddings import MINILM_LAYERS, Vocabulary
 from lgm_lite.masker.metrics import chosen_block, ies_at_input
 from lgm_lite.masker.model import Masker, network_side, pool_targets, save_masker
 from lgm_lite.masker.transformer import loss_eq2, noam_lr
@@ -56,7 +56,7 @@ class MaskerConfig:
     cooldown: float = 0.0
     """lgm_lite's addition: the rate falls linearly to zero over this last share of the budget
     (:func:`cooldown_factor`); 0 keeps the paper's schedules."""
-    minilm_layer: int = 6
+    minilm_layer: int = MINILM_LAYERS
     """``contextual`` embeddings: the MiniLM layer whose hidden states they are (6, the last, by default;
     :mod:`lgm_lite.masker.embeddings`)."""
 

@@ -65,9 +65,7 @@ def face_cells(
     """``(side, side)`` booleans over a grid of cells ``stride`` heightmap pixels wide: the cells whose centre
     lies within :data:`START_RADIUS` of the block and in the 90-degree wedge that ``face`` looks out on."""
     ws = workspace or Workspace()
-    centres = (np.arange(side) * stride + stride // 2).astype(float)
-    xs = ws.x_min + (centres[None, :] + 0.5) * ws.resolution
-    ys = ws.y_max - (centres[:, None] + 0.5) * ws.resolution
+    xs, ys = (grid[stride // 2 :: stride, stride // 2 :: stride][:side, :side] for grid in ws.pixel_grid())
     dx, dy = xs - state.position[0], ys - state.position[1]
     along = dx * face[0] + dy * face[1]
     across = -dx * face[1] + dy * face[0]

@@ -102,7 +102,7 @@ def policy_sides(dataset) -> dict[str, dict[str, int]]:
 
 def towards_centre(dataset) -> dict[str, float]:
     """Per row context, the share of base examples whose place lies on the workspace centre's side of *b*:
-    1.0 for the alone cases under :mod:`lgm_lite.commands.row_start`'s convention."""
+    nearly all alone cases under ``--row-start centre`` (:mod:`lgm_lite.commands.row_start`)."""
     hits: dict[str, list[bool]] = {c: [] for c in CONTEXTS}
     for context, _, facing in _base_examples(dataset):
         hits[context].append(facing)

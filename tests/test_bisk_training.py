@@ -29,12 +29,16 @@ def test_grid_has_the_papers_twenty_cells_per_table():
 
 
 def test_train_then_eval_a_state_cell(bisk_folder, tmp_path, capsys):
+    import torch
+
+    torch.set_flush_denormal(False)  # training turns it on: denormals made a Bisk TFMR step 1.7x slower
     out = tmp_path / "runs"
     argv = ["bisk", "train", "--model", "transformer", "--embed", "learned", "--input", "state", "--k", "4",
             "--out", str(out), "--steps", "2", "--threads", "1", "--dir", str(bisk_folder), "--json"]  # fmt: skip
     assert main(argv) == 0
     trained = last_json(capsys)
     assert trained["steps"] == 2 and 0.0 <= trained["block_accuracy"] <= 1.0
+    assert (torch.tensor([1e-39]) * 1.0).item() == 0.0  # a denormal input reads as zero
     assert main(["bisk", "eval", "--checkpoint", trained["checkpoint"], "--split", "test", "--dir", str(bisk_folder),
                  "--json"]) == 0  # fmt: skip
     evaluated = last_json(capsys)

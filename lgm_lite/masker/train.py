@@ -137,7 +137,6 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     folders = [data] if isinstance(data, (str, Path)) else list(data)
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
-    torch.set_flush_denormal(True)
     splits = [load_split(f, train_split) for f in folders]
     devs = {}
     for f in folders:
@@ -159,6 +158,10 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
     saved to ``out`` with ``card`` added to its JSON card. Returns the history, steps, wall
     seconds and the unknown words met by a learned vocabulary.
     """
+    # Denormal floats (the Adam moments of rarely active weights, far tails of the softmax) run at a
+    # fraction of the normal speed on x86 CPUs: on the Bisk one-hot grids a Transformer step took 1.0 s
+    # with them and 0.59 s flushed to zero (one thread). Only values below float32's normal range (1e-38) change.
+    torch.set_flush_denormal(True)
     vocab = masker.encoder.vocabulary
     card = {**(card or {}), "git_commit": git_commit()}
     params = [p for p in masker.parameters() if p.requires_grad]

@@ -263,21 +263,26 @@ def _recipe_note(c: dict, form: str = " ({} recipe)") -> str:
     return "" if _recipe(c) == "paper" else form.format(_recipe(c))
 
 
+def _threads(c: dict) -> int:
+    """The CPU threads a cell trained with; cells run before they were recorded always had one (``run_grid`` then)."""
+    return int(c.get("threads", 1))
+
+
 def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> str:
     """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run, then the
     cells run with lgm_lite's recipe, each beside the paper's figures for the same cell."""
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
     cells, rec = _bisk_cells(results_dir, feasible)
     ours = {_cell_key(c): c for c in cells if _recipe(c) == "paper"}
-    lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | paper block acc. "
-             "| paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | threads "
+             "| paper block acc. | paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     rows = [(key, ours.get(key), "") for key in paper]
     rows += [(_cell_key(c), c, _recipe_note(c)) for c in cells if _recipe(c) != "paper"]
     for key, c, label in rows:
         model, embed, recon, inp, k = key
         acc, ies = paper[key]
-        got = (f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f} | {c['steps']} | {c['seconds'] / 60:.1f}"
-               if c else "not yet run | | | ")  # fmt: skip
+        got = (f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f} | {c['steps']} | {c['seconds'] / 60:.1f} | "
+               f"{_threads(c)}" if c else "not yet run | | | | ")  # fmt: skip
         lines.append(f"| {MODEL_LABEL[model]}{label} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | "
                      f"{k} | {got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
     if rec is not None:

@@ -120,10 +120,12 @@ def test_lgm_recipe_cells_are_named_ordered_and_tabled_beside_the_paper_cells(tm
                 "seconds": 60.0, "git_commit": "0" * 40, "test": {"block_accuracy": test, "ies": 1.5}}  # fmt: skip
 
     old = cell(paper, 0.5)
-    del old["recipe"]  # cells run before recipes existed are the paper's
-    write_results(tmp_path / "bisk_table7.json", results_record({"cells": [old, cell(lgm, 0.9)]}, 0, 1.0, "t"))
+    del old["recipe"]  # cells run before recipes existed are the paper's; before threads were recorded, one thread
+    write_results(tmp_path / "bisk_table7.json",
+                  results_record({"cells": [old, {**cell(lgm, 0.9), "threads": 2}]}, 0, 1.0, "t"))  # fmt: skip
     table = bisk_grid_table(tmp_path)
-    assert "| 0.500 |" in table and "(lgm recipe)" in table and "| 0.900 |" in table
+    assert "| 0.500 | 1.50 | 10 | 1.0 | 1 |" in table and "(lgm recipe)" in table
+    assert "| 0.900 | 1.50 | 10 | 1.0 | 2 |" in table, "steps, minutes and threads per cell"
     assert "1 of 20 cells run, and 1 with the lgm recipe" in table
     assert "lgm recipe | 0.900 |" in bisk_tfmr_vs_unet(tmp_path), "the best on dev is the lgm cell, and says so"
 
@@ -139,6 +141,20 @@ def test_train_with_the_lgm_recipe_records_it_in_the_checkpoint(bisk_folder, tmp
     _, card = load_masker(trained["checkpoint"])
     assert card["bisk_run"]["recipe"] == "lgm"
     assert card["train_config"]["location_weight"] == 1.0 and card["train_config"]["cooldown"] == 0.3
+
+
+def test_the_dropout_recipe_trains_and_reloads_with_its_dropout(bisk_folder, tmp_path, capsys):
+    from lgm_lite.masker.model import load_masker
+
+    argv = ["bisk", "train", "--model", "transformer", "--embed", "static", "--k", "4", "--recipe",
+            "layer3_dropout", "--out", str(tmp_path / "runs"), "--steps", "2", "--threads", "1", "--dir",
+            str(bisk_folder), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    trained = last_json(capsys)
+    assert trained["checkpoint"].endswith("_layer3_dropout")
+    masker, card = load_masker(trained["checkpoint"])
+    assert masker.net.config.dropout == 0.3 and card["train_config"]["dropout"] == 0.3
+    assert masker.net.drop.p == 0.3 and card["bisk_run"]["recipe"] == "layer3_dropout"
 
 
 def test_shipping_takes_the_best_cell_on_dev_or_leaves_the_shipped_one(tmp_path, capsys):

@@ -39,14 +39,17 @@ IMAGE_SIDE = 56
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
 """The paper's embedding each MiniLM stand-in replaces (README, differences)."""
 RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, "cooldown": 0.3},
-                            "layer3": {"minilm_layer": 3}}  # fmt: skip
+                            "layer3": {"minilm_layer": 3},
+                            "layer3_dropout": {"minilm_layer": 3, "dropout": 0.3}}  # fmt: skip
 """How a cell is trained, as :class:`MaskerConfig` overrides. ``paper``: the loss of Eq. (2), the
 Noam rate for the TFMR and a constant Adam rate for the UNet. ``lgm``: lgm_lite's recipe for both
 models, Eq. (2) plus the location loss (:func:`~lgm_lite.masker.transformer.location_loss`), and
 the rate cooled linearly to 0 over the last 30% of the time cap (:func:`~lgm_lite.masker.train.cooldown_factor`).
 ``layer3``: the paper's training, with ``contextual`` embeddings taken from MiniLM's layer 3 of 6 instead of
 its last, where a linear probe tells the block a command moves from the other blocks it names best
-(``bisk probe``); the same as ``paper`` for the other embeddings."""
+(``bisk probe``); the same as ``paper`` for the other embeddings. ``layer3_dropout``: ``layer3`` with
+dropout 0.3 instead of 0.1: the layer3 TFMR on full-data states fits 99% of its train commands'
+blocks but 95.6% of dev's, so it overfits rather than runs out of steps."""
 
 
 @dataclass(frozen=True)
@@ -117,7 +120,8 @@ def train_bisk(run: BiskRun, out: str, config: MaskerConfig, configs: int | None
     dev = load_run_data(run, "dev", configs, progress, directory)
     vocab = Vocabulary.from_commands([train.examples[i].command for i in range(len(train))])
     vocab = vocab if config.embed == "learned" else None
-    masker = Masker(config.model, config.embed, vocab, config.config, run.shape(), config.minilm_layer)
+    masker = Masker(config.model, config.embed, vocab, config.config, config.network_shape(run.shape()),
+                    config.minilm_layer)  # fmt: skip
     data = training_set(train, masker.size)
     card = {"bisk_run": asdict(run), "tasks": ["bisk"]}
     return fit_masker(masker, data, {"bisk": dev}, config, out, card, progress)

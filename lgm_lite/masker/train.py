@@ -59,6 +59,12 @@ class MaskerConfig:
     minilm_layer: int = MINILM_LAYERS
     """``contextual`` embeddings: the MiniLM layer whose hidden states they are (6, the last, by default;
     :mod:`lgm_lite.masker.embeddings`)."""
+    dropout: float | None = None
+    """The network's dropout rate (App. A.2's dropout, both models), or None for the config's (0.1)."""
+
+    def network_shape(self, shape: dict | None = None) -> dict:
+        """``shape`` (the network-size overrides of a dataset) with this run's dropout added when it sets one."""
+        return {**(shape or {}), **({} if self.dropout is None else {"dropout": self.dropout})}
 
 
 def cooldown_factor(progress: float, share: float) -> float:
@@ -145,7 +151,7 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     train = TrainingSet.from_command_datasets(splits, network_side(config.model, config.config))
     # every flip of every command: flipped commands may hold direction words that the base commands lack
     vocab = Vocabulary.from_commands([c for v in train.commands for c in v]) if config.embed == "learned" else None
-    masker = Masker(config.model, config.embed, vocab, config.config, layer=config.minilm_layer)
+    masker = Masker(config.model, config.embed, vocab, config.config, config.network_shape(), config.minilm_layer)
     card = {"data": [str(f) for f in folders], "tasks": sorted(devs)}
     return fit_masker(masker, train, devs, config, out, card, progress)
 

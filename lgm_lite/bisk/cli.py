@@ -321,7 +321,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     grid.add_argument("--feasible", action="store_true")
     grid.add_argument("--only", nargs="+", default=None, help="cell names to run (default: the whole grid)")
     grid.add_argument("--jobs", type=_positive_int, default=2,
-                      help="cells trained at once, one thread each (1: one cell with every core)")
+                      help="cells trained at once, one thread each (1: one cell with every core, which gives a "
+                      "TFMR cell about twice the steps)")
     grid.add_argument("--out", default="runs/bisk", help="folder for the cells' checkpoints")
     grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json (8 with --feasible)")
     grid.add_argument("--ship", action="store_true", help="copy the best TFMR per input to data/checkpoints")

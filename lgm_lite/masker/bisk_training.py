@@ -48,8 +48,8 @@ the rate cooled linearly to 0 over the last 30% of the time cap (:func:`~lgm_lit
 ``layer3``: the paper's training, with ``contextual`` embeddings taken from MiniLM's layer 3 of 6 instead of
 its last, where a linear probe tells the block a command moves from the other blocks it names best
 (``bisk probe``); the same as ``paper`` for the other embeddings. ``layer3_dropout``: ``layer3`` with
-dropout 0.3 instead of 0.1: the layer3 TFMR on full-data states fits 99% of its train commands'
-blocks but 95.6% of dev's, so it overfits rather than runs out of steps."""
+dropout 0.3 instead of 0.1: the layer3 TFMR on full-data states fits its train commands far better
+than dev's (issue 7's notes), so it overfits rather than runs out of steps."""
 
 
 @dataclass(frozen=True)

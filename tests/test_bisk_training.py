@@ -143,18 +143,20 @@ def test_train_with_the_lgm_recipe_records_it_in_the_checkpoint(bisk_folder, tmp
     assert card["train_config"]["location_weight"] == 1.0 and card["train_config"]["cooldown"] == 0.3
 
 
-def test_the_dropout_recipe_trains_and_reloads_with_its_dropout(bisk_folder, tmp_path, capsys):
+@pytest.mark.parametrize("recipe, cooldown", [("layer3_dropout", 0.0), ("layer3_dropout_cooldown", 0.3)])
+def test_the_dropout_recipes_train_and_reload_with_their_dropout(bisk_folder, tmp_path, capsys, recipe, cooldown):
     from lgm_lite.masker.model import load_masker
 
     argv = ["bisk", "train", "--model", "transformer", "--embed", "static", "--k", "4", "--recipe",
-            "layer3_dropout", "--out", str(tmp_path / "runs"), "--steps", "2", "--threads", "1", "--dir",
+            recipe, "--out", str(tmp_path / "runs"), "--steps", "2", "--threads", "1", "--dir",
             str(bisk_folder), "--json"]  # fmt: skip
     assert main(argv) == 0
     trained = last_json(capsys)
-    assert trained["checkpoint"].endswith("_layer3_dropout")
+    assert trained["checkpoint"].endswith(f"_{recipe}")
     masker, card = load_masker(trained["checkpoint"])
     assert masker.net.config.dropout == 0.3 and card["train_config"]["dropout"] == 0.3
-    assert masker.net.drop.p == 0.3 and card["bisk_run"]["recipe"] == "layer3_dropout"
+    assert masker.net.drop.p == 0.3 and card["bisk_run"]["recipe"] == recipe
+    assert card["train_config"]["cooldown"] == cooldown and card["train_config"]["minilm_layer"] == 3
 
 
 def test_shipping_takes_the_best_cell_on_dev_or_leaves_the_shipped_one(tmp_path, capsys):

@@ -40,7 +40,9 @@ EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
 """The paper's embedding each MiniLM stand-in replaces (README, differences)."""
 RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, "cooldown": 0.3},
                             "layer3": {"minilm_layer": 3},
-                            "layer3_dropout": {"minilm_layer": 3, "dropout": 0.3}}  # fmt: skip
+                            "layer3_dropout": {"minilm_layer": 3, "dropout": 0.3},
+                            "layer3_dropout_cooldown": {"minilm_layer": 3, "dropout": 0.3,
+                                                        "cooldown": 0.3}}  # fmt: skip
 """How a cell is trained, as :class:`MaskerConfig` overrides. ``paper``: the loss of Eq. (2), the
 Noam rate for the TFMR and a constant Adam rate for the UNet. ``lgm``: lgm_lite's recipe for both
 models, Eq. (2) plus the location loss (:func:`~lgm_lite.masker.transformer.location_loss`), and
@@ -49,7 +51,10 @@ the rate cooled linearly to 0 over the last 30% of the time cap (:func:`~lgm_lit
 its last, where a linear probe tells the block a command moves from the other blocks it names best
 (``bisk probe``); the same as ``paper`` for the other embeddings. ``layer3_dropout``: ``layer3`` with
 dropout 0.3 instead of 0.1: the layer3 TFMR on full-data states fits its train commands far better
-than dev's (issue 7's notes), so it overfits rather than runs out of steps."""
+than dev's (issue 7's notes), so it overfits rather than runs out of steps. ``layer3_dropout_cooldown``:
+``layer3_dropout`` with the rate cooled linearly to 0 over the last 30% of the time cap, as in ``lgm`` but
+without its location loss: a run cut off by wall time otherwise stops at whatever rate the schedule has
+reached, and linear decay to zero is the schedule that budgeted training favours (Li et al., ICLR 2020)."""
 
 
 @dataclass(frozen=True)

@@ -143,8 +143,10 @@ def test_train_with_the_lgm_recipe_records_it_in_the_checkpoint(bisk_folder, tmp
     assert card["train_config"]["location_weight"] == 1.0 and card["train_config"]["cooldown"] == 0.3
 
 
-@pytest.mark.parametrize("recipe, cooldown", [("layer3_dropout", 0.0), ("layer3_dropout_cooldown", 0.3)])
-def test_the_dropout_recipes_train_and_reload_with_their_dropout(bisk_folder, tmp_path, capsys, recipe, cooldown):
+@pytest.mark.parametrize("recipe, dropout, cooldown", [("layer3_cooldown", None, 0.3), ("layer3_dropout", 0.3, 0.0),
+                                                       ("layer3_dropout_cooldown", 0.3, 0.3)])  # fmt: skip
+def test_the_layer3_recipes_train_and_reload_with_their_settings(bisk_folder, tmp_path, capsys, recipe, dropout,
+                                                                  cooldown):  # fmt: skip
     from lgm_lite.masker.model import load_masker
 
     argv = ["bisk", "train", "--model", "transformer", "--embed", "static", "--k", "4", "--recipe",
@@ -154,8 +156,8 @@ def test_the_dropout_recipes_train_and_reload_with_their_dropout(bisk_folder, tm
     trained = last_json(capsys)
     assert trained["checkpoint"].endswith(f"_{recipe}")
     masker, card = load_masker(trained["checkpoint"])
-    assert masker.net.config.dropout == 0.3 and card["train_config"]["dropout"] == 0.3
-    assert masker.net.drop.p == 0.3 and card["bisk_run"]["recipe"] == recipe
+    assert card["train_config"]["dropout"] == dropout and card["bisk_run"]["recipe"] == recipe
+    assert masker.net.config.dropout == masker.net.drop.p == (dropout or 0.1)
     assert card["train_config"]["cooldown"] == cooldown and card["train_config"]["minilm_layer"] == 3
 
 

@@ -254,15 +254,16 @@ def cmd_bisk_probe(args: argparse.Namespace) -> int:
     return 0
 
 
-RECIPE_NAMES = ("paper", "lgm", "layer3", "layer3_dropout", "layer3_dropout_cooldown")
+RECIPE_NAMES = ("paper", "lgm", "layer3", "layer3_cooldown", "layer3_dropout", "layer3_dropout_cooldown")
 """The keys of :data:`lgm_lite.masker.bisk_training.RECIPES` (named here so that ``--help`` needs no torch)."""
 
 
 def _cell_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recipe", choices=RECIPE_NAMES, default="paper",
                         help="paper: Eq. (2) and the paper's rates; lgm: plus the location loss and a cooldown; "
-                        "layer3: the paper's, with contextual features from MiniLM's layer 3; layer3_dropout: "
-                        "layer3 with dropout 0.3; layer3_dropout_cooldown: that and the lgm cooldown")
+                        "layer3: the paper's, with contextual features from MiniLM's layer 3; layer3_cooldown: layer3 "
+                        "and the lgm cooldown; layer3_dropout: layer3 with dropout 0.3; layer3_dropout_cooldown: "
+                        "both")
     parser.add_argument("--steps", type=_positive_int, default=1000, help="training steps (batch 16)")
     parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per training run")
     parser.add_argument("--seed", type=_nonnegative_int, default=0)

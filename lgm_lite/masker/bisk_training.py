@@ -39,7 +39,7 @@ IMAGE_SIDE = 56
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
 """The paper's embedding each MiniLM stand-in replaces (README, differences)."""
 RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, "cooldown": 0.3},
-                            "layer3": {"minilm_layer": 3},
+                            "layer3": {"minilm_layer": 3}, "layer3_cooldown": {"minilm_layer": 3, "cooldown": 0.3},
                             "layer3_dropout": {"minilm_layer": 3, "dropout": 0.3},
                             "layer3_dropout_cooldown": {"minilm_layer": 3, "dropout": 0.3,
                                                         "cooldown": 0.3}}  # fmt: skip
@@ -49,12 +49,13 @@ models, Eq. (2) plus the location loss (:func:`~lgm_lite.masker.transformer.loca
 the rate cooled linearly to 0 over the last 30% of the time cap (:func:`~lgm_lite.masker.train.cooldown_factor`).
 ``layer3``: the paper's training, with ``contextual`` embeddings taken from MiniLM's layer 3 of 6 instead of
 its last, where a linear probe tells the block a command moves from the other blocks it names best
-(``bisk probe``); the same as ``paper`` for the other embeddings. ``layer3_dropout``: ``layer3`` with
+(``bisk probe``); the same as ``paper`` for the other embeddings. ``layer3_cooldown``: ``layer3`` with the
+rate cooled linearly to 0 over the last 30% of the time cap, as in ``lgm`` but without its location loss:
+a run cut off by wall time otherwise stops at whatever rate the schedule has reached, and linear decay to
+zero is the schedule that budgeted training favours (Li et al., ICLR 2020). ``layer3_dropout``: ``layer3`` with
 dropout 0.3 instead of 0.1: the layer3 TFMR on full-data states fits its train commands far better
 than dev's (issue 7's notes), so it overfits rather than runs out of steps. ``layer3_dropout_cooldown``:
-``layer3_dropout`` with the rate cooled linearly to 0 over the last 30% of the time cap, as in ``lgm`` but
-without its location loss: a run cut off by wall time otherwise stops at whatever rate the schedule has
-reached, and linear decay to zero is the schedule that budgeted training favours (Li et al., ICLR 2020)."""
+``layer3_dropout`` with that cooldown."""
 
 
 @dataclass(frozen=True)

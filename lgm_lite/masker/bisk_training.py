@@ -38,11 +38,12 @@ IMAGE_SIDE = 56
 """The image model's input side: 224 pooled by 4."""
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
 """The paper's embedding each MiniLM stand-in replaces (README, differences)."""
-RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, "cooldown": 0.3},
-                            "layer3": {"minilm_layer": 3}, "layer3_cooldown": {"minilm_layer": 3, "cooldown": 0.3},
-                            "layer3_dropout": {"minilm_layer": 3, "dropout": 0.3},
-                            "layer3_dropout_cooldown": {"minilm_layer": 3, "dropout": 0.3,
-                                                        "cooldown": 0.3}}  # fmt: skip
+_COOLDOWN = {"cooldown": 0.3}
+_LAYER3 = {"minilm_layer": 3}
+_DROPOUT = {"dropout": 0.3}
+RECIPES: dict[str, dict] = {"paper": {}, "lgm": {"location_weight": 1.0, **_COOLDOWN}, "layer3": {**_LAYER3},
+                            "layer3_cooldown": {**_LAYER3, **_COOLDOWN}, "layer3_dropout": {**_LAYER3, **_DROPOUT},
+                            "layer3_dropout_cooldown": {**_LAYER3, **_DROPOUT, **_COOLDOWN}}  # fmt: skip
 """How a cell is trained, as :class:`MaskerConfig` overrides. ``paper``: the loss of Eq. (2), the
 Noam rate for the TFMR and a constant Adam rate for the UNet. ``lgm``: lgm_lite's recipe for both
 models, Eq. (2) plus the location loss (:func:`~lgm_lite.masker.transformer.location_loss`), and

@@ -63,6 +63,14 @@ def test_new_cells_replace_old_ones_in_grid_order():
     assert [(c["name"], c["v"]) for c in merged] == [(a, 1), (b, 2)]
 
 
+def test_another_seed_of_a_cell_sits_beside_it_and_the_same_seed_replaces_it():
+    a = grid_runs(False)[0].name
+    merged = merge_cells([{"name": a, "v": 1}], [{"name": a, "seed": 1, "v": 2}])  # no seed recorded: seed 0
+    assert [(c.get("seed", 0), c["v"]) for c in merged] == [(0, 1), (1, 2)]
+    merged = merge_cells(merged, [{"name": a, "seed": 0, "v": 3}])
+    assert [(c.get("seed", 0), c["v"]) for c in merged] == [(0, 3), (1, 2)]
+
+
 def test_one_cell_at_a_time_trains_with_every_core(bisk_folder, tmp_path, monkeypatch):
     import os
 
@@ -134,12 +142,13 @@ def test_train_with_the_lgm_recipe_records_it_in_the_checkpoint(bisk_folder, tmp
     from lgm_lite.masker.model import load_masker
 
     argv = ["bisk", "train", "--model", "unet", "--embed", "learned", "--k", "1", "--recipe", "lgm", "--out",
-            str(tmp_path / "runs"), "--steps", "2", "--threads", "1", "--dir", str(bisk_folder), "--json"]  # fmt: skip
+            str(tmp_path / "runs"), "--steps", "2", "--threads", "1", "--dir", str(bisk_folder), "--json",
+            "--seed", "2"]  # fmt: skip
     assert main(argv) == 0
     trained = last_json(capsys)
-    assert trained["checkpoint"].endswith("_lgm")
+    assert trained["checkpoint"].endswith("_lgm_seed2") and trained["seed"] == 2, "another seed, its own checkpoint"
     _, card = load_masker(trained["checkpoint"])
-    assert card["bisk_run"]["recipe"] == "lgm"
+    assert card["bisk_run"]["recipe"] == "lgm" and card["train_config"]["seed"] == 2
     assert card["train_config"]["location_weight"] == 1.0 and card["train_config"]["cooldown"] == 0.3
 
 

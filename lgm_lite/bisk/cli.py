@@ -147,8 +147,9 @@ def cmd_bisk_train(args: argparse.Namespace) -> int:
         return _fail(exc)
     if args.results:
         write_results(args.results, results_record(result, args.seed, time.perf_counter() - start))
-    metrics = {"name": result["name"], "checkpoint": result["checkpoint"], "steps": result["steps"],
-               "dev_block_accuracy": result["dev_block_accuracy"], "dev_ies": result["dev_ies"],
+    metrics = {"name": result["name"], "seed": result["seed"], "checkpoint": result["checkpoint"],
+               "steps": result["steps"], "dev_block_accuracy": result["dev_block_accuracy"],
+               "dev_ies": result["dev_ies"],
                "block_accuracy": result["test"]["block_accuracy"], "ies": result["test"]["ies"],
                "seconds": result["seconds"]}  # fmt: skip
     _emit_json(metrics) if args.json else print(json.dumps(metrics))

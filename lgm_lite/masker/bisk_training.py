@@ -143,7 +143,7 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
     config = MaskerConfig(model=run.model, embed=run.embed, seed=seed, minutes=minutes, max_steps=steps, epochs=1000,
                           threads=threads, reconstruction_weight=weight, **RECIPES[run.recipe])  # fmt: skip
     start = time.perf_counter()
-    path = f"{out_dir}/{run.name}"
+    path = f"{out_dir}/{run.name}" + (f"_seed{seed}" if seed else "")  # another seed keeps its own checkpoint
     summary = train_bisk(run, path, config, configs, progress=False, directory=directory)
     masker, card = load_masker(path)
     test = evaluate_masker(masker, load_run_data(run, "test", configs, directory=directory))
@@ -152,7 +152,7 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
     return {**asdict(run), "name": run.name, "steps": summary["steps"], "best_step": card["step"],
             "dev_block_accuracy": best["block_accuracy"], "dev_ies": best["ies"],
             "seconds": round(time.perf_counter() - start, 1), "threads": threads, "test": test, "checkpoint": path,
-            "dev_history": summary["history"], "git_commit": card["git_commit"]}  # fmt: skip
+            "dev_history": summary["history"], "git_commit": card["git_commit"], "seed": seed}  # fmt: skip
 
 
 def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0, jobs: int = 2,
@@ -167,13 +167,22 @@ def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed
         return [f.result() for f in futures]
 
 
+def cell_seed(cell: dict) -> int:
+    """The seed a cell trained with; cells run before seeds were recorded all had the default, 0."""
+    return int(cell.get("seed", 0))
+
+
 def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
-    """Cells of a results file updated with newly run ones (same name: the new one wins), in grid order."""
-    by_name = {c["name"]: c for c in old}
-    by_name.update({c["name"]: c for c in new})
+    """Cells of a results file updated with newly run ones, in grid order, then by seed.
+
+    A cell is its name and its seed: a new run of the same cell with the same seed replaces the old
+    one, while another seed sits beside it, so that the tables can average over seeds.
+    """
+    by_key = {(c["name"], cell_seed(c)): c for c in old}
+    by_key.update({(c["name"], cell_seed(c)): c for c in new})
     runs = [r for recipe in RECIPES for feasible in (False, True) for r in grid_runs(feasible, recipe)]
     order = {r.name: i for i, r in enumerate(runs)}
-    return sorted(by_name.values(), key=lambda c: order.get(c["name"], len(order)))
+    return [by_key[k] for k in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[1]))]
 
 
 def evaluate_checkpoint(path: str, split: str, feasible: bool | None = None, configs: int | None = None,

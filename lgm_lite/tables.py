@@ -13,6 +13,7 @@ from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
+from lgm_lite.bisk.seeds import seed_means
 from lgm_lite.paper import (
     GOOD_ROBOT_SPOTQ,
     PAPER_TABLE1,
@@ -235,6 +236,7 @@ def _bisk_table6() -> str:
 
 
 def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | None]:
+    """Every run of a grid's results file, one per cell and seed, and the file's record."""
     path = results_dir / f"bisk_table{8 if feasible else 7}.json"
     if not path.is_file():
         return [], None
@@ -268,11 +270,27 @@ def _threads(c: dict) -> int:
     return int(c.get("threads", 1))
 
 
+def _over_seeds(c: dict, key: str, spec: str) -> str:
+    """A test figure of a :func:`~lgm_lite.bisk.seeds.seed_mean` cell: the mean over its seeds, and where
+    there are several, each seed's figure after it."""
+    runs = c.get("seed_runs", [c])
+    mean = format(c["test"][key], spec)
+    if len(runs) == 1:
+        return mean
+    return f"{mean} ({len(runs)} seeds: {', '.join(format(r['test'][key], spec) for r in runs)})"
+
+
+def _per_seed(c: dict, figure: Callable[[dict], object]) -> str:
+    """``figure`` of each seed's run of a cell, comma-separated: steps, minutes and threads in Tables 7-8."""
+    return ", ".join(str(figure(r)) for r in c.get("seed_runs", [c]))
+
+
 def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> str:
     """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run, then the
     cells run with lgm_lite's recipe, each beside the paper's figures for the same cell."""
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
-    cells, rec = _bisk_cells(results_dir, feasible)
+    runs, rec = _bisk_cells(results_dir, feasible)
+    cells = seed_means(runs)
     ours = {_cell_key(c): c for c in cells if _recipe(c) == "paper"}
     lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | threads "
              "| paper block acc. | paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -281,20 +299,28 @@ def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> 
     for key, c, label in rows:
         model, embed, recon, inp, k = key
         acc, ies = paper[key]
-        got = (f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f} | {c['steps']} | {c['seconds'] / 60:.1f} | "
-               f"{_threads(c)}" if c else "not yet run | | | | ")  # fmt: skip
+        got = (f"{_over_seeds(c, 'block_accuracy', '.3f')} | {_over_seeds(c, 'ies', '.2f')} | "
+               f"{_per_seed(c, lambda r: r['steps'])} | {_per_seed(c, lambda r: format(r['seconds'] / 60, '.1f'))} | "
+               f"{_per_seed(c, _threads)}" if c else "not yet run | | | | ")  # fmt: skip
         lines.append(f"| {MODEL_LABEL[model]}{label} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | "
                      f"{k} | {got} | {acc:.3f} | {ies:.1f} |")  # fmt: skip
     if rec is not None:
         extra = Counter(_recipe(c) for c in cells if _recipe(c) != "paper")
         recipes = (", and " + ", ".join(f"{n} with the {r} recipe" for r, n in extra.items())
                    + " (see the notes under the comparison)") if extra else ""  # fmt: skip
-        lines += ["", f"* {len(ours)} of {len(paper)} cells run{recipes}; {_bisk_footer(cells, rec)}."]
+        lines += ["", f"* {len(ours)} of {len(paper)} cells run{recipes}; {_bisk_footer(runs, rec)}.",
+                  f"* {_SEEDS_NOTE}"]
     return "\n".join(lines)
 
 
+_SEEDS_NOTE = ("A cell run with several seeds shows the mean of its test figures, then each seed's (steps, minutes "
+               "and threads per seed); Tables 4-5 and the comparison choose a cell on its first seed's dev figures "
+               "(`lgm_lite.bisk.seeds`).")
+
+
 def _best(cells: list[dict], **match) -> dict | None:
-    """The cell with the best dev block accuracy (then dev IES) among those matching ``match``."""
+    """The cell with the best dev block accuracy (then dev IES) among those matching ``match``; for a
+    :func:`~lgm_lite.bisk.seeds.seed_mean` cell, those of its first seed."""
     pool = [c for c in cells if all(c[k] == v for k, v in match.items())]
     return max(pool, key=lambda c: (c["dev_block_accuracy"], -c["dev_ies"]), default=None)
 
@@ -303,12 +329,13 @@ def _best_summary(c: dict | None) -> str:
     """``k | block acc. | IES`` of a best cell for Tables 4 and 5; a cell of the lgm recipe says so beside k."""
     if c is None:
         return "| not yet run |"
-    return f"{c['patch']}{_recipe_note(c)} | {c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}"
+    return f"{c['patch']}{_recipe_note(c)} | {_over_seeds(c, 'block_accuracy', '.3f')} | {_over_seeds(c, 'ies', '.2f')}"
 
 
 def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
     """Table 4 (§5.2): per model, embedding and input, the cell best on dev, its test metrics, full data."""
-    cells, rec = _bisk_cells(results_dir, False)
+    runs, rec = _bisk_cells(results_dir, False)
+    cells = seed_means(runs)
     lines = ["| model | input | k | block acc. | IES | paper k | paper block acc. | paper IES |",
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for (model, embed, inp), (pk, acc, ies) in PAPER_TABLE4.items():
@@ -317,13 +344,14 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {inp} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
         lines += ["", "* Best = highest dev block accuracy (then dev IES) among the cells run; test metrics shown.",
-                  f"* {_bisk_footer(cells, rec)}."]  # fmt: skip
+                  f"* {_SEEDS_NOTE}", f"* {_bisk_footer(runs, rec)}."]  # fmt: skip
     return "\n".join(lines)
 
 
 def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
     """Table 5 (§5.2): image input on the physically feasible subset, best on dev per model and embedding."""
-    cells, rec = _bisk_cells(results_dir, True)
+    runs, rec = _bisk_cells(results_dir, True)
+    cells = seed_means(runs)
     lines = ["| model | k | block acc. | IES | paper k | paper block acc. | paper IES |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for (model, embed), (pk, acc, ies) in PAPER_TABLE5.items():
@@ -331,7 +359,7 @@ def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
         got = _best_summary(c)
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
-        lines += ["", f"* {_bisk_footer(cells, rec)}."]
+        lines += ["", f"* {_SEEDS_NOTE}", f"* {_bisk_footer(runs, rec)}."]
     return "\n".join(lines)
 
 
@@ -341,7 +369,7 @@ def _cell_summary(c: dict | None) -> str:
     k = f"k = {c['patch']}, " if c["model"] == "transformer" else ""
     return (f"{EMBED_LABEL[c['embed']].split(' → ')[-1]}, {k}{'recon' if c['reconstruction'] else 'no recon'}"
             f"{_recipe_note(c, ', {} recipe')} | "
-            f"{c['test']['block_accuracy']:.3f} | {c['test']['ies']:.2f}")  # fmt: skip
+            f"{_over_seeds(c, 'block_accuracy', '.3f')} | {_over_seeds(c, 'ies', '.2f')}")  # fmt: skip
 
 
 def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
@@ -349,7 +377,7 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
     lines = ["| data | input | UNet cell | UNet block acc. | UNet IES | TFMR cell | TFMR block acc. | TFMR IES "
              "| TFMR ahead |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for feasible in (False, True):
-        cells, _ = _bisk_cells(results_dir, feasible)
+        cells = seed_means(_bisk_cells(results_dir, feasible)[0])
         for inp in ("state", "image"):
             unet, tfmr = (_best(cells, model=m, input=inp) for m in ("unet", "transformer"))
             ahead = "" if unet is None or tfmr is None else (
@@ -357,7 +385,8 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
             lines.append(f"| {'feasible' if feasible else 'full'} | {inp} | {_cell_summary(unet)} | "
                          f"{_cell_summary(tfmr)} | {ahead} |")  # fmt: skip
     lines += ["", "* Each model's cell with the highest dev block accuracy (then dev IES), over embeddings, k, "
-              "the reconstruction loss and the recipe, among the cells run; test metrics shown. From "
+              "the reconstruction loss and the recipe, among the cells run; test metrics shown, and TFMR ahead "
+              "when its mean over seeds is higher.", f"* {_SEEDS_NOTE} From "
               "`bisk_table7.json` and `bisk_table8.json` (provenance under Tables 4 and 5)."]  # fmt: skip
     return "\n".join(lines)
 

@@ -6,5 +6,6 @@
 * :mod:`~lgm_lite.bisk.port`: the states placed in the PyBullet world and rendered from above (§4.4, App. C.2);
 * :mod:`~lgm_lite.bisk.feasibility`: the physical-feasibility filter (§4.4, App. C.2) and Table 6;
 * :mod:`~lgm_lite.bisk.dataset`: :func:`load_bisk`, the samples the masker trains on (§5.2);
-* :mod:`~lgm_lite.bisk.report`: Table 6 beside the paper's.
+* :mod:`~lgm_lite.bisk.report`: Table 6 beside the paper's;
+* :mod:`~lgm_lite.bisk.seeds`: the seeds of one cell of Tables 7-8, chosen on one and averaged over all.
 """

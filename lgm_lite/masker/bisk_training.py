@@ -28,6 +28,7 @@ from multiprocessing import get_context
 
 import torch
 
+from lgm_lite.bisk.seeds import cell_seed
 from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.model import Masker
@@ -167,16 +168,11 @@ def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed
         return [f.result() for f in futures]
 
 
-def cell_seed(cell: dict) -> int:
-    """The seed a cell trained with; cells run before seeds were recorded all had the default, 0."""
-    return int(cell.get("seed", 0))
-
-
 def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
     """Cells of a results file updated with newly run ones, in grid order, then by seed.
 
     A cell is its name and its seed: a new run of the same cell with the same seed replaces the old
-    one, while another seed sits beside it, so that the tables can average over seeds.
+    one, while another seed sits beside it, so that the tables can average over seeds (:mod:`lgm_lite.bisk.seeds`).
     """
     by_key = {(c["name"], cell_seed(c)): c for c in old}
     by_key.update({(c["name"], cell_seed(c)): c for c in new})

@@ -309,13 +309,17 @@ def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> 
         recipes = (", and " + ", ".join(f"{n} with the {r} recipe" for r, n in extra.items())
                    + " (see the notes under the comparison)") if extra else ""  # fmt: skip
         lines += ["", f"* {len(ours)} of {len(paper)} cells run{recipes}; {_bisk_footer(runs, rec)}.",
-                  f"* {_SEEDS_NOTE}"]
+                  *_seeds_note(cells)]
     return "\n".join(lines)
 
 
-_SEEDS_NOTE = ("A cell run with several seeds shows the mean of its test figures, then each seed's (steps, minutes "
-               "and threads per seed); Tables 4-5 and the comparison choose a cell on its first seed's dev figures "
-               "(`lgm_lite.bisk.seeds`).")
+def _seeds_note(cells: list[dict]) -> list[str]:
+    """How a table shows a cell with several seeds, when one of ``cells`` (:func:`seed_means`) has them."""
+    if all(len(c["seed_runs"]) == 1 for c in cells):
+        return []
+    return ["* A cell run with several seeds shows the mean of its test figures, then each seed's (steps, minutes "
+            "and threads per seed); Tables 4-5 and the comparison choose a cell on its first seed's dev figures "
+            "(`lgm_lite.bisk.seeds`)."]  # fmt: skip
 
 
 def _best(cells: list[dict], **match) -> dict | None:
@@ -344,7 +348,7 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {inp} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
         lines += ["", "* Best = highest dev block accuracy (then dev IES) among the cells run; test metrics shown.",
-                  f"* {_SEEDS_NOTE}", f"* {_bisk_footer(runs, rec)}."]  # fmt: skip
+                  *_seeds_note(cells), f"* {_bisk_footer(runs, rec)}."]  # fmt: skip
     return "\n".join(lines)
 
 
@@ -359,7 +363,7 @@ def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
         got = _best_summary(c)
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
-        lines += ["", f"* {_SEEDS_NOTE}", f"* {_bisk_footer(runs, rec)}."]
+        lines += ["", *_seeds_note(cells), f"* {_bisk_footer(runs, rec)}."]
     return "\n".join(lines)
 
 
@@ -376,8 +380,10 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
     """Issue 7's comparison: per data and input, the UNet and the TFMR cell best on dev, and their test figures."""
     lines = ["| data | input | UNet cell | UNet block acc. | UNet IES | TFMR cell | TFMR block acc. | TFMR IES "
              "| TFMR ahead |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    both = []
     for feasible in (False, True):
         cells = seed_means(_bisk_cells(results_dir, feasible)[0])
+        both += cells
         for inp in ("state", "image"):
             unet, tfmr = (_best(cells, model=m, input=inp) for m in ("unet", "transformer"))
             ahead = "" if unet is None or tfmr is None else (
@@ -386,7 +392,7 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
                          f"{_cell_summary(tfmr)} | {ahead} |")  # fmt: skip
     lines += ["", "* Each model's cell with the highest dev block accuracy (then dev IES), over embeddings, k, "
               "the reconstruction loss and the recipe, among the cells run; test metrics shown, and TFMR ahead "
-              "when its mean over seeds is higher.", f"* {_SEEDS_NOTE} From "
+              "when its mean over seeds is higher.", *_seeds_note(both), "* From "
               "`bisk_table7.json` and `bisk_table8.json` (provenance under Tables 4 and 5)."]  # fmt: skip
     return "\n".join(lines)
 

@@ -48,4 +48,5 @@ def test_tables_choose_on_the_first_seed_and_show_the_mean_and_each_seed(tmp_pat
     assert "| 0.910 (2 seeds: 0.970, 0.850) | 1.50 (2 seeds: 1.50, 1.50) | 10, 10 | 1.0, 1.0 | 2, 2 |" in grid
     assert "| 10, 12 | 1.0, 1.2 | 2, 2 |" in grid, "steps, minutes and threads of each seed"
     assert "* 3 of 20 cells run" in grid, "three cells, not one per run (five)"
-    assert "| 0.920 (2 seeds: 0.900, 0.940) |" in bisk_table5(tmp_path)
+    table5 = bisk_table5(tmp_path)
+    assert "| 0.920 (2 seeds: 0.900, 0.940) |" in table5 and "choose a cell on its first seed's dev" in table5

@@ -135,6 +135,7 @@ def test_lgm_recipe_cells_are_named_ordered_and_tabled_beside_the_paper_cells(tm
     assert "| 0.500 | 1.50 | 10 | 1.0 | 1 |" in table and "(lgm recipe)" in table
     assert "| 0.900 | 1.50 | 10 | 1.0 | 2 |" in table, "steps, minutes and threads per cell"
     assert "1 of 20 cells run, and 1 with the lgm recipe" in table
+    assert "several seeds" not in table, "no note on seeds when every cell has one"
     assert "lgm recipe | 0.900 |" in bisk_tfmr_vs_unet(tmp_path), "the best on dev is the lgm cell, and says so"
 
 

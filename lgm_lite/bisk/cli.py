@@ -267,7 +267,9 @@ def _cell_options(parser: argparse.ArgumentParser) -> None:
                         "both")
     parser.add_argument("--steps", type=_positive_int, default=1000, help="training steps (batch 16)")
     parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per training run")
-    parser.add_argument("--seed", type=_nonnegative_int, default=0)
+    parser.add_argument("--seed", type=_nonnegative_int, default=0,
+                        help="another seed of a cell keeps its own checkpoint (NAME_seedN) and sits beside the "
+                        "others in the results file; the tables average over them")  # fmt: skip
 
 
 def _common(parser: argparse.ArgumentParser) -> None:

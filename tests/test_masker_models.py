@@ -298,10 +298,13 @@ def test_dev_curves_draw_one_line_per_cell_with_a_history():
     history = [{"step": 10, "block_accuracy": 0.5, "ies": 2.0, "seconds": 60.0},
                {"step": 20, "block_accuracy": 0.8, "ies": 1.5, "seconds": 120.0}]  # fmt: skip
     cell = {"model": "transformer", "embed": "static", "input": "state", "patch": 4, "reconstruction": True}
-    cells = [{**cell, "dev_history": history}, {**cell, "model": "unet", "dev_history": history}, dict(cell)]
+    cells = [{**cell, "dev_history": history}, {**cell, "model": "unet", "dev_history": history}, dict(cell),
+             {**cell, "recipe": "layer3", "seed": 1, "dev_history": history}]  # fmt: skip
     fig = show_dev_curves(cells, "Table 7")
     accuracy, ies = fig.axes[:2]
-    assert len(accuracy.lines) == 2 and len(ies.lines) == 2  # the cell without a history is left out
+    assert len(accuracy.lines) == 3 and len(ies.lines) == 3  # the cell without a history is left out
+    labels = [line.get_label() for line in accuracy.lines]
+    assert labels[0] == "transformer static state k4 recon" and labels[2].endswith("recon layer3 seed 1")
     assert accuracy.lines[1].get_linestyle() == "--" and list(accuracy.lines[0].get_xdata()) == [1.0, 2.0]
 
 

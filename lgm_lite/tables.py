@@ -236,17 +236,18 @@ def _bisk_table6() -> str:
 
 
 def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | None]:
-    """Every run of a grid's results file, one per cell and seed, and the file's record."""
+    """The cells of a grid's results file over their seeds (:func:`~lgm_lite.bisk.seeds.seed_means`), and the
+    file's record."""
     path = results_dir / f"bisk_table{8 if feasible else 7}.json"
     if not path.is_file():
         return [], None
     rec = read_results(path)
-    return rec["metrics"]["cells"], rec
+    return seed_means(rec["metrics"]["cells"]), rec
 
 
 def _bisk_footer(cells: list[dict], rec: dict) -> str:
     """Where a merged grid file's cells came from: each ``bisk grid`` run adds or replaces its own cells."""
-    commits = sorted({short_commit(c["git_commit"]) for c in cells})
+    commits = sorted({short_commit(r["git_commit"]) for c in cells for r in c["seed_runs"]})
     return (f"cells merged from `bisk grid` runs (each cell's steps and minutes are in Tables 7-8) at commit "
             f"{', '.join(f'`{c}`' for c in commits)}; the latest: {_provenance(rec)}")  # fmt: skip
 
@@ -273,24 +274,22 @@ def _threads(c: dict) -> int:
 def _over_seeds(c: dict, key: str, spec: str) -> str:
     """A test figure of a :func:`~lgm_lite.bisk.seeds.seed_mean` cell: the mean over its seeds, and where
     there are several, each seed's figure after it."""
-    runs = c.get("seed_runs", [c])
     mean = format(c["test"][key], spec)
-    if len(runs) == 1:
+    if len(c["seed_runs"]) == 1:
         return mean
-    return f"{mean} ({len(runs)} seeds: {', '.join(format(r['test'][key], spec) for r in runs)})"
+    return f"{mean} ({len(c['seed_runs'])} seeds: {_per_seed(c, lambda r: format(r['test'][key], spec))})"
 
 
 def _per_seed(c: dict, figure: Callable[[dict], object]) -> str:
     """``figure`` of each seed's run of a cell, comma-separated: steps, minutes and threads in Tables 7-8."""
-    return ", ".join(str(figure(r)) for r in c.get("seed_runs", [c]))
+    return ", ".join(str(figure(r)) for r in c["seed_runs"])
 
 
 def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> str:
     """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run, then the
     cells run with lgm_lite's recipe, each beside the paper's figures for the same cell."""
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
-    runs, rec = _bisk_cells(results_dir, feasible)
-    cells = seed_means(runs)
+    cells, rec = _bisk_cells(results_dir, feasible)
     ours = {_cell_key(c): c for c in cells if _recipe(c) == "paper"}
     lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | threads "
              "| paper block acc. | paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -308,7 +307,7 @@ def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> 
         extra = Counter(_recipe(c) for c in cells if _recipe(c) != "paper")
         recipes = (", and " + ", ".join(f"{n} with the {r} recipe" for r, n in extra.items())
                    + " (see the notes under the comparison)") if extra else ""  # fmt: skip
-        lines += ["", f"* {len(ours)} of {len(paper)} cells run{recipes}; {_bisk_footer(runs, rec)}.",
+        lines += ["", f"* {len(ours)} of {len(paper)} cells run{recipes}; {_bisk_footer(cells, rec)}.",
                   *_seeds_note(cells)]
     return "\n".join(lines)
 
@@ -338,8 +337,7 @@ def _best_summary(c: dict | None) -> str:
 
 def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
     """Table 4 (§5.2): per model, embedding and input, the cell best on dev, its test metrics, full data."""
-    runs, rec = _bisk_cells(results_dir, False)
-    cells = seed_means(runs)
+    cells, rec = _bisk_cells(results_dir, False)
     lines = ["| model | input | k | block acc. | IES | paper k | paper block acc. | paper IES |",
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for (model, embed, inp), (pk, acc, ies) in PAPER_TABLE4.items():
@@ -348,14 +346,13 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {inp} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
         lines += ["", "* Best = highest dev block accuracy (then dev IES) among the cells run; test metrics shown.",
-                  *_seeds_note(cells), f"* {_bisk_footer(runs, rec)}."]  # fmt: skip
+                  *_seeds_note(cells), f"* {_bisk_footer(cells, rec)}."]  # fmt: skip
     return "\n".join(lines)
 
 
 def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
     """Table 5 (§5.2): image input on the physically feasible subset, best on dev per model and embedding."""
-    runs, rec = _bisk_cells(results_dir, True)
-    cells = seed_means(runs)
+    cells, rec = _bisk_cells(results_dir, True)
     lines = ["| model | k | block acc. | IES | paper k | paper block acc. | paper IES |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for (model, embed), (pk, acc, ies) in PAPER_TABLE5.items():
@@ -363,7 +360,7 @@ def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
         got = _best_summary(c)
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
     if rec is not None:
-        lines += ["", *_seeds_note(cells), f"* {_bisk_footer(runs, rec)}."]
+        lines += ["", *_seeds_note(cells), f"* {_bisk_footer(cells, rec)}."]
     return "\n".join(lines)
 
 
@@ -382,7 +379,7 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
              "| TFMR ahead |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     both = []
     for feasible in (False, True):
-        cells = seed_means(_bisk_cells(results_dir, feasible)[0])
+        cells, _ = _bisk_cells(results_dir, feasible)
         both += cells
         for inp in ("state", "image"):
             unet, tfmr = (_best(cells, model=m, input=inp) for m in ("unet", "transformer"))

@@ -84,6 +84,13 @@ def git_commit() -> str:
     return sha + ("-dirty" if dirty else "")
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity where the OS tells it), at least 1."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def machine() -> str:
     """A one-line description of this machine: CPU model, core count, OS and Python."""
     cpu = platform.processor() or platform.machine()

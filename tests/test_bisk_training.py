@@ -72,9 +72,8 @@ def test_another_seed_of_a_cell_sits_beside_it_and_the_same_seed_replaces_it():
 
 
 def test_one_cell_at_a_time_trains_with_every_core(bisk_folder, tmp_path, monkeypatch):
-    import os
-
     from lgm_lite.masker import bisk_training
+    from lgm_lite.provenance import usable_cores
 
     seen = []
 
@@ -85,7 +84,7 @@ def test_one_cell_at_a_time_trains_with_every_core(bisk_folder, tmp_path, monkey
     monkeypatch.setattr(bisk_training, "run_cell", fake_cell)
     runs = grid_runs(False)[:2]
     bisk_training.run_grid(runs, str(tmp_path), steps=1, minutes=1.0, jobs=1, directory=str(bisk_folder))
-    assert seen == [os.cpu_count() or 1] * 2
+    assert seen == [usable_cores()] * 2
 
 
 def test_tfmr_vs_unet_table_takes_each_models_best_cell_on_dev(tmp_path):

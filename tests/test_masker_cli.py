@@ -78,6 +78,23 @@ def test_table3_runs_every_fold_design_and_writes_fold_means(data, tmp_path, cap
     assert record["metrics"]["data"]["rows"]["command"].startswith("python -m lgm_lite commands build --task rows")
 
 
+def test_one_table_run_at_a_time_trains_with_every_core(tmp_path, monkeypatch):
+    from lgm_lite.masker import experiments
+    from lgm_lite.provenance import usable_cores
+
+    seen = []
+
+    def fake_execute(run, folders, out):
+        seen.append(run.config.threads)
+        return {"name": run.name, "seconds": 0.0, "test": {}}
+
+    monkeypatch.setattr(experiments, "execute", fake_execute)
+    runs = experiments.table1_runs(steps=1, minutes=1.0)[:2]
+    assert {r.config.threads for r in runs} == {1}  # two at a time: one thread each
+    experiments.run_table(runs, {}, tmp_path, jobs=1)
+    assert seen == [usable_cores()] * 2
+
+
 def test_table1_cells_follow_the_papers_rows():
     def result(name, tests):
         metrics = {t: {"block_accuracy": acc, "ies": 1.0, "ms_per_example": 2.0} for t, acc in tests.items()}

@@ -19,7 +19,6 @@ about directions and logos, and a flipped logo is not the same logo.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -33,6 +32,7 @@ from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.model import Masker
 from lgm_lite.masker.train import MaskerConfig, evaluate_masker, fit_masker
+from lgm_lite.provenance import usable_cores
 
 NUM_CLASSES = 21
 IMAGE_SIDE = 56
@@ -161,8 +161,7 @@ def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed
     """Run cells ``jobs`` at a time, in the order of ``runs``: a fresh process and one thread each, or
     with ``jobs`` 1, in this process with every core."""
     if jobs <= 1:  # one cell at a time has the machine to itself
-        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-        return [run_cell(r, out_dir, steps, minutes, seed, threads, configs, directory) for r in runs]
+        return [run_cell(r, out_dir, steps, minutes, seed, usable_cores(), configs, directory) for r in runs]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(run_cell, r, out_dir, steps, minutes, seed, 1, configs, directory) for r in runs]
         return [f.result() for f in futures]

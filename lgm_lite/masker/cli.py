@@ -207,7 +207,8 @@ def add_parser(stages) -> None:
         table.add_argument("--out", default=f"runs/masker_{verb}", help="folder for the runs' checkpoints")
         table.add_argument("--steps", type=_positive_int, default=steps, help="training steps per run")
         table.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per run")
-        table.add_argument("--jobs", type=_positive_int, default=2, help="runs trained at once (1 thread each)")
+        table.add_argument("--jobs", type=_positive_int, default=2,
+                           help="runs trained at once, 1 thread each; with 1, each run alone uses every core")
         table.add_argument("--seed", type=_nonnegative_int, default=0)
         table.add_argument("--only", nargs="+", default=None, help="run only these runs (by name)")
         table.add_argument("--results", default=None, help=f"default: data/results/masker_{verb}.json")

@@ -32,6 +32,7 @@ import numpy as np
 
 from lgm_lite.commands.splits import NUM_FOLDS
 from lgm_lite.masker.train import MaskerConfig
+from lgm_lite.provenance import usable_cores
 
 TASKS = ("rows", "stacks")
 TRAIN_ON = ("rows", "stacks", "both")
@@ -149,15 +150,16 @@ def execute(run: Run, folders: dict[str, Path], out_dir: Path) -> dict:
 
 def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jobs: int = 2,
               on_result: Callable[[dict], None] | None = None) -> list[dict]:  # fmt: skip
-    """Execute ``runs``, ``jobs`` at a time, in a fresh process each; results in the order of ``runs``.
+    """Execute ``runs``, ``jobs`` at a time, in a fresh process and one thread each, or with ``jobs`` 1,
+    in this process with every core; results in the order of ``runs``.
 
     ``on_result`` is called with each result as soon as it (and every run before it) is done.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if jobs <= 1:
+    if jobs <= 1:  # one run at a time has the machine to itself
         results = []
-        for i, run in enumerate(runs):
+        for i, run in enumerate(with_threads(runs, usable_cores())):
             results.append(execute(run, folders, out))
             _report(i, len(runs), results[-1])
             if on_result:
@@ -210,4 +212,5 @@ def table3_cells(results: list[dict]) -> list[dict]:
 
 
 def with_threads(runs: list[Run], threads: int) -> list[Run]:
+    """``runs`` with each one's torch thread count set to ``threads``."""
     return [replace(r, config=replace(r.config, threads=threads)) for r in runs]

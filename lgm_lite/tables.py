@@ -146,8 +146,10 @@ def masker_table1(results_dir: Path = RESULTS_DIR) -> str:
     longest = max(runs, key=lambda r: r["seconds"])
     ms = max(c["ms_per_example"] for c in cells if c["model"] == "transformer")
     steps = sorted({r["steps"] for r in runs})
+    threads = sorted({r["config"].get("threads", 1) for r in runs})
+    each = "one thread" if threads == [1] else f"{'/'.join(map(str, threads))} threads"
     lines += ["", f"* {len(runs)} training runs of {', '.join(map(str, steps))} steps (batch 16), "
-              f"{rec['metrics']['jobs']} at a time, one thread each; the whole table took "
+              f"{rec['metrics']['jobs']} at a time, {each} each; the whole table took "
               f"{rec['metrics']['table_minutes']:.1f} min; the longest run ({longest['name']}) "
               f"{longest['seconds'] / 60:.1f} min, training and testing.",
               f"* TFMR inference at batch 1: at most {ms:.1f} ms per example.",
@@ -186,6 +188,46 @@ def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
                      f"are, the end-of-row cases would need an IES of at most {need:.2f} (they have {end['ies']:.2f}).")
     lines.append(f"* {_provenance(rec)}.")
     return "\n".join(lines)
+
+
+ROW_START_LABEL = {"policy": "SPOT-Q's own side (default, the paper's)", "centre": "*b*'s face towards the centre"}
+
+
+def _context_cell(c: dict | None) -> str:
+    return "-" if c is None else f"{c['ies']:.2f} ({c['same_side']:.0%}, {c['examples']})"
+
+
+def masker_row_start(results_dir: Path = RESULTS_DIR) -> str:
+    """The both-task TFMR trained alone on rows recorded with each row start (:mod:`lgm_lite.commands.row_start`).
+
+    Per start, ``masker_row_start_{start}_train.json`` (``masker train --results``) gives the steps and
+    minutes, and ``masker_row_start_{start}.json`` (``masker row-sides --results``) the rows test IES
+    by *b*'s row context.
+    """
+    from lgm_lite.masker.row_sides import CONTEXTS
+
+    paths = [(start, results_dir / f"masker_row_start_{start}_train.json",
+              results_dir / f"masker_row_start_{start}.json") for start in ROW_START_LABEL]  # fmt: skip
+    runs = [(start, read_results(t), read_results(s)) for start, t, s in paths if t.is_file() and s.is_file()]
+    if not runs:
+        return ("Not yet run (per row start: `masker train --train-on both --results "
+                "data/results/masker_row_start_START_train.json`, then `masker row-sides --results "
+                "data/results/masker_row_start_START.json`).")
+    lines = [f"| a row begun beside a lone *b*, on | steps | minutes | rows IES | "
+             f"{' | '.join(CONTEXTS)} | lone places facing the centre (train) |",
+             "|---|---|---|---|" + "---|" * len(CONTEXTS) + "---|"]  # fmt: skip
+    notes = []
+    for start, train, sides in runs:
+        m = sides["metrics"]
+        facing = m.get("towards_centre", {}).get("train", {}).get("alone")
+        lines.append(f"| {ROW_START_LABEL[start]} | {train['metrics']['steps']} | "
+                     f"{train['metrics']['wall_seconds'] / 60:.1f} | {m['ies']:.2f} | "
+                     f"{' | '.join(_context_cell(m['contexts'].get(c)) for c in CONTEXTS)} | "
+                     f"{'-' if facing is None else f'{facing:.0%}'} |")  # fmt: skip
+        notes += [f"{start}: {_provenance(train)}", f"{start}: {_provenance(sides)}"]
+    lines += ["", "* Each context: IES (share of places on the reference's side, test examples). "
+              f"Bar for the rows IES of the both-task TFMR: at most {ROWS_IES_BAR}."]
+    return "\n".join(lines + [f"* {n}." for n in notes])
 
 
 def masker_table3(results_dir: Path = RESULTS_DIR) -> str:
@@ -419,6 +461,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "spotq": spotq_table,
     "masker_table1": masker_table1,
     "masker_row_sides": masker_row_sides,
+    "masker_row_start": masker_row_start,
     "masker_table3": masker_table3,
     "guide_table2": lambda: _guide("table2_markdown"),
     "guide_b3": lambda: _guide("b3_markdown"),

@@ -91,3 +91,23 @@ def test_policy_sides_and_towards_centre_count_the_recorded_places_per_context()
     assert policy_sides(build) == {"alone": {"up": 1, "down": 0, "left": 0, "right": 1},
                                    "end of a row": {"up": 0, "down": 0, "left": 1, "right": 0}}  # fmt: skip
     assert towards_centre(build) == {"alone": 0.5, "end of a row": 0.0}
+
+
+def test_row_start_table_shows_each_start_that_has_both_files(tmp_path):
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.tables import masker_row_start
+
+    assert masker_row_start(tmp_path).startswith("Not yet run")
+    contexts = {"alone": {"examples": 14, "ies": 0.7, "same_side": 0.5},
+                "end of a row": {"examples": 27, "ies": 0.58, "same_side": 0.78}}  # fmt: skip
+    sides = {"ies": 0.62, "contexts": contexts, "towards_centre": {"train": {"alone": 0.95}}}
+    write_results(tmp_path / "masker_row_start_centre.json", results_record(sides, None, 1.0, "row-sides"))
+    assert masker_row_start(tmp_path).startswith("Not yet run")  # no training record yet
+    train = {"steps": 2281, "wall_seconds": 559.1, "history": []}
+    write_results(tmp_path / "masker_row_start_centre_train.json", results_record(train, 0, 560.0, "train"))
+    lines = masker_row_start(tmp_path).splitlines()
+    table = [x for x in lines if x.startswith("|")]
+    assert len(table) == 3  # header, rule and the centre start's row: the policy start was not run
+    row = table[2]
+    assert row.startswith("| *b*'s face towards the centre |")
+    assert "| 2281 | 9.3 | 0.62 | 0.70 (50%, 14) | 0.58 (78%, 27) | - | 95% |" in row

@@ -226,7 +226,9 @@ def masker_row_start(results_dir: Path = RESULTS_DIR) -> str:
                      f"{'-' if facing is None else f'{facing:.0%}'} |")  # fmt: skip
         notes += [f"{start}: {_provenance(train)}", f"{start}: {_provenance(sides)}"]
     lines += ["", "* Each context: IES (share of places on the reference's side, test examples). "
-              f"Bar for the rows IES of the both-task TFMR: at most {ROWS_IES_BAR}."]
+              f"Bar for the rows IES of the both-task TFMR: at most {ROWS_IES_BAR}.",
+              "* Each model is scored on the rows test split of its own recording: the two recordings part "
+              "at the first row begun beside a lone block, so their test examples differ."]
     return "\n".join(lines + [f"* {n}." for n in notes])
 
 

@@ -157,6 +157,12 @@ def masker_table1(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+def _facing_centre(sides: dict, context: str) -> str:
+    """The share of ``context``'s train places facing the centre in a ``masker row-sides`` record's metrics."""
+    facing = sides.get("towards_centre", {}).get("train", {}).get(context)
+    return "-" if facing is None else f"{facing:.0%}"
+
+
 def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
     """The rows IES by *b*'s row context, from ``masker_row_sides.json`` (:mod:`lgm_lite.masker.row_sides`)."""
     from lgm_lite.masker.row_sides import CONTEXTS, SIDES
@@ -174,10 +180,9 @@ def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
         if c is None:
             continue
         sides = m["policy_sides"]["train"].get(context, {})
-        facing = m.get("towards_centre", {}).get("train", {}).get(context)
         lines.append(f"| {context} | {c['examples']} | {c['ies']:.2f} | {c['same_side']:.0%} | "
                      f"{c['side_blind_ies']:.2f} | {' / '.join(str(sides.get(s, 0)) for s in SIDES)} | "
-                     f"{'-' if facing is None else f'{facing:.0%}'} |")  # fmt: skip
+                     f"{_facing_centre(m, context)} |")  # fmt: skip
     lines += ["", f"* `{Path(m['checkpoint']).stem}` on the rows {m['split']} split: IES {m['ies']:.2f} over "
               f"{m['examples']} examples. Sides are image directions, counted on the unflipped train pairs."]
     end = m["contexts"].get("end of a row")
@@ -191,6 +196,7 @@ def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
 
 
 ROW_START_LABEL = {"policy": "SPOT-Q's own side (default, the paper's)", "centre": "*b*'s face towards the centre"}
+"""How the row-start table names each of :data:`lgm_lite.commands.row_start.ROW_STARTS`."""
 
 
 def _context_cell(c: dict | None) -> str:
@@ -204,10 +210,11 @@ def masker_row_start(results_dir: Path = RESULTS_DIR) -> str:
     minutes, and ``masker_row_start_{start}.json`` (``masker row-sides --results``) the rows test IES
     by *b*'s row context.
     """
+    from lgm_lite.commands.row_start import ROW_STARTS
     from lgm_lite.masker.row_sides import CONTEXTS
 
     paths = [(start, results_dir / f"masker_row_start_{start}_train.json",
-              results_dir / f"masker_row_start_{start}.json") for start in ROW_START_LABEL]  # fmt: skip
+              results_dir / f"masker_row_start_{start}.json") for start in ROW_STARTS]  # fmt: skip
     runs = [(start, read_results(t), read_results(s)) for start, t, s in paths if t.is_file() and s.is_file()]
     if not runs:
         return ("Not yet run (per row start: `masker train --train-on both --results "
@@ -219,11 +226,10 @@ def masker_row_start(results_dir: Path = RESULTS_DIR) -> str:
     notes = []
     for start, train, sides in runs:
         m = sides["metrics"]
-        facing = m.get("towards_centre", {}).get("train", {}).get("alone")
         lines.append(f"| {ROW_START_LABEL[start]} | {train['metrics']['steps']} | "
                      f"{train['metrics']['wall_seconds'] / 60:.1f} | {m['ies']:.2f} | "
                      f"{' | '.join(_context_cell(m['contexts'].get(c)) for c in CONTEXTS)} | "
-                     f"{'-' if facing is None else f'{facing:.0%}'} |")  # fmt: skip
+                     f"{_facing_centre(m, 'alone')} |")  # fmt: skip
         notes += [f"{start}: {_provenance(train)}", f"{start}: {_provenance(sides)}"]
     lines += ["", "* Each context: IES (share of places on the reference's side, test examples). "
               f"Bar for the rows IES of the both-task TFMR: at most {ROWS_IES_BAR}.",

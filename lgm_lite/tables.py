@@ -173,18 +173,21 @@ def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
     rec = read_results(path)
     m = rec["metrics"]
     lines = [f"| *b* before the move | test examples | IES | on the reference's side | side-blind floor | "
-             f"policy's side in train ({' / '.join(SIDES)}) | train places facing the centre |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+             f"the rule's IES | policy's side in train ({' / '.join(SIDES)}) | train places facing the centre |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for context in CONTEXTS:
         c = m["contexts"].get(context)
         if c is None:
             continue
         sides = m["policy_sides"]["train"].get(context, {})
+        counts = " / ".join(str(sides.get(s, 0)) for s in SIDES)
         lines.append(f"| {context} | {c['examples']} | {c['ies']:.2f} | {c['same_side']:.0%} | "
-                     f"{c['side_blind_ies']:.2f} | {' / '.join(str(sides.get(s, 0)) for s in SIDES)} | "
+                     f"{c['side_blind_ies']:.2f} | {_rule_cell(c)} | {counts} | "
                      f"{_facing_centre(m, context)} |")  # fmt: skip
     lines += ["", f"* `{Path(m['checkpoint']).stem}` on the rows {m['split']} split: IES {m['ies']:.2f} over "
               f"{m['examples']} examples. Sides are image directions, counted on the unflipped train pairs."]
+    if "rule" in m:
+        lines.append(f"* {_rule_note(m)}")
     end = m["contexts"].get("end of a row")
     if end:  # the end-of-row IES at which the whole would meet the bar, the other contexts unchanged
         others = sum(c["ies"] * c["examples"] for k, c in m["contexts"].items() if k != "end of a row")
@@ -197,6 +200,20 @@ def masker_row_sides(results_dir: Path = RESULTS_DIR) -> str:
 
 ROW_START_LABEL = {"policy": "SPOT-Q's own side (default, the paper's)", "centre": "*b*'s face towards the centre"}
 """How the row-start table names each of :data:`lgm_lite.commands.row_start.ROW_STARTS`."""
+
+
+def _rule_cell(c: dict, key: str = "rule_ies") -> str:
+    """The rule's IES held under ``key`` (a context's ``rule_ies``, a record's ``rule.ies``); "-" in older records."""
+    return f"{c[key]:.2f}" if key in c else "-"
+
+
+def _rule_note(m: dict) -> str:
+    """What the rule's IES of a ``masker row-sides`` record is, and its value over the split."""
+    alone = ("on *b*'s face towards the centre when it stands alone" if m["row_start"] == "centre"
+             else "and on *b* itself when it stands alone (SPOT-Q's own start names no side)")  # fmt: skip
+    return (f"The rule's IES: a place {m['rule']['reach_blocks']:.2f} block lengths from *b* (the policy's mean on "
+            f"train), away from its neighbour at the end of a row, {alone}, and on *b* when it has two or more "
+            f"neighbours; placed exactly, without patches. Over the split: {m['rule']['ies']:.2f}.")
 
 
 def _context_cell(c: dict | None) -> str:
@@ -221,20 +238,22 @@ def masker_row_start(results_dir: Path = RESULTS_DIR) -> str:
                 "data/results/masker_row_start_START_train.json`, then `masker row-sides --results "
                 "data/results/masker_row_start_START.json`).")
     lines = [f"| a row begun beside a lone *b*, on | steps | minutes | rows IES | "
-             f"{' | '.join(CONTEXTS)} | lone places facing the centre (train) |",
-             "|---|---|---|---|" + "---|" * len(CONTEXTS) + "---|"]  # fmt: skip
+             f"{' | '.join(CONTEXTS)} | lone places facing the centre (train) | the rule's rows IES |",
+             "|---|---|---|---|" + "---|" * len(CONTEXTS) + "---|---|"]  # fmt: skip
     notes = []
     for start, train, sides in runs:
         m = sides["metrics"]
         lines.append(f"| {ROW_START_LABEL[start]} | {train['metrics']['steps']} | "
                      f"{train['metrics']['wall_seconds'] / 60:.1f} | {m['ies']:.2f} | "
                      f"{' | '.join(_context_cell(m['contexts'].get(c)) for c in CONTEXTS)} | "
-                     f"{_facing_centre(m, 'alone')} |")  # fmt: skip
+                     f"{_facing_centre(m, 'alone')} | {_rule_cell(m.get('rule', {}), 'ies')} |")  # fmt: skip
         notes += [f"{start}: {_provenance(train)}", f"{start}: {_provenance(sides)}"]
     lines += ["", "* Each context: IES (share of places on the reference's side, test examples). "
               f"Bar for the rows IES of the both-task TFMR: at most {ROWS_IES_BAR}.",
               "* Each model is scored on the rows test split of its own recording: the two recordings part "
-              "at the first row begun beside a lone block, so their test examples differ."]
+              "at the first row begun beside a lone block, so their test examples differ.",
+              "* The rule's rows IES: the IES of a place that follows the recording's rule exactly, as in the "
+              "rows-IES table above. On SPOT-Q's own start the rule names no side for a lone *b*."]
     return "\n".join(lines + [f"* {n}." for n in notes])
 
 

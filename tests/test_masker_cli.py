@@ -129,6 +129,9 @@ def test_row_sides_splits_the_rows_ies_that_eval_reports(data, tmp_path, capsys)
     assert sides["ies"] == pytest.approx(whole["ies"])
     counts = sum(c["examples"] for c in sides["contexts"].values())
     assert counts == whole["examples"] and set(sides["policy_sides"]) == {"train", "test"}
+    assert sides["row_start"] == "policy" and sides["rule"]["reach_blocks"] > 0.5
+    rule = sum(c["rule_ies"] * c["examples"] for c in sides["contexts"].values()) / counts
+    assert sides["rule"]["ies"] == pytest.approx(rule)
     assert json.loads(results.read_text())["metrics"]["ies"] == pytest.approx(whole["ies"])
     status, _, err = run(capsys, "masker", "row-sides", "--checkpoint", shipped, "--data", str(tmp_path))
     assert status == 2 and "is not a `commands build` folder" in err and len(err.strip().splitlines()) == 1

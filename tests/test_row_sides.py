@@ -6,7 +6,17 @@ import numpy as np
 import pytest
 import torch
 
-from lgm_lite.masker.row_sides import ies_by_context, policy_sides, row_context, side_blind_ies, side_of, towards_centre
+from lgm_lite.masker.row_sides import (
+    face_normals,
+    ies_by_context,
+    policy_sides,
+    row_context,
+    rule_direction,
+    rule_place,
+    side_blind_ies,
+    side_of,
+    towards_centre,
+)
 from lgm_lite.world.colors import COLOR_NAMES
 
 BLOCK = 25  # a 5 cm block in 2 mm pixels
@@ -38,6 +48,31 @@ def test_side_of_names_image_directions_and_side_blind_ies_is_the_distance_from_
     assert side_blind_ies(np.array([100.0, 100.0]), np.array([100.0, 131.0]), BLOCK) == pytest.approx(31 / BLOCK)
 
 
+def test_face_normals_follow_a_turned_block():
+    rows, cols = np.mgrid[0:100, 0:100]
+    turn = np.deg2rad(30)
+    u = (rows - 50) * np.cos(turn) + (cols - 50) * np.sin(turn)
+    v = -(rows - 50) * np.sin(turn) + (cols - 50) * np.cos(turn)
+    normals = face_normals((np.abs(u) <= 12.5) & (np.abs(v) <= 12.5))
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1.0)
+    angles = sorted(np.rad2deg(np.arctan2(n[1], n[0])) % 360 for n in normals)
+    assert np.allclose(angles, [30, 120, 210, 300], atol=2.0)
+    with pytest.raises(ValueError, match="a footprint of 0 pixels has no faces"):
+        face_normals(np.zeros((5, 5), dtype=bool))
+
+
+def test_the_rule_extends_a_row_away_from_its_neighbour_and_starts_one_towards_the_centre():
+    end = state_with({"red": (100, 60), "blue": (100, 91), "green": (20, 20)})  # red at (112, 72), blue right of it
+    assert np.allclose(rule_direction(end, "green", "red", "policy"), [0.0, -1.0])
+    assert np.allclose(rule_place(end, "green", "red", "policy", reach=30.0), [112.0, 42.0])
+    lone = state_with({"red": (40, 100), "green": (180, 180)})  # red at (52, 112), the centre (111.5, 111.5) below
+    assert np.allclose(rule_direction(lone, "green", "red", "centre"), [1.0, 0.0], atol=1e-6)
+    assert rule_direction(lone, "green", "red", "policy") is None  # SPOT-Q's own start names no side
+    assert np.allclose(rule_place(lone, "green", "red", "policy", reach=30.0), [52.0, 112.0])  # b's centre
+    middle = state_with({"red": (100, 100), "blue": (100, 131), "yellow": (100, 69), "green": (20, 20)})
+    assert rule_direction(middle, "green", "red", "centre") is None
+
+
 class StubMasker:
     """Puts its place mask's peak on one pixel of the 224 x 224 input, whatever the command."""
 
@@ -66,6 +101,9 @@ def test_ies_by_context_scores_the_place_and_its_side_per_context():
     assert right["side_blind_ies"] == pytest.approx(31 / BLOCK)
     left = ies_by_context(StubMasker((112, 81)), data)["alone"]
     assert left["ies"] == pytest.approx(62 / BLOCK) and left["same_side"] == 0.0
+    assert "rule_ies" not in left
+    # a lone b under SPOT-Q's own start: the rule gives no side, so it places on b, 31 pixels from the reference
+    assert ies_by_context(StubMasker((112, 81)), data, reach=31.0)["alone"]["rule_ies"] == pytest.approx(31 / BLOCK)
 
 
 class StubBuild:
@@ -100,7 +138,8 @@ def test_row_start_table_shows_each_start_that_has_both_files(tmp_path):
     assert masker_row_start(tmp_path).startswith("Not yet run")
     contexts = {"alone": {"examples": 14, "ies": 0.7, "same_side": 0.5},
                 "end of a row": {"examples": 27, "ies": 0.58, "same_side": 0.78}}  # fmt: skip
-    sides = {"ies": 0.62, "contexts": contexts, "towards_centre": {"train": {"alone": 0.95}}}
+    sides = {"ies": 0.62, "contexts": contexts, "towards_centre": {"train": {"alone": 0.95}},
+             "rule": {"ies": 0.47, "reach_blocks": 1.31}}  # fmt: skip
     write_results(tmp_path / "masker_row_start_centre.json", results_record(sides, None, 1.0, "row-sides"))
     assert masker_row_start(tmp_path).startswith("Not yet run")  # no training record yet
     train = {"steps": 2281, "wall_seconds": 559.1, "history": []}
@@ -110,4 +149,4 @@ def test_row_start_table_shows_each_start_that_has_both_files(tmp_path):
     assert len(table) == 3  # header, rule and the centre start's row: the policy start was not run
     row = table[2]
     assert row.startswith("| *b*'s face towards the centre |")
-    assert "| 2281 | 9.3 | 0.62 | 0.70 (50%, 14) | 0.58 (78%, 27) | - | 95% |" in row
+    assert "| 2281 | 9.3 | 0.62 | 0.70 (50%, 14) | 0.58 (78%, 27) | - | 95% | 0.47 |" in row

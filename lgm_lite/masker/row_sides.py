@@ -13,6 +13,10 @@ can do depends on whether that side can be read from the image:
 
 :func:`side_blind_ies` is the least IES that a masker blind to the side can reach (it
 hedges towards *b*): the floor for the alone cases when the side cannot be read.
+:func:`rule_place` is the other end: a place that follows the recording's rule exactly,
+at the policy's mean distance from *b*, and misses only by how far the policy's own place
+strays from the rule. Its IES is a floor of a different kind, for a masker that has learned
+the rule perfectly and places without the patches' coarseness.
 :func:`row_sides_report` gathers, for one checkpoint, the IES per row context, the
 sides the policy chose in each, and how often they face the centre, as ``masker row-sides`` prints it.
 """
@@ -74,6 +78,69 @@ def side_blind_ies(b_centre: np.ndarray, reference: np.ndarray, block_pixels: fl
     return float(np.linalg.norm(np.asarray(reference) - b_centre) / block_pixels)
 
 
+def face_normals(footprint: np.ndarray) -> np.ndarray:
+    """The unit (row, col) outward normals ``(4, 2)`` of the faces of a square block seen from above.
+
+    ``footprint`` is the block's pixels (booleans). The block's yaw is the rotation, in whole
+    degrees of a quarter turn, whose axis-aligned box around those pixels is smallest.
+    """
+    points = np.argwhere(footprint).astype(np.float64)
+    if len(points) < 3:
+        raise ValueError(f"a footprint of {len(points)} pixels has no faces; expected a block's pixels")
+    angles = np.deg2rad(np.arange(90))
+    axes = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    across = np.stack([-axes[:, 1], axes[:, 0]], axis=1)
+    extent = np.ptp(points @ axes.T, axis=0) * np.ptp(points @ across.T, axis=0)
+    u, v = axes[int(np.argmin(extent))], across[int(np.argmin(extent))]
+    return np.stack([u, v, -u, -v])
+
+
+def rule_direction(state: np.ndarray, a: str, b: str, row_start: str, pixel_size: float = PIXEL_SIZE):
+    """The unit (row, col) direction from *b* in which the recording's rule puts *a*, or None where no rule applies.
+
+    * end of a row: away from *b*'s one neighbour;
+    * alone, rows recorded with ``--row-start centre``: the normal of *b*'s face that looks most
+      towards the image centre (:func:`lgm_lite.commands.row_start.centre_face`, in the image);
+    * otherwise (alone under SPOT-Q's own start; two or more neighbours): None, no side is given.
+    """
+    cents = centroids(state)
+    context = _context(cents, a, b, pixel_size)
+    if context == "end of a row":
+        radius = NEIGHBOUR_RADIUS / pixel_size
+        (neighbour,) = [p for name, p in cents.items()
+                        if name not in (a, b) and np.linalg.norm(p - cents[b]) <= radius]  # fmt: skip
+        away = cents[b] - neighbour
+        return away / np.linalg.norm(away)
+    if context == "alone" and row_start == "centre":
+        normals = face_normals(state == COLOR_NAMES.index(b) + 1)
+        towards = (np.array(state.shape, dtype=np.float64) - 1) / 2 - cents[b]
+        return normals[int(np.argmax(normals @ towards))]
+    return None
+
+
+def rule_place(state: np.ndarray, a: str, b: str, row_start: str, reach: float) -> np.ndarray:
+    """Where the rule puts *a*: ``reach`` pixels from *b* along :func:`rule_direction`, or *b*'s own centre
+    (the side-blind hedge of :func:`side_blind_ies`) where no rule applies."""
+    b_centre = centroids(state)[b]
+    direction = rule_direction(state, a, b, row_start)
+    return b_centre if direction is None else b_centre + reach * direction
+
+
+def rule_reach(dataset) -> float:
+    """The policy's mean distance (pixels) from *b*'s centre to its place, over a split's base examples."""
+    distances = []
+    for i in range(dataset.base_size):
+        t = dataset.targets(i)
+        _, _, b_centre, reference = _row_example(t["command"], t["grasp_state"], t["place_pixel"])
+        distances.append(np.linalg.norm(reference - b_centre))
+    return float(np.mean(distances))
+
+
+def row_start_of(dataset) -> str:
+    """The row start that a rows split was recorded with (``policy`` for builds that predate the option)."""
+    return getattr(dataset, "meta", {}).get("source", {}).get("row_start", "policy")
+
+
 def _row_example(command: str, state: np.ndarray, place_pixel: np.ndarray) -> tuple[str, str, np.ndarray, np.ndarray]:
     """(context, reference side, b's centre, reference pixel) of one rows example."""
     a, b = parse_command("rows", command)
@@ -110,12 +177,14 @@ def towards_centre(dataset) -> dict[str, float]:
 
 
 @torch.no_grad()
-def ies_by_context(masker, dataset) -> dict[str, dict]:
+def ies_by_context(masker, dataset, reach: float | None = None) -> dict[str, dict]:
     """Per row context: examples, the masker's IES, how often its place is on the reference's side,
-    and the side-blind IES of :func:`side_blind_ies` (every metric on the unaugmented split)."""
+    the side-blind IES of :func:`side_blind_ies` and, given the policy's ``reach`` (pixels; see
+    :func:`rule_reach`), the IES of :func:`rule_place` (every metric on the unaugmented split)."""
     masker.eval()
     block_pixels = BLOCK_SIZE / PIXEL_SIZE
-    rows: dict[str, list[tuple[float, bool, float]]] = {c: [] for c in CONTEXTS}
+    row_start = row_start_of(dataset)
+    rows: dict[str, list[tuple[float, bool, float, float]]] = {c: [] for c in CONTEXTS}
     for i in range(len(dataset)):
         sample = dataset[i]
         context, side, b_centre, reference = _row_example(
@@ -127,20 +196,32 @@ def ies_by_context(masker, dataset) -> dict[str, dict]:
         predicted = (np.array(argmax_location(place)) + 0.5) * factor - 0.5
         error = ies_at_input(place, reference, factor, block_pixels)
         same_side = side_of(predicted - b_centre) == side
-        rows[context].append((error, same_side, side_blind_ies(b_centre, reference, block_pixels)))
-    return {
-        c: {"examples": len(v), "ies": float(np.mean([e for e, _, _ in v])),
-            "same_side": float(np.mean([s for _, s, _ in v])), "side_blind_ies": float(np.mean([f for _, _, f in v]))}
-        for c, v in rows.items() if v
-    }  # fmt: skip
+        rule = np.nan
+        if reach is not None:
+            a, b = parse_command("rows", sample["command"])
+            place_by_rule = rule_place(sample["grasp_state"].numpy(), a, b, row_start, reach)
+            rule = float(np.linalg.norm(place_by_rule - reference) / block_pixels)
+        rows[context].append((error, same_side, side_blind_ies(b_centre, reference, block_pixels), rule))
+    out = {}
+    for c, v in rows.items():
+        if not v:
+            continue
+        errors, same, blind, rule = (np.array(x, dtype=np.float64) for x in zip(*v))
+        out[c] = {"examples": len(v), "ies": float(errors.mean()), "same_side": float(same.mean()),
+                  "side_blind_ies": float(blind.mean()), **({} if reach is None else {"rule_ies": float(rule.mean())})}
+    return out
 
 
 def row_sides_report(masker, train, test) -> dict:
-    """``ies`` and ``contexts`` (from :func:`ies_by_context` on ``test``), and the policy's sides on both splits
-    (:func:`policy_sides`, :func:`towards_centre`)."""
-    contexts = ies_by_context(masker, test)
+    """``ies`` and ``contexts`` (from :func:`ies_by_context` on ``test``, the rule's reach measured on ``train``),
+    the rule's IES over the whole split, and the policy's sides on both splits (:func:`policy_sides`,
+    :func:`towards_centre`)."""
+    reach = rule_reach(train)
+    contexts = ies_by_context(masker, test, reach)
     total = sum(c["examples"] for c in contexts.values())
     ies = sum(c["ies"] * c["examples"] for c in contexts.values()) / total
-    return {"examples": total, "ies": ies, "contexts": contexts,
+    rule = sum(c["rule_ies"] * c["examples"] for c in contexts.values()) / total
+    return {"examples": total, "ies": ies, "contexts": contexts, "row_start": row_start_of(test),
+            "rule": {"ies": rule, "reach_blocks": reach / (BLOCK_SIZE / PIXEL_SIZE)},
             "policy_sides": {"train": policy_sides(train), "test": policy_sides(test)},
             "towards_centre": {"train": towards_centre(train), "test": towards_centre(test)}}  # fmt: skip

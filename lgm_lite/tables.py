@@ -209,11 +209,11 @@ def _rule_cell(c: dict, key: str = "rule_ies") -> str:
 
 def _rule_note(m: dict) -> str:
     """What the rule's IES of a ``masker row-sides`` record is, and its value over the split."""
-    alone = ("on *b*'s face towards the centre when it stands alone" if m["row_start"] == "centre"
-             else "and on *b* itself when it stands alone (SPOT-Q's own start names no side)")  # fmt: skip
+    alone = ("on *b*'s face towards the centre when *b* stands alone" if m["row_start"] == "centre"
+             else "on *b* itself when *b* stands alone, as SPOT-Q's own start names no side")  # fmt: skip
     return (f"The rule's IES: a place {m['rule']['reach_blocks']:.2f} block lengths from *b* (the policy's mean on "
-            f"train), away from its neighbour at the end of a row, {alone}, and on *b* when it has two or more "
-            f"neighbours; placed exactly, without patches. Over the split: {m['rule']['ies']:.2f}.")
+            f"train) away from its neighbour at the end of a row; {alone}; and on *b* itself when *b* has two or "
+            f"more neighbours. It is placed exactly, without patches. Over the split: {m['rule']['ies']:.2f}.")
 
 
 def _context_cell(c: dict | None) -> str:

@@ -61,6 +61,22 @@ def test_bad_arguments_get_one_line_errors(data, tmp_path, capsys):
     status, _, err = run(capsys, "masker", "train", "--model", "unet", "--train-on", "stacks",
                          "--data", str(data / "rows"), "--out", str(tmp_path / "x"))  # fmt: skip
     assert status == 2 and "is a rows dataset" in err
+    for option, value, message in (("--dropout", "1.5", "1.5 is out of range; expected a dropout rate in [0, 1)"),
+                                   ("--dropout", "lots", "'lots' is not a number"),
+                                   ("--batch", "0", "0 is too small; expected a whole number >= 1")):  # fmt: skip
+        with pytest.raises(SystemExit):
+            main(["masker", "train", "--model", "unet", "--train-on", "stacks", "--out", "x", option, value])
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_train_takes_the_batch_and_dropout_it_is_given(data, tmp_path, capsys):
+    status, _, _ = run(capsys, "masker", "train", "--model", "transformer", "--train-on", "stacks", "--data",
+                       str(data), "--out", str(tmp_path / "m"), "--steps", "2", "--threads", "1", "--batch", "3",
+                       "--dropout", "0", "--json", "--no-progress")  # fmt: skip
+    card = json.loads((tmp_path / "m.json").read_text())
+    assert status == 0 and card["train_config"]["batch"] == 3 and card["train_config"]["dropout"] == 0.0
+    assert card["shape"]["dropout"] == 0.0
 
 
 def test_table3_runs_every_fold_design_and_writes_fold_means(data, tmp_path, capsys):

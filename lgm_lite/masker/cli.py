@@ -36,7 +36,8 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
     from lgm_lite.provenance import results_record, write_results
 
     config = MaskerConfig(model=args.model, embed=args.embed, config=args.config, minutes=args.minutes,
-                          epochs=args.epochs, seed=args.seed, max_steps=args.steps, threads=args.threads)  # fmt: skip
+                          epochs=args.epochs, seed=args.seed, max_steps=args.steps, threads=args.threads,
+                          dropout=args.dropout, **({} if args.batch is None else {"batch": args.batch}))  # fmt: skip
     start = time.perf_counter()
     try:
         folders = dataset_folders(args.data, tasks_of(args.train_on), progress=not args.no_progress)
@@ -165,6 +166,16 @@ def _ship_both_task_checkpoint(result: dict, folder: Path) -> None:
     atomic_write_text(folder / f"masker_{result['model']}.json", json.dumps(card, indent=1))
 
 
+def _dropout_rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; expected a dropout rate in [0, 1)") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"{value} is out of range; expected a dropout rate in [0, 1)")
+    return value
+
+
 def add_parser(stages) -> None:
     masker = stages.add_parser("masker", help="the masker: where to act, from image + command")
     verbs = masker.add_subparsers(dest="verb", required=True, parser_class=_Parser)
@@ -180,6 +191,9 @@ def add_parser(stages) -> None:
     train.add_argument("--epochs", type=_positive_int, default=30)
     train.add_argument("--seed", type=_nonnegative_int, default=0)
     train.add_argument("--threads", type=_positive_int, default=2, help="torch threads")
+    train.add_argument("--batch", type=_positive_int, default=None, help="examples per step (default 16)")
+    train.add_argument("--dropout", type=_dropout_rate, default=None,
+                       help="the network's dropout rate (default: the config's, 0.1)")
     train.add_argument("--results", default=None)
     train.add_argument("--json", action="store_true")
     train.add_argument("--no-progress", action="store_true")

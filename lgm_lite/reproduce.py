@@ -64,8 +64,10 @@ def _sizes(level: str) -> dict:
     if level == "full":
         return {"stack_actions": 5000, "row_actions": 10000, "spotq_trials": 100, "pairs": None,
                 "table1_steps": 1500, "table3_steps": 500, "folds": 4, "guide_trials": 100,
+                "row_start_steps": 3400, "row_start_minutes": 9.3, "row_start_seeds": (0, 1, 2),
                 "bisk_configs": None, "bisk_steps": 2000, "bisk_minutes": 25.0, "world_trials": 100}  # fmt: skip
     return {"stack_actions": 30, "row_actions": 30, "spotq_trials": 2, "pairs": 16, "table1_steps": 3,
+            "row_start_steps": 2, "row_start_minutes": 1.0, "row_start_seeds": (0,),
             "table3_steps": 2, "folds": 1, "guide_trials": 1, "bisk_configs": 2, "bisk_steps": 2,
             "bisk_minutes": 1.0, "world_trials": 2}  # fmt: skip
 
@@ -83,6 +85,10 @@ class _Layout:
     @property
     def data(self) -> Path:
         return self.runs / "commands"
+
+    def row_start_data(self, start: str) -> Path:
+        """The datasets of one row start (:mod:`lgm_lite.commands.row_start`): the default build, or its own."""
+        return self.data if start == "policy" else self.runs / f"commands_{start}"
 
     def checkpoint(self, name: str) -> str:
         return str(self.root / "checkpoints" / name)
@@ -121,24 +127,50 @@ def _spotq_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
 
 
 def _commands_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
-    """The template datasets (§4.1), recorded from the policies just trained."""
+    """The template datasets (§4.1), recorded from the policies just trained; then the same again with
+    ``--row-start centre`` for the row-start comparison (its stacks are the default build, recorded again)."""
     pairs = () if s["pairs"] is None else ("--pairs", str(s["pairs"]))
-    return [Step("commands", f"commands_{task}",
-                 ("commands", "build", "--task", task, "--out", str(at.data / task), "--seed", "0", "--source",
-                  "spotq", *pairs, "--force", "--json", "--no-progress"),
+    builds = [("policy", task, ()) for task in ("rows", "stacks")]
+    builds += [("centre", "rows", ("--row-start", "centre")), ("centre", "stacks", ())]
+    return [Step("commands", f"commands_{task}" + ("" if start == "policy" else f"_{start}"),
+                 ("commands", "build", "--task", task, "--out", str(at.row_start_data(start) / task), "--seed", "0",
+                  "--source", "spotq", *options, *pairs, "--force", "--json", "--no-progress"),
                  (4.0 if task == "rows" else 3.0) if full else 0.3)
-            for task in ("rows", "stacks")]  # fmt: skip
+            for start, task, options in builds]  # fmt: skip
 
 
 def _masker_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
-    """Table 1 (shipping the both-task maskers that Table 2 uses) and Table 3."""
+    """Table 1 (shipping the both-task maskers that Table 2 uses) and Table 3, then the rows-IES diagnostics."""
     tables = (("table1", s["table1_steps"], 31.0, ("--ship",)),
               ("table3", s["table3_steps"], 40.0, ("--folds", str(s["folds"]))))  # fmt: skip
-    return [Step("masker", f"masker_{verb}",
-                 ("masker", verb, "--data", str(at.data), "--steps", str(steps), "--jobs", "2",
-                  "--out", str(at.runs / f"masker_{verb}"), *extra, "--results", at.results(f"masker_{verb}"),
-                  "--json", "--no-progress"), minutes if full else 0.5)
-            for verb, steps, minutes, extra in tables]  # fmt: skip
+    steps = [Step("masker", f"masker_{verb}",
+                  ("masker", verb, "--data", str(at.data), "--steps", str(steps), "--jobs", "2",
+                   "--out", str(at.runs / f"masker_{verb}"), *extra, "--results", at.results(f"masker_{verb}"),
+                   "--json", "--no-progress"), minutes if full else 0.5)
+             for verb, steps, minutes, extra in tables]  # fmt: skip
+    return steps + _row_sides_steps(s, at, full)
+
+
+def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    """The README's rows-IES tables: the shipped TFMR by row context, and the both-task TFMR trained alone
+    on each row start's recording, once per seed (``masker row-sides``, :mod:`lgm_lite.masker.row_sides`)."""
+    sides = ("masker", "row-sides", "--checkpoint", at.checkpoint("masker_transformer.safetensors"),
+             "--data", str(at.data), "--results", at.results("masker_row_sides"), "--json")  # fmt: skip
+    steps = [Step("masker", "masker_row_sides", sides, 0.5 if full else 0.2)]
+    for start in ("policy", "centre"):
+        for seed in s["row_start_seeds"]:
+            name = f"masker_row_start_{start}" + ("" if seed == 0 else f"_seed{seed}")
+            model = str(at.runs / "row_start" / f"tfmr_{start}_{seed}")
+            data = str(at.row_start_data(start))
+            train = ("masker", "train", "--model", "transformer", "--train-on", "both", "--data", data,
+                     "--out", model, "--steps", str(s["row_start_steps"]), "--minutes", str(s["row_start_minutes"]),
+                     "--threads", "2", "--seed", str(seed), "--results", at.results(f"{name}_train"), "--json",
+                     "--no-progress")  # fmt: skip
+            test = ("masker", "row-sides", "--checkpoint", model, "--data", data, "--results", at.results(name),
+                    "--json")  # fmt: skip
+            steps += [Step("masker", f"{name}_train", train, s["row_start_minutes"] + 0.3 if full else 0.3),
+                      Step("masker", name, test, 0.5 if full else 0.2)]  # fmt: skip
+    return steps
 
 
 def _guide_steps(s: dict, at: _Layout, full: bool) -> list[Step]:

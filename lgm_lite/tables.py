@@ -220,37 +220,60 @@ def _context_cell(c: dict | None) -> str:
     return "-" if c is None else f"{c['ies']:.2f} ({c['same_side']:.0%}, {c['examples']})"
 
 
+def _row_start_runs(results_dir: Path) -> list[tuple[str, dict, dict]]:
+    """(start, training record, row-sides record) of every row-start run with both files, start by start, by seed.
+
+    Seed 0 is ``masker_row_start_{start}[_train].json``; another seed S adds ``_seed{S}`` before ``_train``.
+    """
+    from lgm_lite.commands.row_start import ROW_STARTS
+
+    runs = []
+    for start in ROW_STARTS:
+        trains = [results_dir / f"masker_row_start_{start}_train.json",
+                  *results_dir.glob(f"masker_row_start_{start}_seed*_train.json")]  # fmt: skip
+        found = []
+        for train in trains:
+            sides = train.with_name(train.name.replace("_train.json", ".json"))
+            if train.is_file() and sides.is_file():
+                found.append((start, read_results(train), read_results(sides)))
+        runs += sorted(found, key=lambda run: run[1]["seed"])
+    return runs
+
+
 def masker_row_start(results_dir: Path = RESULTS_DIR) -> str:
     """The both-task TFMR trained alone on rows recorded with each row start (:mod:`lgm_lite.commands.row_start`).
 
-    Per start, ``masker_row_start_{start}_train.json`` (``masker train --results``) gives the steps and
-    minutes, and ``masker_row_start_{start}.json`` (``masker row-sides --results``) the rows test IES
-    by *b*'s row context.
+    Per start and seed, ``masker_row_start_{start}[_seed{S}]_train.json`` (``masker train --results``) gives
+    the steps and minutes, and ``masker_row_start_{start}[_seed{S}].json`` (``masker row-sides --results``)
+    the rows test IES by *b*'s row context. A start run with several seeds also gets their mean.
     """
-    from lgm_lite.commands.row_start import ROW_STARTS
     from lgm_lite.masker.row_sides import CONTEXTS
 
-    paths = [(start, results_dir / f"masker_row_start_{start}_train.json",
-              results_dir / f"masker_row_start_{start}.json") for start in ROW_STARTS]  # fmt: skip
-    runs = [(start, read_results(t), read_results(s)) for start, t, s in paths if t.is_file() and s.is_file()]
+    runs = _row_start_runs(results_dir)
     if not runs:
         return ("Not yet run (per row start: `masker train --train-on both --results "
                 "data/results/masker_row_start_START_train.json`, then `masker row-sides --results "
                 "data/results/masker_row_start_START.json`).")
-    lines = [f"| a row begun beside a lone *b*, on | steps | minutes | rows IES | "
+    lines = [f"| a row begun beside a lone *b*, on | seed | steps | minutes | rows IES | "
              f"{' | '.join(CONTEXTS)} | lone places facing the centre (train) | the rule's rows IES |",
-             "|---|---|---|---|" + "---|" * len(CONTEXTS) + "---|---|"]  # fmt: skip
-    notes = []
+             "|---|---|---|---|---|" + "---|" * len(CONTEXTS) + "---|---|"]  # fmt: skip
+    notes, per_start = [], {}
     for start, train, sides in runs:
         m = sides["metrics"]
-        lines.append(f"| {ROW_START_LABEL[start]} | {train['metrics']['steps']} | "
+        per_start.setdefault(start, []).append(m["ies"])
+        lines.append(f"| {ROW_START_LABEL[start]} | {train['seed']} | {train['metrics']['steps']} | "
                      f"{train['metrics']['wall_seconds'] / 60:.1f} | {m['ies']:.2f} | "
                      f"{' | '.join(_context_cell(m['contexts'].get(c)) for c in CONTEXTS)} | "
                      f"{_facing_centre(m, 'alone')} | {_rule_cell(m.get('rule', {}), 'ies')} |")  # fmt: skip
-        notes += [f"{start}: {_provenance(train)}", f"{start}: {_provenance(sides)}"]
+        label = f"{start}, seed {train['seed']}"
+        notes += [f"{label}: {_provenance(train)}", f"{label}: {_provenance(sides)}"]
+    means = [f"{start} {sum(v) / len(v):.2f} over {len(v)} seeds ({', '.join(f'{x:.2f}' for x in v)})"
+             for start, v in per_start.items() if len(v) > 1]  # fmt: skip
     lines += ["", "* Each context: IES (share of places on the reference's side, test examples). "
-              f"Bar for the rows IES of the both-task TFMR: at most {ROWS_IES_BAR}.",
-              "* Each model is scored on the rows test split of its own recording: the two recordings part "
+              f"Bar for the rows IES of the both-task TFMR: at most {ROWS_IES_BAR}."]
+    if means:
+        lines.append(f"* Mean rows IES: {'; '.join(means)}.")
+    lines += ["* Each model is scored on the rows test split of its own recording: the two recordings part "
               "at the first row begun beside a lone block, so their test examples differ.",
               "* The rule's rows IES: the IES of a place that follows the recording's rule exactly, as in the "
               "rows-IES table above. On SPOT-Q's own start the rule names no side for a lone *b*."]

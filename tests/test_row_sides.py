@@ -148,5 +148,14 @@ def test_row_start_table_shows_each_start_that_has_both_files(tmp_path):
     table = [x for x in lines if x.startswith("|")]
     assert len(table) == 3  # header, rule and the centre start's row: the policy start was not run
     row = table[2]
-    assert row.startswith("| *b*'s face towards the centre |")
+    assert row.startswith("| *b*'s face towards the centre | 0 |")
     assert "| 2281 | 9.3 | 0.62 | 0.70 (50%, 14) | 0.58 (78%, 27) | - | 95% | 0.47 |" in row
+    assert not any(x.startswith("* Mean rows IES") for x in lines)  # one seed: no mean
+    # a second seed of the same start: its own row, and the mean of the two
+    write_results(tmp_path / "masker_row_start_centre_seed3.json", results_record({**sides, "ies": 0.7}, None, 1.0))
+    assert len([x for x in masker_row_start(tmp_path).splitlines() if x.startswith("|")]) == 3  # no training record
+    write_results(tmp_path / "masker_row_start_centre_seed3_train.json", results_record(train, 3, 560.0, "train"))
+    lines = masker_row_start(tmp_path).splitlines()
+    rows = [x for x in lines if x.startswith("| *b*")]
+    assert [r.split(" | ")[1] for r in rows] == ["0", "3"] and "| 0.70 |" in rows[1]
+    assert "* Mean rows IES: centre 0.66 over 2 seeds (0.62, 0.70)." in lines

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from lgm_lite.masker.embeddings import CommandEncoder, Vocabulary, words
-from lgm_lite.masker.metrics import argmax_location, block_accuracy, chosen_block, ies
+from lgm_lite.masker.metrics import argmax_location, block_accuracy, bootstrap_interval, chosen_block, ies
 from lgm_lite.masker.transformer import (
     TransformerConfig,
     TransformerMasker,
@@ -114,6 +114,18 @@ def test_block_accuracy_on_hand_made_masks():
     tie = np.zeros((20, 20))
     tie[4:8, 4:8] = 1.0  # a patch-sized tie, mostly over block 0
     assert chosen_block(tie, ids) == 0
+
+
+def test_bootstrap_interval_brackets_the_mean_and_narrows_with_more_examples():
+    values = np.array([0.2, 0.3, 1.5, 0.25, 0.4, 2.0, 0.3, 0.35])
+    low, high = bootstrap_interval(values)
+    assert low < values.mean() < high and values.min() <= low and high <= values.max()
+    assert bootstrap_interval(values) == (low, high), "seeded: the same values give the same interval"
+    wide, narrow = high - low, np.subtract(*bootstrap_interval(np.tile(values, 16))[::-1])
+    assert narrow < wide / 2  # 16 times the examples: about a quarter of the width
+    assert bootstrap_interval([0.5, 0.5]) == (0.5, 0.5)
+    with pytest.raises(ValueError, match="no values to resample"):
+        bootstrap_interval([])
 
 
 def test_ies_on_hand_made_masks():

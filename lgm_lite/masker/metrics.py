@@ -6,6 +6,9 @@
   mask; IES is the Euclidean distance from there to the reference place
   location, in block lengths (5 cm). Lower is better.
 
+A split's IES is a mean over few examples (46 for the rows test split), so
+:func:`bootstrap_interval` gives its 95% interval, resampling the examples.
+
 A Transformer's mask is constant over each patch (R copies patch values), so
 its argmax is a tie over a whole patch: :func:`argmax_location` returns the
 centroid of all tied maxima, i.e. the patch centre.
@@ -65,3 +68,18 @@ def ies(place_scores: np.ndarray, reference: tuple[float, float], pixel_size: fl
     row, col = argmax_location(place_scores)
     distance = np.hypot(row - reference[0], col - reference[1]) * pixel_size
     return float(distance / BLOCK_SIZE)
+
+
+def bootstrap_interval(values, level: float = 0.95, resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """The percentile bootstrap interval of the mean of ``values``: the examples resampled with replacement.
+
+    Seeded, so the same values give the same interval.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        raise ValueError("no values to resample; expected at least one example")
+    draws = np.random.default_rng(seed).integers(0, values.size, size=(resamples, values.size))
+    means = values[draws].mean(axis=1)
+    tail = (1.0 - level) / 2 * 100
+    low, high = np.percentile(means, [tail, 100 - tail])
+    return float(low), float(high)

@@ -15,8 +15,9 @@ can do depends on whether that side can be read from the image:
 hedges towards *b*): the floor for the alone cases when the side cannot be read.
 :func:`rule_place` is the other end: a place that follows the recording's rule exactly,
 at the policy's mean distance from *b*, and misses only by how far the policy's own place
-strays from the rule. Its IES is a floor of a different kind, for a masker that has learned
-the rule perfectly and places without the patches' coarseness.
+strays from the rule. Its IES is what a masker that had learned the rule perfectly would
+score without the patches' coarseness; a masker beats it only where it reads more than the
+rule from the image (the policy's habits, say).
 :func:`row_sides_report` gathers, for one checkpoint, the IES per row context, the
 sides the policy chose in each, and how often they face the centre, as ``masker row-sides`` prints it.
 """
@@ -81,8 +82,8 @@ def side_blind_ies(b_centre: np.ndarray, reference: np.ndarray, block_pixels: fl
 def face_normals(footprint: np.ndarray) -> np.ndarray:
     """The unit (row, col) outward normals ``(4, 2)`` of the faces of a square block seen from above.
 
-    ``footprint`` is the block's pixels (booleans). The block's yaw is the rotation, in whole
-    degrees of a quarter turn, whose axis-aligned box around those pixels is smallest.
+    ``footprint`` is the block's pixels (booleans). The block's yaw is the turn (whole degrees,
+    0 to 89) whose box around those pixels, in the turned frame, has the least area.
     """
     points = np.argwhere(footprint).astype(np.float64)
     if len(points) < 3:
@@ -95,7 +96,9 @@ def face_normals(footprint: np.ndarray) -> np.ndarray:
     return np.stack([u, v, -u, -v])
 
 
-def rule_direction(state: np.ndarray, a: str, b: str, row_start: str, pixel_size: float = PIXEL_SIZE):
+def rule_direction(
+    state: np.ndarray, a: str, b: str, row_start: str, pixel_size: float = PIXEL_SIZE
+) -> np.ndarray | None:
     """The unit (row, col) direction from *b* in which the recording's rule puts *a*, or None where no rule applies.
 
     * end of a row: away from *b*'s one neighbour;

@@ -26,7 +26,7 @@ from tqdm import tqdm
 from lgm_lite.commands.dataset import CommandDataset, load_split
 from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import MINILM_LAYERS, Vocabulary
-from lgm_lite.masker.metrics import chosen_block, ies_at_input
+from lgm_lite.masker.metrics import bootstrap_interval, chosen_block, ies_at_input
 from lgm_lite.masker.model import Masker, network_side, pool_targets, save_masker
 from lgm_lite.masker.transformer import loss_eq2, noam_lr
 from lgm_lite.provenance import git_commit
@@ -92,7 +92,8 @@ TEMPLATE_BLOCK_PIXELS = BLOCK_SIZE / PIXEL_SIZE
 
 @torch.no_grad()
 def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
-    """Block accuracy and IES (§5.1) over a split (no augmentation), plus inference time at batch 1.
+    """Block accuracy and IES (§5.1) over a split (no augmentation), the IES's 95% bootstrap interval
+    (:func:`~lgm_lite.masker.metrics.bootstrap_interval`), plus inference time at batch 1.
 
     Works for any dataset whose samples hold ``input``, ``command``, the grasp targets and
     ``place_pixel``; a sample's ``block_pixels`` (a block's side at the input's resolution) sets
@@ -122,8 +123,8 @@ def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
     for _ in range(10):
         masker(x, cmd)
     ms = (time.perf_counter() - start) / 10 * 1000
-    return {"block_accuracy": float(np.mean(correct)), "ies": float(np.mean(errors)), "ms_per_example": ms,
-            "examples": len(correct)}  # fmt: skip
+    return {"block_accuracy": float(np.mean(correct)), "ies": float(np.mean(errors)),
+            "ies_ci95": bootstrap_interval(errors), "ms_per_example": ms, "examples": len(correct)}  # fmt: skip
 
 
 def _dev_metrics(masker: Masker, devs: dict[str, CommandDataset]) -> dict:

@@ -154,12 +154,14 @@ def _masker_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
 def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     """The README's rows-IES tables: the shipped TFMR by row context, and the both-task TFMR trained alone
     on each row start's recording, once per seed (``masker row-sides``, :mod:`lgm_lite.masker.row_sides`)."""
+    from lgm_lite.tables import row_start_record
+
     sides = ("masker", "row-sides", "--checkpoint", at.checkpoint("masker_transformer.safetensors"),
              "--data", str(at.data), "--results", at.results("masker_row_sides"), "--json")  # fmt: skip
     steps = [Step("masker", "masker_row_sides", sides, 0.5 if full else 0.2)]
     for start in ("policy", "centre"):
         for seed in s["row_start_seeds"]:
-            name = f"masker_row_start_{start}" + ("" if seed == 0 else f"_seed{seed}")
+            name = row_start_record(start, seed)
             model = str(at.runs / "row_start" / f"tfmr_{start}_{seed}")
             data = str(at.row_start_data(start))
             train = ("masker", "train", "--model", "transformer", "--train-on", "both", "--data", data,

@@ -220,17 +220,23 @@ def _context_cell(c: dict | None) -> str:
     return "-" if c is None else f"{c['ies']:.2f} ({c['same_side']:.0%}, {c['examples']})"
 
 
-def _row_start_runs(results_dir: Path) -> list[tuple[str, dict, dict]]:
-    """(start, training record, row-sides record) of every row-start run with both files, start by start, by seed.
+def row_start_record(start: str, seed: int | str) -> str:
+    """The results name of a row-start run's row-sides record (its training record adds ``_train``).
 
-    Seed 0 is ``masker_row_start_{start}[_train].json``; another seed S adds ``_seed{S}`` before ``_train``.
+    Seed 0 is ``masker_row_start_{start}``; another seed S adds ``_seed{S}`` (``"*"`` gives the glob of them).
     """
+    return f"masker_row_start_{start}" + ("" if seed == 0 else f"_seed{seed}")
+
+
+def _row_start_runs(results_dir: Path) -> list[tuple[str, dict, dict]]:
+    """(start, training record, row-sides record) of every row-start run with both files, start by start, by seed
+    (named by :func:`row_start_record`)."""
     from lgm_lite.commands.row_start import ROW_STARTS
 
     runs = []
     for start in ROW_STARTS:
-        trains = [results_dir / f"masker_row_start_{start}_train.json",
-                  *results_dir.glob(f"masker_row_start_{start}_seed*_train.json")]  # fmt: skip
+        trains = [results_dir / f"{row_start_record(start, 0)}_train.json",
+                  *results_dir.glob(f"{row_start_record(start, '*')}_train.json")]  # fmt: skip
         found = []
         for train in trains:
             sides = train.with_name(train.name.replace("_train.json", ".json"))

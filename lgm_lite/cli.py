@@ -72,13 +72,17 @@ def cmd_world_bench(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from lgm_lite.demo import run_demo
+    from lgm_lite.guide.commands import GuideError
     from lgm_lite.masker.model import MaskerError
     from lgm_lite.spotq.checkpoint import CheckpointError
 
+    if args.command and args.order:
+        print("error: --order and --command both give the goal; expected one of them", file=sys.stderr)
+        return 2
     try:
         run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json, model=args.model,
-                 masker=args.masker)  # fmt: skip
-    except (MaskerError, CheckpointError) as exc:
+                 masker=args.masker, commands=args.command)  # fmt: skip
+    except (MaskerError, CheckpointError, GuideError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return 0
@@ -195,6 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--order", type=lambda s: [c.strip() for c in s.split(",") if c.strip()], default=None,
         help="colours bottom to top, comma-separated, e.g. green,yellow,blue,red (default: a seeded order of 4)",
     )  # fmt: skip
+    demo.add_argument("--command", action="append", default=None,
+                      help="a command in your own words, e.g. 'put the red one on top of the blue block' "
+                      "(repeat for several, in order; instead of --order)")
     demo.add_argument("--out", default="lgm_out", help="folder for the HTML replay and PNGs")
     demo.add_argument("--model", choices=("transformer", "unet", "reference"), default="transformer",
                       help="where the masks come from (default: the shipped Transformer masker)")  # fmt: skip
@@ -254,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     from lgm_lite.guide.cli import add_parser as add_guide_parser
 
     add_guide_parser(stages)
+    from lgm_lite.guide.reader_cli import add_parser as add_reader_parser
+
+    add_reader_parser(stages)
 
     from lgm_lite.bisk.cli import add_parser as add_bisk_parser
 

@@ -8,6 +8,11 @@ action. It prints every step (command, grasped colour, placed on, success)
 and writes under ``./lgm_out/``: ``replay.html``, an offline 3D replay;
 ``observation.png`` and ``final.png``; and ``step_NN_{grasp,place}.png``, each
 step's masks, Q and Q'.
+
+``--command`` (repeatable) replaces the stack with commands in a person's own
+words ("put the red one on top of the blue block", "Red beside green!"): the
+demo prints what it understood of each (task, block, target) and carries them
+out in order, in a scene holding the colours they name.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.guide.agent import GuidedAgent, Step, load_policies, scene_colors_for
+from lgm_lite.guide.agent import GuidedAgent, Step, load_policies, run_commands, scene_colors_for
 from lgm_lite.guide.commands import goal_commands
 from lgm_lite.guide.maskers import load_mask_source
 from lgm_lite.guide.trials import TASK_BLOCKS, run_guided_trial, trial_goal
@@ -53,25 +58,36 @@ def run_demo(
     model: str = "transformer",
     masker: str | Path | None = None,
     blocks: int = TASK_BLOCKS["stacks"],
+    commands: list[str] | None = None,
 ) -> dict:
-    """Build the stack ``order`` (bottom to top) from commands; write the replay and PNGs; return a summary."""
+    """Build the stack ``order`` (bottom to top) from commands, or carry out ``commands`` (any words); write the
+    replay and PNGs; return a summary. A command that cannot be read raises a one-line ``GuideError``."""
     import torch
 
+    from lgm_lite.guide.commands import parse_guide_command
     from lgm_lite.guide.plots import save_fusion_png
     from lgm_lite.viz import ReplayRecorder, save_observation_png
 
     torch.set_num_threads(1)
     start = time.perf_counter()
-    world, order = demo_scene(seed, order, blocks)
+    tasks_needed = ("stacks",)
+    if commands:
+        readings = [parse_guide_command(c) for c in commands]  # refuses before the scene is built
+        tasks_needed = tuple(sorted({r[0] for r in readings}))
+        world = BlockWorld(seed=seed, colors=scene_colors_for(commands, blocks, seed))
+        order = []
+    else:
+        world, order = demo_scene(seed, order, blocks)
     try:
-        agent = GuidedAgent(world, load_policies(tasks_needed=("stacks",)), load_mask_source(model, world, masker))
+        agent = GuidedAgent(world, load_policies(tasks_needed=tasks_needed), load_mask_source(model, world, masker))
     except BaseException:
         world.close()
         raise
     out_dir.mkdir(parents=True, exist_ok=True)
     png = save_observation_png(world.observe(), out_dir / "observation.png", colors=world.colors)
-    print(f"scene seed {seed}: blocks {', '.join(world.colors)}; goal stack bottom to top: {', '.join(order)}")
-    print(f"masks: {model}; actions: SPOT-Q stacking policy; Q' = M * Q")
+    goal = f"; goal stack bottom to top: {', '.join(order)}" if order else ""
+    print(f"scene seed {seed}: blocks {', '.join(world.colors)}{goal}")
+    print(f"masks: {model}; actions: SPOT-Q {' and '.join(tasks_needed)} policy; Q' = M * Q")
     recorder = ReplayRecorder(world)
     recorder.start()
     steps: list[dict] = []
@@ -82,9 +98,13 @@ def run_demo(
         steps.append(step.summary())
         print(_describe(len(steps), step), flush=True)
         path = out_dir / f"step_{len(steps):02d}_{step.primitive}.png"
-        mask_pngs.append(str(save_fusion_png(step.observation.color, step.fusion, path, f"{step.command}: "
-                                             f"{step.primitive}")))  # fmt: skip
+        if step.fusion is not None:
+            mask_pngs.append(str(save_fusion_png(step.observation.color, step.fusion, path, f"{step.command}: "
+                                                 f"{step.primitive}")))  # fmt: skip
 
+    if commands:
+        return _demo_commands(agent, commands, report, recorder, out_dir, png, mask_pngs, steps, start, as_json,
+                              seed, model)  # fmt: skip
     result = run_guided_trial(agent, "stacks", seed, goal=order, on_step=report, reset=False)
     recorder.stop()
     html = recorder.to_html(out_dir / "replay.html", title=f"lgm_lite guided demo, seed {seed}")
@@ -108,6 +128,30 @@ def run_demo(
         "mask_pngs": mask_pngs,
         "wall_seconds": round(time.perf_counter() - start, 2),
     }
+    if as_json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    return summary
+
+
+def _demo_commands(agent, commands, report, recorder, out_dir, png, mask_pngs, steps, start, as_json, seed,
+                   model) -> dict:  # fmt: skip
+    """The ``--command`` demo: each command's reading, then its actions; the same files as the stack demo."""
+    from lgm_lite.viz import save_observation_png
+
+    world = agent.world
+    done = []
+    for command in commands:
+        print(f"{command!r}: understood as {agent.understand(command).describe()}")
+        done += run_commands(agent, [command], on_step=report)
+    recorder.stop()
+    html = recorder.to_html(out_dir / "replay.html", title=f"lgm_lite guided demo, seed {seed}")
+    final_png = save_observation_png(world.observe(), out_dir / "final.png", colors=world.colors)
+    world.close()
+    print("; ".join(f"{r['command']!r}: {'done' if r['done'] else 'not done'}" for r in done))
+    print(f"wrote {html}, {png}, {final_png} and {len(mask_pngs)} mask PNGs in {out_dir}")
+    summary = {"seed": seed, "model": model, "commands": done, "success": all(r["done"] for r in done),
+               "steps": steps, "replay": str(html), "observation_png": str(png), "mask_pngs": mask_pngs,
+               "wall_seconds": round(time.perf_counter() - start, 2)}  # fmt: skip
     if as_json:
         sys.stdout.write(json.dumps(summary) + "\n")
     return summary

@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 LEVELS = ("quick", "full")
-STAGES = ("world", "spotq", "commands", "masker", "guide", "bisk", "tables")
+STAGES = ("world", "spotq", "commands", "masker", "language", "guide", "bisk", "tables")
 """The stages in pipeline order (DESIGN.md, "The pipeline")."""
 
 
@@ -65,11 +65,13 @@ def _sizes(level: str) -> dict:
         return {"stack_actions": 5000, "row_actions": 10000, "spotq_trials": 100, "pairs": None,
                 "table1_steps": 1500, "table3_steps": 500, "folds": 4, "guide_trials": 100,
                 "row_start_steps": 3400, "row_start_minutes": 9.3, "row_start_seeds": (0, 1, 2),
-                "bisk_configs": None, "bisk_steps": 2000, "bisk_minutes": 25.0, "world_trials": 100}  # fmt: skip
+                "bisk_configs": None, "bisk_steps": 2000, "bisk_minutes": 25.0, "world_trials": 100,
+                "reader_count": 4000, "language_steps": 100000, "language_minutes": 14.0}  # fmt: skip
     return {"stack_actions": 30, "row_actions": 30, "spotq_trials": 2, "pairs": 16, "table1_steps": 3,
             "row_start_steps": 2, "row_start_minutes": 1.0, "row_start_seeds": (0,),
             "table3_steps": 2, "folds": 1, "guide_trials": 1, "bisk_configs": 2, "bisk_steps": 2,
-            "bisk_minutes": 1.0, "world_trials": 2}  # fmt: skip
+            "bisk_minutes": 1.0, "world_trials": 2, "reader_count": 100, "language_steps": 2,
+            "language_minutes": 1.0}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -175,12 +177,48 @@ def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     return steps
 
 
+LANGUAGE_MODELS = {"transformer": "masker_transformer_language", "unet": "masker_unet_language"}
+"""The guided agent's default maskers, trained on the mixed language (``lgm_lite.guide.maskers.DEFAULT_MASKERS``)."""
+
+
+def _language_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
+    """Free-form commands: the reader, the two mixed-language maskers (shipped as the guided agent's defaults),
+    their tests per language split, the refusal file and the speed of understanding."""
+    from lgm_lite.tables import language_masker_record
+
+    reader = ("reader", "train", "--out", at.checkpoint("command_reader"), "--seed", "0", "--count",
+              str(s["reader_count"]), "--results", at.results("language_reader"), "--json",
+              "--no-progress")  # fmt: skip
+    steps = [Step("language", "language_reader", reader, 2.0 if full else 0.3)]
+    for model, name in LANGUAGE_MODELS.items():
+        train = ("masker", "train", "--model", model, "--train-on", "both", "--data", str(at.data), "--embed",
+                 "contextual", "--minilm-layer", "3", "--language", "mixed", "--out", at.checkpoint(name),
+                 "--steps", str(s["language_steps"]), "--epochs", "100", "--minutes", str(s["language_minutes"]),
+                 "--threads", "2", "--seed", "0", "--results", at.results(f"{name}_train"), "--json",
+                 "--no-progress")  # fmt: skip
+        steps.append(Step("language", f"{name}_train", train, s["language_minutes"] + 0.5 if full else 0.5))
+        for language in ("template", "seen", "heldout", "side"):
+            record = language_masker_record(model, language)
+            test = ("masker", "eval", "--checkpoint", at.checkpoint(f"{name}.safetensors"), "--data", str(at.data),
+                    "--language", language, "--results", at.results(record), "--json")  # fmt: skip
+            steps.append(Step("language", record, test, 0.5 if full else 0.2))
+    steps += [Step("language", "language_refusals", ("reader", "refusals", "--results",
+                                                     at.results("language_refusals"), "--json"), 0.5 if full else 0.3),
+              Step("language", "language_bench", ("reader", "bench", "--results", at.results("language_bench"),
+                                                  "--json"), 0.3 if full else 0.2)]  # fmt: skip
+    return steps
+
+
 def _guide_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
-    """The six cells of Table 2, one after another (their sum is the table's wall time)."""
-    return [Step("guide", f"table2_{task}_{model}",
-                 ("guide", "--task", task, "--model", model, "--trials", str(s["guide_trials"]), "--seed", "0",
-                  "--json", "--no-progress", "--results", at.results(f"table2_{task}_{model}")),
+    """The six cells of Table 2, then the same trials with seen and held-out paraphrases, one after another."""
+    from lgm_lite.tables import language_guide_record
+
+    return [Step("guide", language_guide_record(task, model, language),
+                 ("guide", "--task", task, "--model", model, "--language", language, "--trials",
+                  str(s["guide_trials"]), "--seed", "0", "--json", "--no-progress", "--results",
+                  at.results(language_guide_record(task, model, language))),
                  (1.5 if task == "stacks" else 5.0) if full else 0.2)
+            for language in ("template", "seen", "heldout")
             for task in ("stacks", "rows") for model in ("transformer", "unet", "rl-only")]  # fmt: skip
 
 
@@ -202,7 +240,8 @@ def _bisk_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
 def plan(level: str, out: str | Path) -> list[Step]:
     """Every step of a reproduction at ``level``, writing under ``out`` (runs and datasets in ``out/runs``)."""
     sizes, at, full = _sizes(level), _Layout(Path(out)), level == "full"
-    stages = (_world_steps, _spotq_steps, _commands_steps, _masker_steps, _guide_steps, _bisk_steps)
+    stages = (_world_steps, _spotq_steps, _commands_steps, _masker_steps, _language_steps, _guide_steps,
+              _bisk_steps)  # fmt: skip
     steps = [step for stage in stages for step in stage(sizes, at, full)]
     return [*steps, Step("tables", "tables", ("tables",), 0.1)]
 

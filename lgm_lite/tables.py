@@ -512,6 +512,110 @@ def bisk_role_probe(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+LANGUAGE_ORDER = ("template", "seen", "heldout", "side")
+LANGUAGE_LABEL = {"template": "templates", "seen": "seen paraphrases", "heldout": "held-out paraphrases",
+                  "side": "side commands (rows)"}  # fmt: skip
+LANGUAGE_BARS = {"heldout_block_accuracy": 0.97, "side_rows_ies": 0.45, "guide_heldout_task": 0.90,
+                 "guide_heldout_color": 0.98, "guide_heldout_refused": 0.02}  # fmt: skip
+"""Issue 24's bars: held-out block accuracy, the side split's rows IES, guided held-out TFMR trials."""
+GUIDE_MODEL_LABEL = {"transformer": "TFMR", "unet": "UNet", "rl-only": "RL only"}
+
+
+def language_masker_record(model: str, language: str) -> str:
+    """The results file of ``masker eval --language`` for the shipped ``model``."""
+    return f"language_masker_{model}_{language}"
+
+
+def language_guide_record(task: str, model: str, language: str) -> str:
+    """The results file of guided trials in ``language`` (templates: Table 2's own file)."""
+    return f"table2_{task}_{model}" if language == "template" else f"language_guide_{task}_{model}_{language}"
+
+
+def _read(results_dir: Path, name: str) -> dict | None:
+    path = results_dir / f"{name}.json"
+    return read_results(path) if path.is_file() else None
+
+
+def language_masker_table(results_dir: Path = RESULTS_DIR) -> str:
+    """Block accuracy / IES of the shipped maskers on the test pairs, per language split and task."""
+    lines = ["| test commands | TFMR stacks | TFMR rows | UNet stacks | UNet rows |", "|---|---|---|---|---|"]
+    recs = []
+    for language in LANGUAGE_ORDER:
+        cells = []
+        for model in ("transformer", "unet"):
+            rec = _read(results_dir, language_masker_record(model, language))
+            recs += [rec] if rec else []
+            per = (rec or {}).get("metrics", {}).get("per_task") or {}
+            if rec and "task" in rec["metrics"]:
+                per = {rec["metrics"]["task"]: rec["metrics"]}
+            for task in ("stacks", "rows"):
+                m = per.get(task)
+                cells.append(f"{m['block_accuracy']:.3f} / {m['ies']:.2f} ({m['examples']})" if m else "-")
+        lines.append(f"| {LANGUAGE_LABEL[language]} | " + " | ".join(cells) + " |")
+    if not recs:
+        return "Not yet run (`python -m lgm_lite masker eval --language L --results ...`)."
+    lines += ["", "Block accuracy / IES (block lengths), test examples in brackets. Bars: held-out block accuracy "
+              f">= {LANGUAGE_BARS['heldout_block_accuracy']} on both tasks; side commands' rows IES <= "
+              f"{LANGUAGE_BARS['side_rows_ies']}.", f"* e.g. {_provenance(recs[-1])}."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def language_guide_table(results_dir: Path = RESULTS_DIR) -> str:
+    """Guided trials (Table 2's protocol) with templates, seen and held-out paraphrases, per model and task."""
+    head = "| model | task | " + " | ".join(LANGUAGE_LABEL[x] for x in LANGUAGE_ORDER[:3]) + " |"
+    lines = [head, "|---|---|---|---|---|"]
+    recs = []
+    for model in ("transformer", "unet", "rl-only"):
+        for task in ("stacks", "rows"):
+            cells = []
+            for language in LANGUAGE_ORDER[:3]:
+                rec = _read(results_dir, language_guide_record(task, model, language))
+                if rec is None:
+                    cells.append("-")
+                    continue
+                recs.append(rec)
+                m = rec["metrics"]
+                refused = m.get("refused")
+                cells.append(f"{m['task_success']:.2f} / {m['color_success']:.2f} / "
+                             f"{'-' if refused is None else f'{refused:.1%}'}")  # fmt: skip
+            lines.append(f"| {GUIDE_MODEL_LABEL[model]} | {task} | " + " | ".join(cells) + " |")
+    if not recs:
+        return "Not yet run (`python -m lgm_lite guide --task T --model M --language L --results ...`)."
+    lines += ["", "Task success / colour success / commands refused, 100 trials each (seed 0). Bars for TFMR on "
+              f"held-out paraphrases: task success >= {LANGUAGE_BARS['guide_heldout_task']:.2f} on both tasks, "
+              f"colour >= {LANGUAGE_BARS['guide_heldout_color']:.2f}, refused <= "
+              f"{LANGUAGE_BARS['guide_heldout_refused']:.0%}.",
+              f"* e.g. {_provenance(recs[-1])}."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def language_speed_table(results_dir: Path = RESULTS_DIR) -> str:
+    """The refusal file's result and the speed of understanding a new command."""
+    refusals, bench = _read(results_dir, "language_refusals"), _read(results_dir, "language_bench")
+    lines = ["| measure | bar | measured |", "|---|---|---|"]
+    if refusals:
+        m = refusals["metrics"]
+        lines.append(f"| commands that cannot be carried out, refused in one line | >= 95% | {m['refused']:.0%} "
+                     f"({m['refused_count']} of {m['commands']}) |")  # fmt: skip
+        lines.append(f"| ... of which moved a block | 0 | {m['moved']} |")
+    if bench:
+        m = bench["metrics"]
+        lines.append(f"| ms to understand a new command and predict its masks, one core (median) | <= 50 | "
+                     f"{m['ms_median']:.1f} (read {m['read_ms_median']:.1f} + masks {m['masks_ms_median']:.1f}; "
+                     f"90th percentile {m['ms_p90']:.1f}) |")  # fmt: skip
+    if not (refusals or bench):
+        return "Not yet run (`python -m lgm_lite reader refusals|bench --results ...`)."
+    lines.append("")
+    lines += [f"* {_provenance(r)}." for r in (refusals, bench) if r]
+    return "\n".join(lines)
+
+
+def language_markdown(results_dir: Path = RESULTS_DIR) -> str:
+    """Notebook 09's results: the masker per language, the guided trials per language, refusals and speed."""
+    return "\n\n".join([language_masker_table(results_dir), language_guide_table(results_dir),
+                          language_speed_table(results_dir)])  # fmt: skip
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "world_bench": world_bench_table,
     "spotq": spotq_table,
@@ -528,6 +632,9 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_role_probe": bisk_role_probe,
     "bisk_table7": bisk_grid_table,
     "bisk_table8": lambda: bisk_grid_table(feasible=True),
+    "language_masker": language_masker_table,
+    "language_guide": language_guide_table,
+    "language_speed": language_speed_table,
 }
 
 

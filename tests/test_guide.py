@@ -251,11 +251,12 @@ def test_action_grid_samples_cell_centres():
 def test_commands_parse_and_name_what_is_wrong():
     assert parse_guide_command("stack the red block on the blue block") == ("stacks", "red", "blue")
     assert parse_guide_command("move the red block next to the blue block") == ("rows", "red", "blue")
+    assert parse_guide_command("Stack the red block on the blue block.") == ("stacks", "red", "blue")
     with pytest.raises(GuideError, match="is empty"):
         parse_guide_command("  ")
-    with pytest.raises(GuideError, match="'pink' is not a colour"):
+    with pytest.raises(GuideError, match="cannot tell where to put the blue block"):
         parse_guide_command("stack the pink block on the blue block")
-    with pytest.raises(GuideError, match="cannot parse"):
+    with pytest.raises(GuideError, match="cannot tell"):
         parse_guide_command("please build a tower")
     with pytest.raises(GuideError, match="colours present: red, green"):
         check_in_scene("stack the red block on the blue block", ["red", "green"])
@@ -417,9 +418,9 @@ def run_main(args, capsys):
 @pytest.mark.parametrize(
     "args, needle",
     [
-        (["--command", "stack the pink block on the blue block"], "'pink' is not a colour"),
+        (["--command", "stack the pink block on the blue block"], "cannot tell where to put the blue block"),
         (["--command", ""], "is empty"),
-        (["--command", "fly to the moon"], "cannot parse the command 'fly to the moon'"),
+        (["--command", "fly to the moon"], "cannot carry out 'fly to the moon': cannot tell"),
         (["--colors", "red,green", "--command", "stack the red block on the blue block"],
          "not in the scene; expected one of the colours present: red, green"),
         (["--colors", "red,teal", "--command", "stack the red block on the blue block"], "unknown colour 'teal'"),

@@ -29,7 +29,7 @@ left of the red block" becomes "above the red block" and back. ``upper`` /
 to ``left`` / ``right`` under a diagonal flip (which come back as ``top`` /
 ``bottom``), so those two words alone do not survive two diagonal flips
 word for word. Vertical relations in the *world*, "on top of" and "on the top
-of", are about height, not the image, and no flip changes them. Words are
+of", are about height, not the image, and no flip changes them; nor does "pick up". Words are
 matched whole and case-insensitively; a capitalised word stays capitalised.
 The template commands of §4.1 contain no direction words, so for them every
 flip leaves the command as it is; the Bisk et al. stage (§4.4) reuses this.
@@ -62,8 +62,8 @@ VERTICAL_ONLY: dict[str, tuple[str, tuple[int, int]]] = {
     "down": ("up", SOUTH),
 }
 """Words with only a vertical partner: the vertical flips swap them, the diagonal ones map them via :data:`FAMILIES`."""
-PROTECTED: tuple[str, ...] = ("on top of", "on the top of")
-"""World-vertical phrases that no image flip changes."""
+PROTECTED: tuple[str, ...] = ("on top of", "on the top of", "pick up", "picks up", "picking up")
+"""World-vertical phrases that no image flip changes ("pick up" lifts a block; it names no image direction)."""
 
 
 def check_flip(flip: str) -> str:

@@ -9,6 +9,12 @@ SPOT-Q (trained without language) supplies Q, and :func:`~lgm_lite.guide.fusion.
 picks the action from Q' = M ⊙ Q. As in SPOT-Q's own test trials, a choice is
 not repeated in a scene (and for a command) already seen since the last
 :meth:`GuidedAgent.forget` (:mod:`lgm_lite.spotq.revisits`).
+
+Commands may be in any words: the :class:`~lgm_lite.guide.reader.CommandReader` reads the task
+(which SPOT-Q policy acts) and the two blocks, or refuses before anything moves. The masker reads
+the command itself. If the gripper holds a block other than the one the command moves (a grasp
+of the wrong block, or a new command), the agent says so and puts it back where it took it from
+instead of carrying it out with the wrong block.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from lgm_lite.commands.templates import SPOTQ_TASK
-from lgm_lite.guide.commands import check_in_scene
+from lgm_lite.guide.commands import read_in_scene
 from lgm_lite.guide.fusion import Fusion, fuse
 from lgm_lite.guide.maskers import MaskSource, PredictedMasks
 from lgm_lite.spotq.revisits import RevisitMemory
@@ -31,6 +37,8 @@ from lgm_lite.world.scene import ActionResult, BlockWorld
 
 DEFAULT_SPOTQ = {"stacks": "spotq_stack.safetensors", "rows": "spotq_row.safetensors"}
 """The shipped SPOT-Q policies (files in ``provenance.CHECKPOINTS_DIR``), one per task."""
+MAX_ACTIONS_PER_COMMAND = 6
+"""Ad-hoc commands: actions (grasps and places) tried for one command before moving on."""
 NEXT_TO = 0.09
 """A placed block is reported "next to" the nearest other block when their centres are this close (m)."""
 
@@ -57,12 +65,14 @@ class Step:
     observation: Observation
     """The scene the action was chosen in."""
     masks: PredictedMasks | None
-    fusion: Fusion
+    fusion: Fusion | None
+    """None for a put-back, which follows no masks."""
     result: ActionResult
     placed_on: str | None = None
     """For a place: the colour of the block the placed block rests on (stacks) or stands next to (rows),
     or ``"table"``; None for a grasp."""
     extra: dict = field(default_factory=dict)
+    """``understood``: the reader's line; ``put_back``: the note of a put-back (:meth:`GuidedAgent.put_back`)."""
 
     def summary(self) -> dict:
         """The step as plain data (for ``--json`` and the demo)."""
@@ -74,6 +84,7 @@ class Step:
             "success": bool(self.result.success),
             "pixel": list(self.result.pixel),
             "angle": round(float(self.result.angle), 4),
+            **{k: v for k, v in self.extra.items() if k in ("understood", "put_back")},
         }
 
 
@@ -103,6 +114,8 @@ class GuidedAgent:
         self.policies = policies
         self.masks = masks
         self._prediction: tuple[str, PredictedMasks | None] | None = None
+        self._grasped_at: tuple[tuple[int, int], float] | None = None
+        """Pixel and angle of the last successful grasp (where :meth:`put_back` returns the block)."""
         self.memory = RevisitMemory()
 
     def forget(self) -> None:
@@ -123,10 +136,26 @@ class GuidedAgent:
 
         ``row_goal`` is the length of the row being built, when known (see :func:`~lgm_lite.guide.fusion.row_room`).
 
-        A bad command or a colour not in the scene raises :class:`~lgm_lite.guide.commands.GuideError`
-        before anything happens.
+        A command the reader refuses, or a colour not in the scene, raises
+        :class:`~lgm_lite.guide.commands.GuideError` before anything happens.
         """
-        task, _, _ = check_in_scene(command, self.world.colors)
+        reading = self.understand(command)
+        return (reading.task, *self._plan(reading, command, obs, row_goal))
+
+    def understand(self, command: str):
+        """The reader's :class:`~lgm_lite.guide.reader.Reading` of ``command`` in this scene (a
+        :class:`~lgm_lite.guide.commands.GuideError` if it cannot be carried out here). A network masker is
+        handed the reader's MiniLM pass, so the command is encoded once."""
+        from lgm_lite.guide.reader import default_reader
+
+        reading = read_in_scene(command, self.world.colors)
+        prime = getattr(self.masks, "prime", None)
+        if prime is not None and getattr(default_reader(), "last", None):
+            prime(command, default_reader().last["features"].hidden)
+        return reading
+
+    def _plan(self, reading, command: str, obs: Observation | None, row_goal: int | None):
+        task = reading.task
         obs = obs if obs is not None else self.world.observe()
         primitive = "place" if self.world.held is not None else "grasp"
         if primitive == "grasp" or self._prediction is None or self._prediction[0] != command:
@@ -140,16 +169,37 @@ class GuidedAgent:
         avoid = self.memory.avoid(obs, (command, primitive), q.shape[2:], segments)
         fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy(),
                       segments=segments, row_goal=row_goal if task == "rows" else None, avoid=avoid)  # fmt: skip
-        return task, obs, masks, fusion
+        return obs, masks, fusion
 
     def step(self, command: str, row_goal: int | None = None) -> Step:
-        """Take one action (a grasp, or with a block in hand a place) towards ``command``."""
-        task, obs, masks, fusion = self.plan(command, row_goal=row_goal)
+        """Take one action (a grasp, or with a block in hand a place) towards ``command``.
+
+        Holding a block that ``command`` does not move, the agent puts it back instead (:meth:`put_back`).
+        """
+        reading = self.understand(command)
+        held = self.world.held
+        if held is not None and held.color != reading.a:
+            return self.put_back(command, reading)
+        obs, masks, fusion = self._plan(reading, command, None, row_goal)
         action = fusion.action
         self.memory.record(obs, (command, fusion.primitive), action.row, action.col)
-        result = self.policies[task].act(self.world, action)
-        on = placed_on(self.world, task, result.color) if fusion.primitive == "place" else None
-        return Step(command, task, fusion.primitive, obs, masks, fusion, result, on)
+        result = self.policies[reading.task].act(self.world, action)
+        if fusion.primitive == "grasp" and result.success:
+            self._grasped_at = (action.pixel, action.angle)
+        on = placed_on(self.world, reading.task, result.color) if fusion.primitive == "place" else None
+        return Step(command, reading.task, fusion.primitive, obs, masks, fusion, result, on,
+                    {"understood": reading.describe()})  # fmt: skip
+
+    def put_back(self, command: str, reading) -> Step:
+        """Set the held block down where it was grasped (the command moves another block); a place step."""
+        held = self.world.held.color
+        obs = self.world.observe()
+        pixel, angle = self._grasped_at or (self.world.block_pixel(held), 0.0)
+        result = self.world.place(pixel, angle)
+        note = f"holding the {held} block, but {command!r} moves the {reading.a} block: put the {held} block back"
+        self._prediction = None
+        return Step(command, reading.task, "place", obs, None, None, result, placed_on(self.world, reading.task, held),
+                    {"understood": reading.describe(), "put_back": note})  # fmt: skip
 
 
 def scene_colors_for(commands: list[str], num_blocks: int, seed: int) -> list[str]:
@@ -165,3 +215,21 @@ def scene_colors_for(commands: list[str], num_blocks: int, seed: int) -> list[st
     rng = np.random.default_rng([int(seed), 5])
     others = [c for c in rng.permutation(COLOR_NAMES).tolist() if c not in named]
     return (named + others)[: max(num_blocks, len(named))]
+
+
+def run_commands(agent, commands: list[str], max_actions: int = MAX_ACTIONS_PER_COMMAND, on_step=None) -> list[dict]:
+    """Carry out each command in order: grasp and place until it is done or ``max_actions`` are used."""
+    report = []
+    for command in commands:
+        reading = agent.understand(command)
+        task, a, b = reading.task, reading.a, reading.b
+        steps, done = [], False
+        while len(steps) < max_actions and not done:
+            step = agent.step(command)
+            steps.append(step.summary())
+            if on_step is not None:
+                on_step(step)
+            done = step.primitive == "place" and step.result.color == a and step.placed_on == b
+        report.append({"command": command, "understood": {"task": task, "a": a, "b": b}, "done": done,
+                       "actions": steps})  # fmt: skip
+    return report

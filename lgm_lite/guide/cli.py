@@ -3,9 +3,13 @@
 * ``guide --task {stacks,rows} --model {rl-only,unet,transformer,reference} --trials 100 --seed S --json
   [--results PATH]`` runs the guided trials and prints ``task_success``, ``color_success``,
   ``mean_actions`` and ``failure_causes``.
-* ``guide --command "stack the red block on the blue block" [--command ...] [--colors red,blue,...]
+* ``guide --task T --model M --language {template,seen,heldout,side} ...``: the same trials with each
+  command drawn (seeded) from that language split (:mod:`lgm_lite.commands.paraphrase`); ``refused``
+  is the share of commands the agent refused.
+* ``guide --command "put the red one on top of the blue block" [--command ...] [--colors red,blue,...]
   --seed S --json`` builds one seeded scene (the colours given, or those the commands name plus
-  seeded others) and carries out each command in order, reporting every action.
+  seeded others) and carries out each command, in any words, in order: it prints what it understood
+  (task, block, target), then every action.
 
 A bad command, an unknown colour or a missing checkpoint exits with code 2 and one line naming
 the value and what was expected. Building the parser imports no torch.
@@ -20,9 +24,9 @@ import time
 from lgm_lite.cli import _emit_json, _emit_metrics, _nonnegative_int, _positive_int
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
 
-MAX_ACTIONS_PER_COMMAND = 6
-"""Ad-hoc commands: actions (grasps and places) tried for one command before moving on."""
-
+LANGUAGES = ("template", "seen", "heldout")
+"""The trial languages of :data:`lgm_lite.commands.paraphrase.LANGUAGES` (side commands need a recorded place).
+Spelt out, so building the parser imports no numpy."""
 
 def _fail(exc: Exception) -> int:
     print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
@@ -75,14 +79,14 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
         world.close()
         return _fail(exc)
     metrics = evaluate_guided(agent, args.task, args.trials, args.seed, progress=not args.no_progress,
-                              label=args.model)  # fmt: skip
+                              label=f"{args.model} {args.language}", language=args.language)  # fmt: skip
     world.close()
     metrics = {"model": args.model, **metrics, "checkpoints": _checkpoints(args)}
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
         print(f"wrote {args.results}", file=sys.stderr)
-    shown = {k: metrics[k] for k in ("model", "task", "trials", "task_success", "color_success", "mean_actions",
-                                     "failure_causes", "seconds_per_action")}  # fmt: skip
+    shown = {k: metrics[k] for k in ("model", "task", "language", "trials", "task_success", "color_success",
+                                     "mean_actions", "refused", "failure_causes", "seconds_per_action")}  # fmt: skip
     _emit_metrics(shown, args.json, width=20)
     return 0
 
@@ -100,28 +104,10 @@ def _checkpoints(args: argparse.Namespace) -> dict:
     return used
 
 
-def run_commands(agent, commands: list[str], max_actions: int = MAX_ACTIONS_PER_COMMAND, on_step=None) -> list[dict]:
-    """Carry out each command in order: grasp and place until it is done or ``max_actions`` are used."""
-    from lgm_lite.guide.commands import parse_guide_command
-
-    report = []
-    for command in commands:
-        _, a, b = parse_guide_command(command)
-        steps, done = [], False
-        while len(steps) < max_actions and not done:
-            step = agent.step(command)
-            steps.append(step.summary())
-            if on_step is not None:
-                on_step(step)
-            done = step.primitive == "place" and step.result.color == a and step.placed_on == b
-        report.append({"command": command, "done": done, "actions": steps})
-    return report
-
-
 def cmd_guide_commands(args: argparse.Namespace) -> int:
     import torch
 
-    from lgm_lite.guide.agent import scene_colors_for
+    from lgm_lite.guide.agent import run_commands, scene_colors_for
     from lgm_lite.guide.commands import check_in_scene, parse_guide_command
     from lgm_lite.guide.trials import TASK_BLOCKS
     from lgm_lite.world.scene import BlockWorld
@@ -150,12 +136,15 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
             s = step.summary()
             where = f" on {s['placed_on']}" if s["primitive"] == "place" else ""
             mark = "ok" if s["success"] else "FAILED"
-            print(f"  {s['primitive']:5s} {s['color'] or 'nothing'}{where}: {mark}", flush=True)
+            note = f" ({s['put_back']})" if "put_back" in s else ""
+            print(f"  {s['primitive']:5s} {s['color'] or 'nothing'}{where}: {mark}{note}", flush=True)
+
+    from lgm_lite.guide.reader import default_reader
 
     report = []
     for command in args.command:
         if not args.json:
-            print(command)
+            print(f"{command}\n  understood: {default_reader().read(command).describe()}")
         report += run_commands(agent, [command], on_step=show)
     world.close()
     summary = {"seed": args.seed, "colors": colors, "model": args.model, "commands": report,
@@ -181,8 +170,10 @@ def add_parser(stages) -> None:
     guide.add_argument("--model", choices=GUIDE_MODELS, default="transformer", help="the mask source")
     guide.add_argument("--trials", type=_positive_int, default=100)
     guide.add_argument("--seed", type=_nonnegative_int, default=0)
+    guide.add_argument("--language", choices=LANGUAGES, default="template",
+                       help="trials: the words of each command (lgm_lite/commands/paraphrase.py)")
     guide.add_argument("--command", action="append", default=None,
-                       help="a template command to carry out (repeat for several, in order)")  # fmt: skip
+                       help="a command in any words to carry out (repeat for several, in order)")  # fmt: skip
     guide.add_argument("--colors", type=_colors, default=None,
                        help="the scene's blocks, e.g. red,blue,green (default: the named colours and seeded others)")
     guide.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped one for --model)")

@@ -1,61 +1,50 @@
-"""Reading the guided policy's commands: the two templates of §4.1, checked against the scene.
+"""Reading the guided policy's commands, in any words, and checking them against the scene.
 
-``stack the {a} block on the {b} block`` is a stacking command and
-``move the {a} block next to the {b} block`` a row command. Anything else,
-an empty command, or a colour that is not in the scene is a
-:class:`GuideError` with one line naming the value and what was expected,
-raised before any action is taken.
+Any command goes to the shipped :class:`~lgm_lite.guide.reader.CommandReader`, which reads the
+task (stack or row), the block to move and the block it goes onto or next to, with learned heads
+over MiniLM and a fuzzy colour match; no regex over the two templates gates it. A command it cannot
+read, an empty one, or a colour that is not in the scene is a :class:`GuideError` with one line
+naming the value and what was expected, raised before any action is taken.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from lgm_lite.commands.templates import TEMPLATES, CommandError, make_command, parse_command
-from lgm_lite.world.colors import COLOR_NAMES
+from lgm_lite.commands.templates import make_command
 
 
 class GuideError(ValueError):
     """A command, colour, model or checkpoint the guided policy cannot use; the message says what was expected."""
 
 
-TASK_OF_VERB = {"stack": "stacks", "move": "rows"}
-"""The first word of a template command names its task."""
-
-
 def parse_guide_command(command: str) -> tuple[str, str, str]:
-    """``(task, a, b)`` of a template command, task ``"stacks"`` or ``"rows"``; a :class:`GuideError` otherwise."""
-    if not isinstance(command, str) or not command.strip():
-        example = TEMPLATES["stacks"].format(a="red", b="blue")
-        raise GuideError(f"the command {command!r} is empty; expected e.g. {example!r}")
-    text = " ".join(command.lower().split())
-    task = TASK_OF_VERB.get(text.split()[0])
-    if task is None:
-        raise GuideError(
-            f"cannot parse the command {command!r}; expected {TEMPLATES['stacks']!r} or {TEMPLATES['rows']!r}"
-        )
-    try:
-        a, b = parse_command(task, text)
-    except CommandError:
-        words = [w for w in text.split() if w not in TEMPLATES[task].split()]
-        unknown = [w for w in words if w not in COLOR_NAMES]
-        hint = f" ({unknown[0]!r} is not a colour; expected one of {', '.join(COLOR_NAMES)})" if unknown else ""
-        raise GuideError(f"cannot parse the command {command!r}{hint}; expected {TEMPLATES[task]!r}") from None
-    if a == b:
-        raise GuideError(f"the command {command!r} names the {a} block twice; expected two different colours")
-    return task, a, b
+    """``(task, a, b)`` of a free-form command, task ``"stacks"`` or ``"rows"``; a :class:`GuideError` otherwise."""
+    from lgm_lite.guide.reader import default_reader
+
+    reading = default_reader().read(command)
+    return reading.task, reading.a, reading.b
 
 
-def check_in_scene(command: str, scene_colors: Sequence[str]) -> tuple[str, str, str]:
-    """:func:`parse_guide_command`, plus: both colours must be blocks of the scene (else the error lists them)."""
-    task, a, b = parse_guide_command(command)
-    for name in (a, b):
+def read_in_scene(command: str, scene_colors: Sequence[str]):
+    """The :class:`~lgm_lite.guide.reader.Reading` of ``command``, whose two colours must be blocks of the scene
+    (else a :class:`GuideError` lists the colours present)."""
+    from lgm_lite.guide.reader import default_reader
+
+    reading = default_reader().read(command)
+    for name in (reading.a, reading.b):
         if name not in scene_colors:
             raise GuideError(
                 f"the command {command!r} names the {name} block, which is not in the scene; "
                 f"expected one of the colours present: {', '.join(scene_colors)}"
             )
-    return task, a, b
+    return reading
+
+
+def check_in_scene(command: str, scene_colors: Sequence[str]) -> tuple[str, str, str]:
+    """:func:`read_in_scene` as ``(task, a, b)``."""
+    reading = read_in_scene(command, scene_colors)
+    return reading.task, reading.a, reading.b
 
 
 def goal_commands(task: str, goal: Sequence[str]) -> list[str]:

@@ -31,8 +31,12 @@ from lgm_lite.world.camera import Observation
 from lgm_lite.world.oracle import ROW_SPACING
 from lgm_lite.world.scene import BlockWorld
 
-DEFAULT_MASKERS = {"transformer": "masker_transformer.safetensors", "unet": "masker_unet.safetensors"}
-"""The shipped both-task maskers (files in ``provenance.CHECKPOINTS_DIR``)."""
+DEFAULT_MASKERS = {"transformer": "masker_transformer_language.safetensors",
+                   "unet": "masker_unet_language.safetensors"}  # fmt: skip
+"""The guided agent's shipped maskers (files in ``provenance.CHECKPOINTS_DIR``): both tasks, trained on templates mixed
+with seen paraphrases and side commands, on MiniLM's contextual features, so that they read free-form commands.
+Table 1's template-only maskers (``masker_transformer``, ``masker_unet``) stay beside them; each card's
+``language`` says which is which."""
 
 
 @dataclass
@@ -53,6 +57,12 @@ class NetworkMasks:
     def __init__(self, masker) -> None:
         self.masker = masker
         self.name = masker.model_name
+
+    def prime(self, command: str, hidden: tuple) -> None:
+        """Hand the masker MiniLM's states of ``command`` (all layers, as the reader computed them), so a
+        contextual masker does not encode the same command a second time."""
+        encoder = self.masker.encoder
+        encoder.remember(command, hidden[encoder.layer])
 
     def __call__(self, obs: Observation, command: str) -> PredictedMasks:
         import torch

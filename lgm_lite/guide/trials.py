@@ -24,6 +24,13 @@
 
 Trial ``i`` of a run with seed ``S`` uses scene seed ``S + i`` and draws its
 goal from that seed alone, so the same seed gives the same trials for every model.
+
+**Language** (lgm_lite's addition): with ``language`` other than ``template`` each
+command is drawn from that split of :mod:`~lgm_lite.commands.paraphrase`, seeded by
+the scene seed, the goal step and the attempt, so the same seed gives the same words
+for every model. A command the agent refuses moves nothing; like a person, the trial
+then says it again in other words (the next draw). Each refusal uses one of the 30
+turns, and ``refused`` is the share of the commands given that were refused.
 """
 
 from __future__ import annotations
@@ -153,6 +160,10 @@ class TrialResult:
     """Successful grasps that picked the commanded colour."""
     final: list[str] = field(default_factory=list)
     """The tallest stack (bottom up) or the longest row at the end."""
+    commands: int = 0
+    """Commands given (one per turn)."""
+    refused: int = 0
+    """Commands the agent refused (nothing moved)."""
 
 
 def stack_reversal(level: int, standing: Standing, step: Step, lifting: bool, goal: Sequence[str]) -> str | None:
@@ -179,21 +190,33 @@ def run_guided_trial(
     max_actions: int = MAX_ACTIONS,
     on_step: Callable[[Step], None] | None = None,
     reset: bool = True,
+    language: str = "template",
 ) -> TrialResult:
-    """One language-guided trial in the scene of ``seed`` (fresh unless ``reset`` is False)."""
+    """One language-guided trial in the scene of ``seed`` (fresh unless ``reset`` is False), its commands in
+    ``language`` (module notes)."""
+    from lgm_lite.guide.commands import GuideError
+
     world = agent.world
     if reset:
         world.reset(seed, TASK_BLOCKS[task])
     agent.forget()
     goal = list(goal or trial_goal(world, task, seed))
-    commands = goal_commands(task, goal)
+    templates = goal_commands(task, goal)
     level, actions, grasps, correct, failure = 1, 0, 0, 0, None
+    given = refused = 0
     lifting = False
     while actions < max_actions and level < len(goal):
         if out_of_view(world, goal):
             failure = "out_of_view"
             break
-        step = agent.step(commands[level - 1], row_goal=len(goal) if task == "rows" else None)
+        command = trial_command(task, goal, level, language, seed, given, templates)
+        given += 1
+        try:
+            step = agent.step(command, row_goal=len(goal) if task == "rows" else None)
+        except GuideError:
+            refused += 1
+            actions += 1
+            continue
         actions += 1
         if on_step is not None:
             on_step(step)
@@ -220,7 +243,17 @@ def run_guided_trial(
         success = row_success(states, goal)
     if not success and failure is None:
         failure = "timeout"
-    return TrialResult(seed, task, goal, success, actions, failure, grasps, correct, final)
+    return TrialResult(seed, task, goal, success, actions, failure, grasps, correct, final, given, refused)
+
+
+def trial_command(task: str, goal: Sequence[str], level: int, language: str, seed: int, turn: int,
+                  templates: Sequence[str]) -> str:  # fmt: skip
+    """The command for goal step ``level`` at ``turn``: the template, or a paraphrase seeded by (seed, level, turn)."""
+    if language == "template":
+        return templates[level - 1]
+    from lgm_lite.commands.paraphrase import paraphrase
+
+    return paraphrase(task, goal[level], goal[level - 1], language, (seed, level, turn))
 
 
 # -- many trials: Table 2 ---------------------------------------------------------------------------------
@@ -243,6 +276,8 @@ def summarize(results: Sequence[TrialResult]) -> dict:
         "successful_grasps": grasps,
         "correct_color_grasps": correct,
         "actions": sum(r.actions for r in results),
+        "commands": sum(r.commands for r in results),
+        "refused": sum(r.refused for r in results) / max(sum(r.commands for r in results), 1),
     }
 
 
@@ -254,6 +289,7 @@ def evaluate_guided(
     max_actions: int = MAX_ACTIONS,
     progress: bool = True,
     label: str = "",
+    language: str = "template",
 ) -> dict:
     """Run ``trials`` guided trials on scene seeds ``seed, seed + 1, ...``: :func:`summarize` plus each trial."""
     results: list[TrialResult] = []
@@ -261,11 +297,11 @@ def evaluate_guided(
     bar = tqdm(range(trials), desc=f"guide {task} {label}".strip(), unit="trial", disable=not progress,
                file=sys.stderr)  # fmt: skip
     for i in bar:
-        results.append(run_guided_trial(agent, task, seed + i, max_actions=max_actions))
+        results.append(run_guided_trial(agent, task, seed + i, max_actions=max_actions, language=language))
         bar.set_postfix(success=f"{sum(r.success for r in results)}/{len(results)}")
     wall = time.perf_counter() - start
     metrics = summarize(results)
-    metrics.update(task=task, seed=seed, max_actions=max_actions, blocks=TASK_BLOCKS[task],
+    metrics.update(task=task, seed=seed, max_actions=max_actions, blocks=TASK_BLOCKS[task], language=language,
                    seconds_per_action=round(wall / max(metrics["actions"], 1), 4),
                    per_trial=[asdict(r) for r in results])  # fmt: skip
     return metrics

@@ -1,5 +1,9 @@
 """A command panel for guided manipulation (§5.1): type or pick a command, then Step, Run or Reset.
 
+The text box takes a command in any words ("put the red one on top of the blue block"); as it is
+typed, the panel shows what the reader understood (task, block to move, target) or why it cannot
+carry it out, before anything moves.
+
 :class:`GuidePanel` holds the widgets (a text box for a free command, two
 colour dropdowns and a verb that build ``stack the X block on the Y block`` or
 ``move the X block next to the Y block``, the Step, Run and Reset buttons, a
@@ -15,7 +19,7 @@ from collections.abc import Callable
 
 from lgm_lite.commands.templates import TEMPLATES
 from lgm_lite.guide.agent import GuidedAgent, Step
-from lgm_lite.guide.commands import GuideError, check_in_scene
+from lgm_lite.guide.commands import GuideError, read_in_scene
 from lgm_lite.guide.trials import TASK_BLOCKS
 
 VERBS = {"stack": "stacks", "move": "rows"}
@@ -51,17 +55,20 @@ class GuidePanel:
                                     description="verb")  # fmt: skip
         self.first = w.Dropdown(description="move")
         self.second = w.Dropdown(description="onto / by")
-        self.text = w.Text(placeholder="or type a command, e.g. stack the red block on the blue block",
+        self.text = w.Text(placeholder="or type a command in your words, e.g. put the red one on top of the blue block",
                            layout=w.Layout(width="32em"))  # fmt: skip
         self.step_button = w.Button(description="Step", tooltip="one grasp or place")
         self.run_button = w.Button(description="Run", tooltip="grasp and place until the command is done")
         self.reset_button = w.Button(description="Reset", tooltip="a new seeded scene")
         self.status = w.HTML()
+        self.understood = w.HTML()
+        """What the reader made of the command (or why it refuses it), shown before anything moves."""
         self.masks_out = w.Output()
         self.scene_out = w.Output()
         self.step_button.on_click(self.step)
         self.run_button.on_click(self.run)
         self.reset_button.on_click(self.reset)
+        self.text.observe(lambda _change: self.preview(), names="value")
         self._refresh_colors()
         self._say(f"scene seed {seed}: {', '.join(self.agent.world.colors)}")
 
@@ -79,6 +86,15 @@ class GuidePanel:
         task = VERBS[self.verb.value]
         return TEMPLATES[task].format(a=self.first.value, b=self.second.value)
 
+    def preview(self) -> str:
+        """Read the current command without acting; shows and returns the line (an understanding or a refusal)."""
+        try:
+            line = f"understood: {read_in_scene(self.command(), self.agent.world.colors).describe()}"
+        except GuideError as exc:
+            line = f"cannot carry out: {exc}"
+        self.understood.value = f"<code>{line}</code>"
+        return line
+
     def _say(self, text: str) -> None:
         self.message = text
         self.status.value = f"<code>{text}</code>"
@@ -88,7 +104,7 @@ class GuidePanel:
         """One grasp or place for the current command; a bad command only sets the status line."""
         command = self.command()
         try:
-            check_in_scene(command, self.agent.world.colors)
+            self.preview()
             step = self.agent.step(command)
         except GuideError as exc:
             self._say(f"error: {exc}")
@@ -96,8 +112,9 @@ class GuidePanel:
         self.history.append(step)
         s = step.summary()
         where = f" on {s['placed_on']}" if step.primitive == "place" else ""
+        note = f" ({s['put_back']})" if "put_back" in s else ""
         self._say(f"{command}: {step.primitive} {s['color'] or 'nothing'}{where}, "
-                  f"{'ok' if s['success'] else 'failed'}")  # fmt: skip
+                  f"{'ok' if s['success'] else 'failed'}{note}")  # fmt: skip
         self._show(step)
         if self.on_step is not None:
             self.on_step(step)
@@ -111,7 +128,8 @@ class GuidePanel:
             if step is None:
                 break
             steps.append(step)
-            _, a, b = check_in_scene(step.command, self.agent.world.colors)
+            reading = read_in_scene(step.command, self.agent.world.colors)
+            a, b = reading.a, reading.b
             if step.primitive == "place" and step.result.color == a and step.placed_on == b:
                 break
         return steps
@@ -130,7 +148,7 @@ class GuidePanel:
 
     # -- showing ------------------------------------------------------------------------------
     def _show(self, step: Step) -> None:
-        if not self.show_masks:
+        if not self.show_masks or step.fusion is None:
             return
         from lgm_lite.guide.plots import fusion_figure
         from lgm_lite.viz import pyplot
@@ -153,6 +171,7 @@ class GuidePanel:
             w.HBox([self.verb]),
             w.HBox([self.first, self.second]),
             self.text,
+            self.understood,
             w.HBox([self.step_button, self.run_button, self.reset_button]),
             self.status,
         ])  # fmt: skip

@@ -20,6 +20,11 @@ from pathlib import Path
 from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
 from lgm_lite.masker import EMBEDDINGS, MODELS
 
+LANGUAGES = ("template", "seen", "heldout", "side")
+"""As :data:`lgm_lite.commands.paraphrase.LANGUAGES` (spelt out, so the parser imports no numpy)."""
+MINILM_LAYERS = 6
+"""MiniLM's last layer (as :mod:`lgm_lite.masker.embeddings` says; not imported here, so the parser needs no torch)."""
+
 DATA_HELP = ("a folder holding one `commands build` per task (DIR/rows, DIR/stacks), or one build; "
              "default: the cached builds, made first if needed")
 
@@ -37,7 +42,9 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
 
     config = MaskerConfig(model=args.model, embed=args.embed, config=args.config, minutes=args.minutes,
                           epochs=args.epochs, seed=args.seed, max_steps=args.steps, threads=args.threads,
-                          dropout=args.dropout, **({} if args.batch is None else {"batch": args.batch}))  # fmt: skip
+                          dropout=args.dropout, language=args.language, minilm_layer=args.minilm_layer,
+                          init=args.init,
+                          **({} if args.batch is None else {"batch": args.batch}))  # fmt: skip
     start = time.perf_counter()
     try:
         folders = dataset_folders(args.data, tasks_of(args.train_on), progress=not args.no_progress)
@@ -53,14 +60,18 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str | None) -> dict:
+def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str | None,
+                        language: str = "template", seed: int = 0) -> dict:  # fmt: skip
     """Block accuracy, IES and ms per example of a checkpoint on ``split`` of each task it is asked about.
 
-    One task gives flat metrics; several give their means plus ``per_task``.
+    ``language`` re-words every command (:class:`~lgm_lite.commands.language.LanguageDataset`, seeded by
+    ``seed``); ``side`` keeps the rows examples whose place is on a clear side of *b*. One task gives flat
+    metrics; several give their means plus ``per_task``.
     """
     import numpy as np
 
     from lgm_lite.commands.dataset import load_split
+    from lgm_lite.commands.language import LanguageDataset
     from lgm_lite.masker.experiments import dataset_folders, dataset_task
     from lgm_lite.masker.model import load_masker
     from lgm_lite.masker.train import evaluate_masker
@@ -70,12 +81,19 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
     single = dataset_task(data) if data is not None and task is None else None
     if single is not None:
         tasks = [single]
+    if language == "side":
+        tasks = [t for t in tasks if t == "rows"]
+        if not tasks:
+            raise ValueError("side commands are row commands; expected a checkpoint or --task that covers rows")
     folders = dataset_folders(data, tasks)
-    per_task = {t: evaluate_masker(masker, load_split(f, split, augment=False)) for t, f in folders.items()}
+    splits = {t: load_split(f, split, augment=False) for t, f in folders.items()}
+    if language != "template":
+        splits = {t: LanguageDataset(d, language, seed) for t, d in splits.items()}
+    per_task = {t: evaluate_masker(masker, d) for t, d in splits.items()}
     if len(per_task) == 1:
-        return {"task": tasks[0], **next(iter(per_task.values()))}
+        return {"task": tasks[0], "language": language, **next(iter(per_task.values()))}
     mean = {k: float(np.mean([m[k] for m in per_task.values()])) for k in ("block_accuracy", "ies", "ms_per_example")}
-    return {**mean, "per_task": per_task}
+    return {**mean, "language": language, "per_task": per_task}
 
 
 def cmd_masker_eval(args: argparse.Namespace) -> int:
@@ -85,11 +103,11 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     try:
-        metrics = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.task)
+        metrics = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.task, args.language, args.seed)
     except (MaskerError, DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
     if args.results:
-        write_results(args.results, results_record(metrics, None, time.perf_counter() - start))
+        write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_json(metrics) if args.json else print(metrics)
     return 0
 
@@ -176,6 +194,13 @@ def _dropout_rate(text: str) -> float:
     return value
 
 
+def _minilm_layer(text: str) -> int:
+    if not text.strip().isdigit() or not 0 <= int(text) <= MINILM_LAYERS:
+        raise argparse.ArgumentTypeError(f"MiniLM layer {text!r} does not exist; expected an integer from 0 to "
+                                         f"{MINILM_LAYERS}")  # fmt: skip
+    return int(text)
+
+
 def add_parser(stages) -> None:
     masker = stages.add_parser("masker", help="the masker: where to act, from image + command")
     verbs = masker.add_subparsers(dest="verb", required=True, parser_class=_Parser)
@@ -194,6 +219,13 @@ def add_parser(stages) -> None:
     train.add_argument("--batch", type=_positive_int, default=None, help="examples per step (default 16)")
     train.add_argument("--dropout", type=_dropout_rate, default=None,
                        help="the network's dropout rate (default: the config's, 0.1)")
+    train.add_argument("--language", choices=("template", "mixed"), default="template",
+                       help="training commands: the two templates (the paper's), or templates mixed with seen "
+                       "paraphrases and side commands (lgm_lite/commands/language.py)")
+    train.add_argument("--init", default=None,
+                       help="a masker checkpoint of the same model to start from (tensors of matching shape)")
+    train.add_argument("--minilm-layer", type=_minilm_layer, default=MINILM_LAYERS,
+                       help="contextual embeddings: the MiniLM layer (0-6, default 6, the last)")
     train.add_argument("--results", default=None)
     train.add_argument("--json", action="store_true")
     train.add_argument("--no-progress", action="store_true")
@@ -204,6 +236,9 @@ def add_parser(stages) -> None:
     ev.add_argument("--split", default="test")
     ev.add_argument("--task", choices=("rows", "stacks"), default=None,
                     help="the task to test on (default: the checkpoint's training tasks)")
+    ev.add_argument("--language", choices=LANGUAGES, default="template",
+                    help="the test commands: templates, seen or held-out paraphrases, or side commands (rows)")
+    ev.add_argument("--seed", type=_nonnegative_int, default=0, help="seeds the paraphrases")
     ev.add_argument("--results", default=None)
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=cmd_masker_eval)

@@ -188,6 +188,11 @@ class CommandEncoder(nn.Module):
             self._contextual.update(zip(chunk, self.minilm.contextual_batch(chunk, self.layer)))
         return len(todo)
 
+    def remember(self, command: str, states: torch.Tensor) -> None:
+        """Cache ``states`` (tokens x 384, this encoder's layer, CLS to SEP) as ``command``'s contextual features."""
+        if self.kind == "contextual":
+            self._contextual.setdefault(command, states)
+
     def _context(self, command: str) -> torch.Tensor:
         if command not in self._contextual:
             self._contextual[command] = self.minilm.contextual(command, self.layer)

@@ -61,6 +61,12 @@ class MaskerConfig:
     :mod:`lgm_lite.masker.embeddings`)."""
     dropout: float | None = None
     """The network's dropout rate (App. A.2's dropout, both models), or None for the config's (0.1)."""
+    init: str | None = None
+    """lgm_lite's addition: a masker checkpoint to start from. Every tensor whose name and shape match is copied;
+    the rest (e.g. the word projection when the embeddings change) starts fresh (:func:`init_from`)."""
+    language: str = "template"
+    """The training commands: ``template`` (§4.1's two templates, the paper's data) or ``mixed`` (each example
+    also under seen paraphrases and side commands, :func:`~lgm_lite.commands.language.mixed_training_set`)."""
 
     def network_shape(self, shape: dict | None = None) -> dict:
         """``shape`` (the network-size overrides of a dataset) with this run's dropout added when it sets one."""
@@ -149,12 +155,49 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     for f in folders:
         dev = load_split(f, dev_split, augment=False)
         devs[dev.task] = dev
-    train = TrainingSet.from_command_datasets(splits, network_side(config.model, config.config))
+    side = network_side(config.model, config.config)
+    if config.language == "mixed":
+        from lgm_lite.commands.language import LanguageDataset, mixed_training_set
+
+        train = mixed_training_set(splits, side, config.seed)
+        for task, dev in list(devs.items()):  # select on the templates and the seen paraphrases alike
+            devs[f"{task}/seen"] = LanguageDataset(dev, "seen", config.seed)
+    elif config.language == "template":
+        train = TrainingSet.from_command_datasets(splits, side)
+    else:
+        raise ValueError(f"unknown training language {config.language!r}; expected template or mixed")
     # every flip of every command: flipped commands may hold direction words that the base commands lack
     vocab = Vocabulary.from_commands([c for v in train.commands for c in v]) if config.embed == "learned" else None
     masker = Masker(config.model, config.embed, vocab, config.config, config.network_shape(), config.minilm_layer)
-    card = {"data": [str(f) for f in folders], "tasks": sorted(devs)}
-    return fit_masker(masker, train, devs, config, out, card, progress)
+    card = {"data": [str(f) for f in folders], "tasks": sorted({d.task for d in devs.values()}),
+            "language": config.language}
+    if config.init:
+        card["init"] = init_from(masker, config.init)
+    summary = fit_masker(masker, train, devs, config, out, card, progress)
+    return {**summary, **({"init": card["init"]} if "init" in card else {})}
+
+
+def init_from(masker: Masker, path: str | Path) -> dict:
+    """Copy into ``masker`` every tensor of the checkpoint at ``path`` whose name and shape match its own.
+
+    Pre-training and fine-tuning, as the paper does for its real-robot data (§5.1, Fig. 3): a masker
+    trained on the templates already knows where blocks are and where places go; moving it to new
+    embeddings re-learns only what reads the words. Returns what was copied and what was not.
+    """
+    from lgm_lite.checkpoints import read_checkpoint
+    from lgm_lite.masker.model import KIND, MaskerError
+    from lgm_lite.provenance import display_path
+
+    state, card = read_checkpoint(path, KIND, MaskerError, "masker train")
+    if card.get("model") != masker.model_name:
+        raise MaskerError(f"{path} holds a {card.get('model')!r} masker; expected a {masker.model_name!r} one to "
+                          "start from")  # fmt: skip
+    own = masker.state_dict()
+    copied = {k: v for k, v in state.items() if k in own and own[k].shape == v.shape}
+    masker.load_state_dict({**own, **copied})
+    fresh = sorted(k for k in own if k not in copied)
+    return {"checkpoint": display_path(Path(path).with_suffix(".safetensors")), "copied": len(copied),
+            "fresh": fresh}  # fmt: skip
 
 
 def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerConfig, out: str | Path,

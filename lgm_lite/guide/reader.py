@@ -1,0 +1,466 @@
+"""Reading a free-form command: which task, which block moves, onto or next to which block (lgm_lite's addition).
+
+The paper's commands are two templates; a person writes "put the red one on
+top of the blue block", "Red beside blue!" or "stak the red blok on the blue
+block". :class:`CommandReader` turns any of them into ``(task, a, b)`` for the
+guided agent, or refuses with one line that says what it could not tell:
+
+* **Colours** (:func:`find_colours`): every word is matched against the eight colour names (and
+  "grey") with rapidfuzz's edit-distance ratio, so case, punctuation and typos ("gren", "bleu") do
+  not matter. A word that is closer to a known non-colour word of the grammar than to any colour
+  ("grab" against "gray") is not a colour.
+* **Task** (learned): a linear head on all-MiniLM-L6-v2's mean last-layer state says ``stacks``,
+  ``rows`` or ``other`` (a command for something else: "paint the red block blue"). It is trained
+  on the seen paraphrases of :mod:`~lgm_lite.commands.paraphrase` and a small grammar of other
+  requests (:data:`OTHER_FRAMES`), never on held-out forms or the refusal test file.
+* **Roles** (learned): a linear head on MiniLM's layer-3 state of each colour word scores how
+  much it is the block to move; a softmax over the named colours picks *a*, the other is *b*.
+  Layer 3 is where the Bisk role probe found the roles best told apart (notebook 07).
+* **Refusals**: no colour, one colour, more than two, the same colour twice, a task or role
+  softmax below :data:`TASK_CONFIDENCE` / :data:`ROLE_CONFIDENCE`, or the task ``other``.
+  Each is a :class:`CommandRefused` (a :class:`~lgm_lite.guide.commands.GuideError`) raised before anything moves.
+
+``python -m lgm_lite commands reader`` trains the two heads (seconds) and writes
+``data/checkpoints/command_reader`` and its results file.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from lgm_lite.commands.paraphrase import (
+    CASES,
+    GRAMMAR,
+    PREFIXES,
+    PUNCTUATION,
+    SEEN,
+    SIDE_FAMILY,
+    SUFFIXES,
+    _apply_case,
+    add_typos,
+    paraphrase,
+)
+from lgm_lite.commands.templates import TASKS, TEMPLATES
+from lgm_lite.guide.commands import GuideError
+from lgm_lite.masker.embeddings import MINILM_LAYERS
+from lgm_lite.world.colors import COLOR_NAMES
+
+READER_KIND = "command_reader"
+READER_TASKS: tuple[str, ...] = (*TASKS, "other")
+"""The task head's classes: the two tasks, and a request for something else."""
+COLOUR_ALIASES: dict[str, str] = {"grey": "gray"}
+COLOUR_CUTOFF = 66.0
+"""A word is a colour when its rapidfuzz ratio (0-100) to a colour name reaches this: one edit of a three-letter
+name ("rwd", "erd"), one or two of a longer one ("gren", "bleu", "purpel")."""
+TASK_CONFIDENCE = 0.6
+"""Between the two tasks, the task head's softmax must reach this, else "cannot tell which task"."""
+OTHER_CONFIDENCE = 0.7
+"""A command whose ``other`` probability reaches this is refused as a request for something else."""
+ROLE_DIM = 385
+"""The role head's input: a layer-3 state and the word's position in the command (0 to 1)."""
+ROLE_CONFIDENCE = 0.75
+"""The role head's softmax for the block to move must reach this, else "cannot tell which block moves"."""
+ROLE_LAYER = 3
+"""MiniLM layer whose word states both heads read."""
+EXAMPLE = TEMPLATES["stacks"].format(a="red", b="blue")
+
+OTHER_FRAMES: tuple[str, ...] = (
+    "paint the {a} block {b}", "colour the {a} {noun} {b}", "swap the {a} and the {b} blocks",
+    "switch the {a} {noun} with the {b} {noun}", "push the {a} {noun} away from the {b} {noun}",
+    "take the {a} {noun} off the {b} {noun}", "knock the {a} {noun} over", "throw the {a} {noun}",
+    "hide the {a} {noun}", "rotate the {a} {noun}", "turn the {a} {noun} around", "give me the {a} {noun}",
+    "hand me the {a} {noun}", "point at the {a} {noun}", "what colour is the {a} {noun}",
+    "how many {a} blocks are there", "remove the {a} {noun}", "lift the {a} {noun}", "shake the {a} {noun}",
+    "count the blocks", "sort the blocks by colour", "clean the table", "make me a coffee", "tell me a joke",
+    "what time is it", "dance", "stop", "go home", "open the gripper", "close the gripper",
+    "put the {a} {noun} under the {b} {noun}", "put the {a} {noun} in the box",
+    "throw the {a} {noun} at the {b} {noun}", "compare the {a} and {b} blocks", "is the {a} {noun} on the {b} one",
+    "find the {a} {noun}", "look at the {b} {noun}", "wave at me",
+)  # fmt: skip
+"""Requests that are neither task, for the task head's ``other`` class (the refusal test file is not among them)."""
+
+
+class CommandRefused(GuideError):
+    """A command the reader cannot carry out; the message says what it could not tell."""
+
+
+WORD = re.compile(r"[a-z0-9]+(?:'[a-z]+)?", re.IGNORECASE)
+
+
+def words_of(command: str) -> list[str]:
+    """The command's words, lower-cased, punctuation dropped (apostrophes kept inside a word)."""
+    return [w.lower() for w in WORD.findall(command)]
+
+
+def _grammar_words() -> set[str]:
+    found: set[str] = set()
+
+    def walk(value) -> None:
+        if isinstance(value, str):
+            found.update(words_of(re.sub(r"\{[a-z_]+\}", " ", value)))
+        elif isinstance(value, dict):
+            for v in value.values():
+                walk(v)
+        elif isinstance(value, (tuple, list)):
+            for v in value:
+                walk(v)
+
+    walk(GRAMMAR)
+    walk(OTHER_FRAMES)
+    walk(list(SIDE_FAMILY.values()))
+    walk(list(TEMPLATES.values()))
+    return found - set(COLOR_NAMES)
+
+
+KNOWN_WORDS: frozenset[str] = frozenset(_grammar_words() | {"a", "an", "them", "then", "and", "blocks", "cubes",
+                                                           "grab", "great", "bed", "read", "bread", "gran"})
+"""Words that are never colours: the grammar's own words and a few near misses of colour names."""
+
+
+@dataclass(frozen=True)
+class Mention:
+    """A colour named by the command: the word's index, the word as written, the colour and the match score."""
+
+    index: int
+    word: str
+    colour: str
+    score: float
+
+
+def find_colours(words: Sequence[str], cutoff: float = COLOUR_CUTOFF) -> list[Mention]:
+    """The colour words among ``words``: exact names or aliases, else rapidfuzz matches at ``cutoff`` or more.
+
+    A word as close to a word of the grammar as to its colour ("cbue": "cube" or "blue"?) is a *weak*
+    match, kept only while the command names at most two colours without it.
+    """
+    from rapidfuzz import fuzz, process
+
+    names = [*COLOR_NAMES, *COLOUR_ALIASES]
+    known = list(KNOWN_WORDS)
+    strong, weak = [], []
+    for i, word in enumerate(words):
+        if word in KNOWN_WORDS or not word.isalpha():
+            continue
+        best = process.extractOne(word, names, scorer=fuzz.ratio, score_cutoff=cutoff)
+        if best is None:
+            continue
+        rival = process.extractOne(word, known, scorer=fuzz.ratio)
+        if rival is not None and rival[1] > best[1]:
+            continue
+        mention = Mention(i, word, COLOUR_ALIASES.get(best[0], best[0]), float(best[1]))
+        (weak if rival is not None and rival[1] == best[1] else strong).append(mention)
+    if len({m.colour for m in strong + weak}) > 2:
+        return strong
+    return sorted(strong + weak, key=lambda m: m.index)
+
+
+@dataclass
+class Reading:
+    """What the reader understood: the task, *a* and *b*, and how sure each head was."""
+
+    command: str
+    task: str
+    a: str
+    b: str
+    task_confidence: float
+    role_confidence: float
+    mentions: list[Mention] = field(default_factory=list)
+
+    def describe(self) -> str:
+        """One line for people: e.g. ``stacks: move red onto blue (task 0.99, roles 0.97)``."""
+        how = "onto" if self.task == "stacks" else "next to"
+        return (f"{self.task}: move {self.a} {how} {self.b} (task {self.task_confidence:.2f}, "
+                f"roles {self.role_confidence:.2f})")  # fmt: skip
+
+
+class ReaderHeads(nn.Module):
+    """The two linear heads on MiniLM's layer-3 word states: the task from the words that relate *a* to *b*, and
+    how much each colour word is the block to move."""
+
+    def __init__(self, dim: int = 384) -> None:
+        super().__init__()
+        self.task = nn.Linear(dim, len(READER_TASKS))
+        self.role = nn.Linear(ROLE_DIM, 1)
+
+
+RELATION_WINDOW = 4
+"""The task head reads at most this many words before *b*'s colour (after *a*'s when *a* comes first)."""
+FILLER = frozenset({"the", "a", "an", "block", "blocks", "one", "cube", "cubes", "it"})
+"""Words the relation window skips."""
+PHRASE_LAYER = MINILM_LAYERS
+"""The relation phrase is embedded alone, as the mean of MiniLM's last layer: the sentence-similarity space
+all-MiniLM-L6-v2 was trained for, where "atop" lies nearer "on top of" than "next to"."""
+
+
+@dataclass
+class CommandFeatures:
+    """One command's words, their layer-3 states (words, 384), and the raw command's MiniLM states at every layer."""
+
+    words: list[str]
+    states: torch.Tensor
+    hidden: tuple[torch.Tensor, ...]
+    """Per layer, (tokens, 384) of the command as the masker tokenises it (CLS ... SEP)."""
+
+    def role_inputs(self, indices: Sequence[int]) -> torch.Tensor:
+        position = torch.tensor([[k / max(len(self.words) - 1, 1)] for k in indices])
+        return torch.cat([self.states[list(indices)], position], dim=1)
+
+    def relation(self, a_index: int | None, b_index: int | None, colour_indices: Sequence[int]) -> str:
+        """The words that relate *a* to *b*: those between them (or before *b* when it comes first), fillers and
+        colours dropped, at most :data:`RELATION_WINDOW`; without two colours, every word but the colours."""
+        skip = set(colour_indices)
+        picked: list[int] = []
+        if b_index is not None:
+            start = a_index + 1 if a_index is not None and a_index < b_index else 0
+            picked = [k for k in range(start, b_index) if k not in skip and self.words[k] not in FILLER]
+            picked = picked[-RELATION_WINDOW:]
+        if not picked:
+            picked = [k for k in range(len(self.words)) if k not in skip and self.words[k] not in FILLER]
+        return " ".join(self.words[k] for k in picked) or " ".join(self.words)
+
+
+class Features:
+    """MiniLM's states for commands, tokenised as the masker tokenises them; each word's state is its first piece's."""
+
+    def __init__(self) -> None:
+        from lgm_lite.masker.embeddings import MiniLM
+
+        self.minilm = MiniLM()
+
+    @torch.no_grad()
+    def __call__(self, commands: Sequence[str]) -> list[CommandFeatures]:
+        texts = [c if WORD.search(c) else "." for c in commands]
+        enc = self.minilm.tokenizer(texts, return_tensors="pt", padding=True, return_offsets_mapping=True)
+        offsets = enc.pop("offset_mapping")
+        out = self.minilm.model(**enc, output_hidden_states=True)
+        layer = out.hidden_states[ROLE_LAYER]
+        result = []
+        for i, text in enumerate(texts):
+            n = int(enc["attention_mask"][i].sum())
+            spans = [m.span() for m in WORD.finditer(text)]
+            firsts = []
+            for start, end in spans:
+                j = next((t for t in range(1, n - 1) if offsets[i, t, 0] < end and offsets[i, t, 1] > start), 0)
+                firsts.append(j)
+            words = [text[s:e].lower() for s, e in spans] or ["."]
+            states = layer[i, firsts or [0]]
+            result.append(CommandFeatures(words, states, tuple(h[i, :n] for h in out.hidden_states)))
+        return result
+
+    @torch.no_grad()
+    def phrases(self, texts: Sequence[str]) -> torch.Tensor:
+        """Each text embedded alone: the mean of :data:`PHRASE_LAYER`'s states, scaled to length 10, (N, 384)."""
+        enc = self.minilm.tokenizer(list(texts), return_tensors="pt", padding=True)
+        hidden = self.minilm.model(**enc, output_hidden_states=True).hidden_states[PHRASE_LAYER]
+        weight = enc["attention_mask"][..., None].float()
+        return nn.functional.normalize((hidden * weight).sum(1) / weight.sum(1), dim=1) * 10.0
+
+
+class CommandReader:
+    """Free-form command to ``(task, a, b)`` (:meth:`read`), or a one-line :class:`CommandRefused`."""
+
+    def __init__(self, heads: ReaderHeads, card: dict | None = None) -> None:
+        self.heads = heads.eval()
+        self.card = card or {}
+        self.features = Features()
+
+    @torch.no_grad()
+    def analyse(self, command: str) -> dict:
+        """Everything the heads see and say: the words, the colour mentions, the role logits, the task
+        probabilities (``stacks``, ``rows``, ``other``) and the MiniLM features (for the masker's cache)."""
+        feats = self.features([command])[0]
+        mentions = find_colours(feats.words)
+        roles = (self.heads.role(feats.role_inputs([m.index for m in mentions])).squeeze(-1).numpy()
+                 if mentions else np.zeros(0))  # fmt: skip
+        colours = list(dict.fromkeys(m.colour for m in mentions))
+        per_colour = np.array([max(r for m, r in zip(mentions, roles) if m.colour == c) for c in colours])
+        role_p = np.exp(per_colour - per_colour.max()) if len(colours) else np.zeros(0)
+        role_p = role_p / role_p.sum() if len(colours) else role_p
+        a_index = b_index = None
+        if len(colours) >= 2:
+            order = np.argsort(-role_p)
+            a_index = next(m.index for m in mentions if m.colour == colours[int(order[0])])
+            b_index = next(m.index for m in mentions if m.colour == colours[int(order[1])])
+        relation = feats.relation(a_index, b_index, [m.index for m in mentions])
+        task_p = torch.softmax(self.heads.task(self.features.phrases([relation])[0]), -1).numpy()
+        return {"features": feats, "mentions": mentions, "colours": colours, "role_p": role_p, "task_p": task_p,
+                "relation": relation}
+
+    def read(self, command: str) -> Reading:
+        """The task, the block to move and the block it goes onto / next to; :class:`CommandRefused` if unclear."""
+        if not isinstance(command, str) or not words_of(command):
+            raise CommandRefused(f"the command {command!r} is empty; expected e.g. {EXAMPLE!r}")
+        info = self.analyse(command)
+        self.last = info
+        mentions, colours, role_p, task_p = info["mentions"], info["colours"], info["role_p"], info["task_p"]
+        stack_p, row_p, other_p = (float(task_p[READER_TASKS.index(t)]) for t in ("stacks", "rows", "other"))
+        task = "stacks" if stack_p >= row_p else "rows"
+        task_conf = max(stack_p, row_p) / max(stack_p + row_p, 1e-12)
+        if other_p >= OTHER_CONFIDENCE or task_conf < TASK_CONFIDENCE:
+            raise CommandRefused(f"cannot carry out {command!r}: cannot tell which task it asks for (stack "
+                                 f"{stack_p:.2f}, row {row_p:.2f}, something else {other_p:.2f}); "
+                                 f"expected e.g. {EXAMPLE!r}")  # fmt: skip
+        if not colours:
+            raise CommandRefused(f"cannot carry out {command!r}: cannot tell which block to move (it names no "
+                                 f"colour; expected two of {', '.join(COLOR_NAMES)})")  # fmt: skip
+        if len(colours) == 1 and len(mentions) > 1:
+            raise CommandRefused(f"cannot carry out {command!r}: it names the {colours[0]} block twice; "
+                                 "expected two different colours")  # fmt: skip
+        if len(colours) == 1:
+            raise CommandRefused(f"cannot carry out {command!r}: cannot tell where to put the {colours[0]} block "
+                                 "(it names no second block)")  # fmt: skip
+        if len(colours) > 2:
+            raise CommandRefused(f"cannot carry out {command!r}: it names {len(colours)} blocks "
+                                 f"({', '.join(colours)}); cannot tell which one moves where (expected two)")
+        first = int(np.argmax(role_p))
+        if role_p[first] < ROLE_CONFIDENCE:
+            raise CommandRefused(f"cannot carry out {command!r}: cannot tell which block moves, the "
+                                 f"{colours[0]} or the {colours[1]} ({role_p[0]:.2f} against {role_p[1]:.2f})")
+        return Reading(command, task, colours[first], colours[1 - first], task_conf, float(role_p[first]), mentions)
+
+
+# -- training -------------------------------------------------------------------------------------------------
+def other_command(rng: np.random.Generator) -> str:
+    """A request for neither task, from :data:`OTHER_FRAMES` with seen fillers, case, punctuation and typos."""
+    a, b = (str(c) for c in rng.permutation(COLOR_NAMES)[:2])
+    frame = OTHER_FRAMES[int(rng.integers(len(OTHER_FRAMES)))]
+    noun = ("block", "one")[int(rng.integers(2))]
+    text = " ".join(p for p in (PREFIXES[SEEN][int(rng.integers(len(PREFIXES[SEEN])))],
+                                frame.format(a=a, b=b, noun=noun),
+                                SUFFIXES[SEEN][int(rng.integers(len(SUFFIXES[SEEN])))]) if p)  # fmt: skip
+    text = _apply_case(text, CASES[int(rng.integers(len(CASES)))]) + PUNCTUATION[int(rng.integers(len(PUNCTUATION)))]
+    return add_typos(text, rng)
+
+
+def training_commands(count: int, seed: int, language: str = "seen") -> list[tuple[str, str, str, str]]:
+    """``(command, task, a, b)``: seeded commands of both tasks in ``language`` (rows a fifth with a side), plus
+    one request for something else per five (task ``other``, colours empty)."""
+    from lgm_lite.commands.sides import SIDES
+
+    rng = np.random.default_rng([int(seed), 8])
+    sides = list(SIDES)
+    out = []
+    for i in range(count):
+        if i % 5 == 4:
+            out.append((other_command(rng), "other", "", ""))
+            continue
+        task = TASKS[int(rng.integers(2))]
+        a, b = (str(c) for c in rng.permutation(COLOR_NAMES)[:2])
+        side_command = task == "rows" and language == "seen" and rng.random() < 0.2
+        lang = "side" if side_command else language
+        side = sides[int(rng.integers(4))] if side_command else None
+        out.append((paraphrase(task, a, b, lang, (seed, i), side), task, a, b))
+    return out
+
+
+def _head_batches(features: Sequence[CommandFeatures], data, embed) -> tuple[torch.Tensor, ...]:
+    """Training rows: task inputs and labels (every command), role inputs (N, M, 385), their mask and *a*'s index."""
+    relations, task_y, groups, targets = [], [], [], []
+    for feats, (_, task, a, b) in zip(features, data):
+        mentions = find_colours(feats.words)
+        colours = [m.colour for m in mentions]
+        a_index = next((m.index for m in mentions if m.colour == a), None) if task != "other" else None
+        b_index = next((m.index for m in mentions if m.colour == b), None) if task != "other" else None
+        if task == "other" and len(mentions) >= 2:
+            a_index, b_index = mentions[0].index, mentions[-1].index
+        relations.append(feats.relation(a_index, b_index, [m.index for m in mentions]))
+        task_y.append(READER_TASKS.index(task))
+        if task != "other" and set(colours) == {a, b}:
+            groups.append(feats.role_inputs([m.index for m in mentions]))
+            targets.append(colours.index(a))
+    width = max((len(g) for g in groups), default=1)
+    x = torch.zeros(len(groups), width, ROLE_DIM)
+    mask = torch.zeros(len(groups), width, dtype=torch.bool)
+    for i, g in enumerate(groups):
+        x[i, : len(g)], mask[i, : len(g)] = g, True
+    task_x = torch.cat([embed(relations[i : i + 256]) for i in range(0, len(relations), 256)])
+    return task_x, torch.tensor(task_y), x, mask, torch.tensor(targets, dtype=torch.long)
+
+
+def train_reader(count: int = 4000, seed: int = 0, steps: int = 300, progress: bool = True) -> tuple[ReaderHeads, dict]:
+    """Fit both heads on :func:`training_commands` (full batch, Adam); returns the heads and a summary."""
+    from tqdm import tqdm
+
+    torch.manual_seed(seed)
+    data = training_commands(count, seed)
+    feats = Features()
+    features: list[CommandFeatures] = []
+    for start in tqdm(range(0, len(data), 64), desc="reader features", disable=not progress, file=sys.stderr):
+        features += feats([c for c, *_ in data[start : start + 64]])
+    x_task, y_task, x_role, mask, y_role = _head_batches(features, data, feats.phrases)
+    heads = ReaderHeads()
+    opt = torch.optim.Adam(heads.parameters(), lr=0.02, weight_decay=1e-4)
+    for _ in range(steps):
+        opt.zero_grad()
+        role_logits = heads.role(x_role).squeeze(-1).masked_fill(~mask, -1e9)
+        cross = nn.functional.cross_entropy
+        loss = cross(heads.task(x_task), y_task) + cross(role_logits, y_role)
+        loss.backward()
+        opt.step()
+    return heads.eval(), {"commands": len(data), "role_examples": len(y_role), "steps": steps,
+                          "final_loss": round(float(loss.detach()), 4)}  # fmt: skip
+
+
+def reader_accuracy(reader: CommandReader, data: Sequence[tuple[str, str, str, str]]) -> dict:
+    """On commands of known meaning: the share read right (task, a and b), refused, and read wrong."""
+    right = refused = wrong = 0
+    for command, task, a, b in data:
+        try:
+            r = reader.read(command)
+        except CommandRefused:
+            refused += task != "other"
+            right += task == "other"
+            continue
+        if (r.task, r.a, r.b) == (task, a, b):
+            right += 1
+        else:
+            wrong += 1
+    n = max(len(data), 1)
+    return {"commands": len(data), "read_right": right / n, "refused": refused / n, "read_wrong": wrong / n}
+
+
+# -- files ----------------------------------------------------------------------------------------------------
+DEFAULT_READER = "command_reader.safetensors"
+
+
+def save_reader(heads: ReaderHeads, path: str | Path, extra: dict) -> Path:
+    from lgm_lite.checkpoints import write_checkpoint
+
+    card = {"kind": READER_KIND, "tasks": list(READER_TASKS), "layer": ROLE_LAYER, "phrase_layer": PHRASE_LAYER,
+            "colour_cutoff": COLOUR_CUTOFF, **extra}  # fmt: skip
+    return write_checkpoint(heads.state_dict(), path, card)
+
+
+def load_reader(path: str | Path | None = None) -> CommandReader:
+    """The reader in ``path`` (default: the shipped one); a missing or broken file is a one-line :class:`GuideError`."""
+    from lgm_lite.checkpoints import read_checkpoint
+    from lgm_lite.provenance import CHECKPOINTS_DIR
+
+    path = Path(path) if path is not None else CHECKPOINTS_DIR / DEFAULT_READER
+    state, card = read_checkpoint(path, READER_KIND, GuideError, "commands reader")
+    heads = ReaderHeads()
+    try:
+        heads.load_state_dict(state)
+    except RuntimeError as exc:
+        raise GuideError(f"command reader {path} does not fit its card ({str(exc).splitlines()[0]})") from None
+    if not all(torch.isfinite(p).all() for p in heads.parameters()):
+        raise GuideError(f"command reader {path} holds non-finite weights; expected a trained reader")
+    return CommandReader(heads, card)
+
+
+_DEFAULT: dict[str, CommandReader] = {}
+
+
+def default_reader() -> CommandReader:
+    """The shipped reader, loaded once per process."""
+    if "reader" not in _DEFAULT:
+        _DEFAULT["reader"] = load_reader()
+    return _DEFAULT["reader"]

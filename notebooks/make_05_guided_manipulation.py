@@ -37,7 +37,7 @@ torch.set_num_threads(1)
 print(f"run level {LEVEL}: {TRIALS} live guided trial(s) per task")"""),
     ("md", """## 1 · The models
 
-Two shipped SPOT-Q policies (stacking and row-making, `data/checkpoints/spotq_{stack,row}.safetensors`) and the shipped Transformer masker trained on both tasks (`data/checkpoints/masker_transformer.safetensors`). If the masker checkpoint is not there (a fresh clone before it was shipped), a tiny stand-in is trained on the spot for a few steps: everything below still runs, but its masks are poor."""),
+Two shipped SPOT-Q policies (stacking and row-making, `data/checkpoints/spotq_{stack,row}.safetensors`) and the guided agent's shipped Transformer masker, trained on both tasks and on templates mixed with paraphrases (`data/checkpoints/masker_transformer_language.safetensors`; notebook 09 tells its story; Table 1's template-only model is `masker_transformer`). If the masker checkpoint is not there (a fresh clone before it was shipped), a tiny stand-in is trained on the spot for a few steps: everything below still runs, but its masks are poor."""),
     ("code", """policies = load_policies()
 path, shipped = masker_checkpoint("transformer")
 masker, card = load_masker(path)
@@ -118,7 +118,7 @@ for w in (world, row_world, panel_world):
     w.close()"""),
     ("md", """## What next
 
-* Try a command the templates never produced, say a colour that is not on the table, in the panel: the status line names what is wrong and nothing moves.
+* Try a command in your own words in the panel (*"put the red one on top of the blue block"*), or one that cannot be carried out (a colour that is not on the table): the line under the text box says what was understood, or what is wrong, and nothing moves. Notebook **09** is about such commands.
 * Run a whole cell of Table 2 from the command line, or `--model reference` for the simulator's own masks: what SPOT-Q and the fusion achieve with perfect masks.
 * Notebook **06** asks whether the masker generalises to colour pairs it never saw (Table 3)."""),
 ]

@@ -209,3 +209,34 @@ def tiny_rows(tmp_path_factory):
     out = tmp_path_factory.mktemp("rows")
     build_dataset("rows", out, seed=0, source="oracle", pairs=12, force=True, progress=False)
     return out
+
+
+def test_a_masker_started_from_a_template_one_keeps_what_fits_and_reads_words_afresh(tmp_path):
+    from lgm_lite.masker.embeddings import Vocabulary
+    from lgm_lite.masker.model import Masker, save_masker
+    from lgm_lite.masker.train import init_from
+
+    template = Masker("transformer", "learned", Vocabulary(["stack", "the", "red"]))
+    save_masker(template, tmp_path / "t", {})
+    language = Masker("transformer", "contextual", None, layer=3)
+    report = init_from(language, tmp_path / "t")
+    assert "net.token_proj.weight" in report["fresh"] and report["copied"] > 20
+    ours, theirs = language.state_dict(), template.state_dict()
+    assert all((ours[k] == theirs[k]).all() for k in ours if k not in report["fresh"])
+
+
+def test_masker_eval_per_language_keeps_side_commands_to_rows(tiny_rows):
+    from lgm_lite.commands.dataset import load_split
+    from lgm_lite.commands.language import LanguageDataset
+    from lgm_lite.commands.sides import SIDES, example_side
+    from lgm_lite.masker.cli import evaluate_checkpoint
+    from lgm_lite.provenance import CHECKPOINTS_DIR
+
+    train = load_split(tiny_rows, "train", augment=False)
+    side = LanguageDataset(train, "side")
+    assert 0 < len(side) < train.base_size or all(example_side(train.examples, r) for r in range(train.base_size))
+    for row, command in zip(side.rows, side.commands):  # each side command names the side its place is on
+        assert SIDES[example_side(train.examples, row)] in command.lower()
+    metrics = evaluate_checkpoint(str(CHECKPOINTS_DIR / "masker_transformer_language"), str(tiny_rows), "train",
+                                  "rows", "side")  # fmt: skip
+    assert metrics["language"] == "side" and metrics["examples"] == len(side)

@@ -9,8 +9,10 @@ guided agent, or refuses with one line that says what it could not tell:
   "grey") with rapidfuzz's edit-distance ratio, so case, punctuation and typos ("gren", "bleu") do
   not matter. A word that is closer to a known non-colour word of the grammar than to any colour
   ("grab" against "gray") is not a colour.
-* **Task** (learned): a linear head on all-MiniLM-L6-v2's mean last-layer state says ``stacks``,
-  ``rows`` or ``other`` (a command for something else: "paint the red block blue"). It is trained
+* **Task** (learned): a linear head says ``stacks``, ``rows`` or ``other`` (a command for something
+  else: "paint the red block blue") from the relation words just before *b* ("on top of", "next to",
+  "atop"), embedded alone as the mean of all-MiniLM-L6-v2's last layer: the sentence space that
+  model was trained for, where unseen relations land near seen ones. It is trained
   on the seen paraphrases of :mod:`~lgm_lite.commands.paraphrase` and a small grammar of other
   requests (:data:`OTHER_FRAMES`), never on held-out forms or the refusal test file.
 * **Roles** (learned): a linear head on MiniLM's layer-3 state of each colour word scores how
@@ -79,7 +81,7 @@ OTHER_FRAMES: tuple[str, ...] = (
     "hide the {a} {noun}", "rotate the {a} {noun}", "turn the {a} {noun} around", "give me the {a} {noun}",
     "hand me the {a} {noun}", "point at the {a} {noun}", "what colour is the {a} {noun}",
     "how many {a} blocks are there", "remove the {a} {noun}", "lift the {a} {noun}", "shake the {a} {noun}",
-    "count the blocks", "sort the blocks by colour", "clean the table", "make me a coffee", "tell me a joke",
+    "count the blocks", "sort the blocks by colour", "clean the table", "brew some tea", "tell me a joke",
     "what time is it", "dance", "stop", "go home", "open the gripper", "close the gripper",
     "put the {a} {noun} under the {b} {noun}", "put the {a} {noun} in the box",
     "throw the {a} {noun} at the {b} {noun}", "compare the {a} and {b} blocks", "is the {a} {noun} on the {b} one",
@@ -191,10 +193,14 @@ class ReaderHeads(nn.Module):
         self.role = nn.Linear(ROLE_DIM, 1)
 
 
-RELATION_WINDOW = 4
-"""The task head reads at most this many words before *b*'s colour (after *a*'s when *a* comes first)."""
-FILLER = frozenset({"the", "a", "an", "block", "blocks", "one", "cube", "cubes", "it"})
-"""Words the relation window skips."""
+RELATION_WINDOW = 3
+"""The task head reads at most this many words just before *b*'s colour (the relation: "on top of", "next to")."""
+ARTICLES = frozenset({"the", "a", "an"})
+"""Words the relation window steps over."""
+BOUNDARY = frozenset({"block", "blocks", "one", "cube", "cubes", "it", "and", "please", "now", "okay", "thanks",
+                      "you", "kindly", "then"})  # fmt: skip
+"""Words that end the relation window: a noun, "it", "and" or a filler before the relation ("... and put it
+*on top of* the blue block"), so the verb stays out of it."""
 PHRASE_LAYER = MINILM_LAYERS
 """The relation phrase is embedded alone, as the mean of MiniLM's last layer: the sentence-similarity space
 all-MiniLM-L6-v2 was trained for, where "atop" lies nearer "on top of" than "next to"."""
@@ -214,16 +220,19 @@ class CommandFeatures:
         return torch.cat([self.states[list(indices)], position], dim=1)
 
     def relation(self, a_index: int | None, b_index: int | None, colour_indices: Sequence[int]) -> str:
-        """The words that relate *a* to *b*: those between them (or before *b* when it comes first), fillers and
-        colours dropped, at most :data:`RELATION_WINDOW`; without two colours, every word but the colours."""
+        """The words that relate *a* to *b*: those just before *b*, back to a noun, "it", "and", a filler or a
+        colour (articles skipped), at most :data:`RELATION_WINDOW`; if there are none, or no *b*, every word but
+        the colours and articles."""
         skip = set(colour_indices)
         picked: list[int] = []
         if b_index is not None:
-            start = a_index + 1 if a_index is not None and a_index < b_index else 0
-            picked = [k for k in range(start, b_index) if k not in skip and self.words[k] not in FILLER]
-            picked = picked[-RELATION_WINDOW:]
+            for k in range(b_index - 1, -1, -1):
+                if k in skip or self.words[k] in BOUNDARY or len(picked) == RELATION_WINDOW:
+                    break
+                if self.words[k] not in ARTICLES:
+                    picked.insert(0, k)
         if not picked:
-            picked = [k for k in range(len(self.words)) if k not in skip and self.words[k] not in FILLER]
+            picked = [k for k in range(len(self.words)) if k not in skip and self.words[k] not in ARTICLES]
         return " ".join(self.words[k] for k in picked) or " ".join(self.words)
 
 

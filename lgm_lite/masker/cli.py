@@ -43,7 +43,7 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
     config = MaskerConfig(model=args.model, embed=args.embed, config=args.config, minutes=args.minutes,
                           epochs=args.epochs, seed=args.seed, max_steps=args.steps, threads=args.threads,
                           dropout=args.dropout, language=args.language, minilm_layer=args.minilm_layer,
-                          init=args.init,
+                          init=args.init, **({} if args.warmup is None else {"warmup": args.warmup}),
                           **({} if args.batch is None else {"batch": args.batch}))  # fmt: skip
     start = time.perf_counter()
     try:
@@ -222,6 +222,8 @@ def add_parser(stages) -> None:
     train.add_argument("--language", choices=("template", "mixed"), default="template",
                        help="training commands: the two templates (the paper's), or templates mixed with seen "
                        "paraphrases and side commands (lgm_lite/commands/language.py)")
+    train.add_argument("--warmup", type=_positive_int, default=None,
+                       help="Transformer: Noam warm-up steps (default 400)")
     train.add_argument("--init", default=None,
                        help="a masker checkpoint of the same model to start from (tensors of matching shape)")
     train.add_argument("--minilm-layer", type=_minilm_layer, default=MINILM_LAYERS,

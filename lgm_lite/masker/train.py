@@ -157,20 +157,22 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
         devs[dev.task] = dev
     side = network_side(config.model, config.config)
     if config.language == "mixed":
-        from lgm_lite.commands.language import LanguageDataset, mixed_training_set
+        from lgm_lite.commands.language import TRAINING_MIX, LanguageDataset, mixed_training_set
 
         train = mixed_training_set(splits, side, config.seed)
+        card_mix = list(TRAINING_MIX)
         for task, dev in list(devs.items()):  # select on the templates and the seen paraphrases alike
             devs[f"{task}/seen"] = LanguageDataset(dev, "seen", config.seed)
     elif config.language == "template":
         train = TrainingSet.from_command_datasets(splits, side)
+        card_mix = ["template"]
     else:
         raise ValueError(f"unknown training language {config.language!r}; expected template or mixed")
     # every flip of every command: flipped commands may hold direction words that the base commands lack
     vocab = Vocabulary.from_commands([c for v in train.commands for c in v]) if config.embed == "learned" else None
     masker = Masker(config.model, config.embed, vocab, config.config, config.network_shape(), config.minilm_layer)
     card = {"data": [str(f) for f in folders], "tasks": sorted({d.task for d in devs.values()}),
-            "language": config.language}
+            "language": config.language, "mix": card_mix}
     if config.init:
         card["init"] = init_from(masker, config.init)
     summary = fit_masker(masker, train, devs, config, out, card, progress)

@@ -194,7 +194,7 @@ def _language_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
         train = ("masker", "train", "--model", model, "--train-on", "both", "--data", str(at.data), "--embed",
                  "contextual", "--minilm-layer", "3", "--language", "mixed", "--out", at.checkpoint(name),
                  "--steps", str(s["language_steps"]), "--epochs", "100", "--minutes", str(s["language_minutes"]),
-                 "--threads", "2", "--seed", "0", "--results", at.results(f"{name}_train"), "--json",
+                 "--threads", "1", "--seed", "0", "--results", at.results(f"{name}_train"), "--json",
                  "--no-progress")  # fmt: skip
         steps.append(Step("language", f"{name}_train", train, s["language_minutes"] + 0.5 if full else 0.5))
         for language in ("template", "seen", "heldout", "side"):

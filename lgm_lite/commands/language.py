@@ -26,10 +26,9 @@ from lgm_lite.commands.dataset import CommandDataset
 from lgm_lite.commands.paraphrase import LANGUAGES, paraphrase
 from lgm_lite.commands.sides import example_side
 
-TRAINING_MIX: tuple[str, ...] = ("template", "seen", "side", "side")
+TRAINING_MIX: tuple[str, ...] = ("template", "seen", "seen", "side")
 """The commands each training example is seen with; ``side`` falls back to ``seen`` where the place has no side
-(and for stacks). Side commands come twice: reading a side is the new skill, and only row places on a clear
-side have one."""
+(and for stacks)."""
 EVAL_COPY = 1000
 """The copy index of evaluation commands, so they are never one of a training example's draws."""
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from lgm_lite.commands.templates import SPOTQ_TASK
-from lgm_lite.guide.commands import read_in_scene
+from lgm_lite.guide.commands import GuideError, read_in_scene
 from lgm_lite.guide.fusion import Fusion, fuse
 from lgm_lite.guide.maskers import MaskSource, PredictedMasks
 from lgm_lite.spotq.revisits import RevisitMemory
@@ -149,6 +149,9 @@ class GuidedAgent:
         from lgm_lite.guide.reader import default_reader
 
         reading = read_in_scene(command, self.world.colors)
+        if reading.task not in self.policies:
+            raise GuideError(f"{command!r} reads as a {reading.task} command, but no SPOT-Q {reading.task} policy "
+                             f"is loaded; expected one of {', '.join(self.policies)}")
         prime = getattr(self.masks, "prime", None)
         if prime is not None and getattr(default_reader(), "last", None):
             prime(command, default_reader().last["features"].hidden)

@@ -74,7 +74,7 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     world = BlockWorld(seed=args.seed, num_blocks=TASK_BLOCKS[args.task])
     try:
-        agent = _build_agent(args, world, (args.task,))
+        agent = _build_agent(args, world, GUIDE_TASKS)  # the reader may read a command as the other task
     except _errors() as exc:
         world.close()
         return _fail(exc)

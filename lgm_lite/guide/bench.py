@@ -57,7 +57,9 @@ def understanding_benchmark(masker: str | None = None, commands: int = 50, seed:
             mask_ms.append((end - middle) * 1e3)
             total_ms.append((end - start) * 1e3)
         assert reading.a in colours
-    return {"commands": commands, "threads": 1, "masker": str(path),
+    from lgm_lite.provenance import display_path
+
+    return {"commands": commands, "threads": 1, "masker": display_path(path),
             "ms_median": round(statistics.median(total_ms), 2),
             "ms_p90": round(float(np.percentile(total_ms, 90)), 2),
             "read_ms_median": round(statistics.median(read_ms), 2),

@@ -597,7 +597,7 @@ def language_speed_table(results_dir: Path = RESULTS_DIR) -> str:
         m = refusals["metrics"]
         lines.append(f"| commands that cannot be carried out, refused in one line | >= 95% | {m['refused']:.0%} "
                      f"({m['refused_count']} of {m['commands']}) |")  # fmt: skip
-        lines.append(f"| ... of which moved a block | 0 | {m['moved']} |")
+        lines.append(f"| commands of the file that moved a block (each one not refused) | 0 | {m['moved']} |")
     if bench:
         m = bench["metrics"]
         lines.append(f"| ms to understand a new command and predict its masks, one core (median) | <= 50 | "

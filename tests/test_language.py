@@ -144,8 +144,8 @@ def test_the_reader_understands_everyday_phrasings(command, expected):
 
 @pytest.mark.parametrize("command, what", [
     ("make me a sandwich", "which task"), ("stack it", "which block"), ("put the red block somewhere", "cannot tell"),
-    ("stack the red block on the red block", "twice"), ("put the red block on the blue or the green one", "cannot tell"),
-    ("", "empty"),
+    ("stack the red block on the red block", "twice"),
+    ("put the red block on the blue or the green one", "cannot tell"), ("", "empty"),
 ])  # fmt: skip
 def test_refusals_say_in_one_line_what_could_not_be_told(command, what):
     with pytest.raises(CommandRefused) as info:

@@ -386,7 +386,8 @@ def test_widget_callbacks_step_run_and_reset(stack_agent):
     assert panel.command() == "stack the brown block on the red block"
     before = stack_agent.world.snapshot()
     panel.text.value = "stack the pink block on the red block"
-    assert panel.step() is None and "not a colour" in panel.message
+    assert panel.step() is None and "cannot tell where to put the red block" in panel.message
+    assert "cannot carry out" in panel.understood.value  # the line under the text box said so before the step
     panel.text.value = "stack the brown block on the purple block" if "purple" not in stack_agent.world.colors else ""
     if panel.text.value:
         assert panel.step() is None and "colours present" in panel.message

@@ -10,9 +10,11 @@ guided agent, or refuses with one line that says what it could not tell:
   not matter. A word that is closer to a known non-colour word of the grammar than to any colour
   ("grab" against "gray") is not a colour.
 * **Task** (learned): a linear head says ``stacks``, ``rows`` or ``other`` (a command for something
-  else: "paint the red block blue") from the relation words just before *b* ("on top of", "next to",
-  "atop"), embedded alone as the mean of all-MiniLM-L6-v2's last layer: the sentence space that
-  model was trained for, where unseen relations land near seen ones. It is trained
+  else: "paint the red block blue") from two short phrases, each embedded alone as the mean of
+  all-MiniLM-L6-v2's last layer (the sentence space that model was trained for, where unseen words
+  land near seen ones): the *relation*, the words just before *b* ("on top of", "next to", "atop"),
+  and the *action*, the words before the first colour ("put", "pick up", "paint", "how many"). The
+  action is what tells "hide the red block behind the blue one" from a row. The head is trained
   on the seen paraphrases of :mod:`~lgm_lite.commands.paraphrase` and a small grammar of other
   requests (:data:`OTHER_FRAMES`), never on held-out forms or the refusal test file.
 * **Roles** (learned): a linear head on MiniLM's layer-3 state of each colour word scores how
@@ -184,17 +186,19 @@ class Reading:
 
 
 class ReaderHeads(nn.Module):
-    """The two linear heads on MiniLM's layer-3 word states: the task from the words that relate *a* to *b*, and
-    how much each colour word is the block to move."""
+    """The two linear heads: the task from the relation and action phrases (each embedded alone, side by side),
+    and how much each colour word is the block to move (from its layer-3 state)."""
 
     def __init__(self, dim: int = 384) -> None:
         super().__init__()
-        self.task = nn.Linear(dim, len(READER_TASKS))
+        self.task = nn.Linear(2 * dim, len(READER_TASKS))
         self.role = nn.Linear(ROLE_DIM, 1)
 
 
 RELATION_WINDOW = 3
 """The task head reads at most this many words just before *b*'s colour (the relation: "on top of", "next to")."""
+ACTION_WINDOW = 3
+"""... and at most this many just before the first colour (the action: "put", "pick up", "paint")."""
 ARTICLES = frozenset({"the", "a", "an"})
 """Words the relation window steps over."""
 BOUNDARY = frozenset({"block", "blocks", "one", "cube", "cubes", "it", "and", "please", "now", "okay", "thanks",
@@ -219,21 +223,42 @@ class CommandFeatures:
         position = torch.tensor([[k / max(len(self.words) - 1, 1)] for k in indices])
         return torch.cat([self.states[list(indices)], position], dim=1)
 
-    def relation(self, a_index: int | None, b_index: int | None, colour_indices: Sequence[int]) -> str:
-        """The words that relate *a* to *b*: those just before *b*, back to a noun, "it", "and", a filler or a
-        colour (articles skipped), at most :data:`RELATION_WINDOW`; if there are none, or no *b*, every word but
-        the colours and articles."""
-        skip = set(colour_indices)
-        picked: list[int] = []
-        if b_index is not None:
-            for k in range(b_index - 1, -1, -1):
-                if k in skip or self.words[k] in BOUNDARY or len(picked) == RELATION_WINDOW:
-                    break
-                if self.words[k] not in ARTICLES:
-                    picked.insert(0, k)
-        if not picked:
-            picked = [k for k in range(len(self.words)) if k not in skip and self.words[k] not in ARTICLES]
-        return " ".join(self.words[k] for k in picked) or " ".join(self.words)
+    def relation(self, b_index: int | None, colour_indices: Sequence[int]) -> str:
+        """:func:`relation_window` of these words."""
+        return relation_window(self.words, b_index, colour_indices)
+
+
+def relation_window(words: Sequence[str], b_index: int | None, colour_indices: Sequence[int]) -> str:
+    """The words that relate *a* to *b*: those just before *b* (``words[b_index]``), back to a noun, "it",
+    "and", a filler or a colour (articles skipped), at most :data:`RELATION_WINDOW`; if there are none, or
+    no *b*, every word but the colours and articles."""
+    skip = set(colour_indices)
+    picked: list[int] = []
+    if b_index is not None:
+        for k in range(b_index - 1, -1, -1):
+            if k in skip or words[k] in BOUNDARY or len(picked) == RELATION_WINDOW:
+                break
+            if words[k] not in ARTICLES:
+                picked.insert(0, k)
+    if not picked:
+        picked = [k for k in range(len(words)) if k not in skip and words[k] not in ARTICLES]
+    return " ".join(words[k] for k in picked) or " ".join(words)
+
+
+def action_window(words: Sequence[str], first_colour: int | None) -> str:
+    """The words that say what to do with the blocks: those just before the first colour named
+    (``words[first_colour]``), back to a noun, "it", "and" or a filler (articles skipped), at most
+    :data:`ACTION_WINDOW` ("put", "pick up", "paint", "how many"); empty for "red on blue"; every word but the
+    articles when no colour is named."""
+    if first_colour is None:
+        return " ".join(w for w in words if w not in ARTICLES)
+    picked: list[int] = []
+    for k in range(first_colour - 1, -1, -1):
+        if words[k] in BOUNDARY or len(picked) == ACTION_WINDOW:
+            break
+        if words[k] not in ARTICLES:
+            picked.insert(0, k)
+    return " ".join(words[k] for k in picked)
 
 
 class Features:
@@ -246,22 +271,15 @@ class Features:
 
     @torch.no_grad()
     def __call__(self, commands: Sequence[str]) -> list[CommandFeatures]:
-        texts = [c if WORD.search(c) else "." for c in commands]
+        """Many commands in one padded pass (for training)."""
+        texts = [_text(c) for c in commands]
         enc = self.minilm.tokenizer(texts, return_tensors="pt", padding=True, return_offsets_mapping=True)
         offsets = enc.pop("offset_mapping")
         out = self.minilm.model(**enc, output_hidden_states=True)
-        layer = out.hidden_states[ROLE_LAYER]
         result = []
         for i, text in enumerate(texts):
             n = int(enc["attention_mask"][i].sum())
-            spans = [m.span() for m in WORD.finditer(text)]
-            firsts = []
-            for start, end in spans:
-                j = next((t for t in range(1, n - 1) if offsets[i, t, 0] < end and offsets[i, t, 1] > start), 0)
-                firsts.append(j)
-            words = [text[s:e].lower() for s, e in spans] or ["."]
-            states = layer[i, firsts or [0]]
-            result.append(CommandFeatures(words, states, tuple(h[i, :n] for h in out.hidden_states)))
+            result.append(_command_features(text, offsets[i, :n], tuple(h[i, :n] for h in out.hidden_states)))
         return result
 
     @torch.no_grad()
@@ -270,7 +288,55 @@ class Features:
         enc = self.minilm.tokenizer(list(texts), return_tensors="pt", padding=True)
         hidden = self.minilm.model(**enc, output_hidden_states=True).hidden_states[PHRASE_LAYER]
         weight = enc["attention_mask"][..., None].float()
-        return nn.functional.normalize((hidden * weight).sum(1) / weight.sum(1), dim=1) * 10.0
+        return _phrase_vectors((hidden * weight).sum(1) / weight.sum(1))
+
+    @torch.no_grad()
+    def packed(self, command: str, phrases: Sequence[str]) -> tuple[CommandFeatures, torch.Tensor]:
+        """:meth:`__call__` for one command and :meth:`phrases` for ``phrases``, in one MiniLM pass.
+
+        The command and each phrase are laid end to end in one sequence, each with its own positions
+        and attending only to itself (a block-diagonal mask), so every segment's states are what it
+        would get alone (up to float rounding), while the weights are read once: on one core this
+        costs about two thirds of two separate passes.
+        """
+        text = _text(command)
+        enc = self.minilm.tokenizer([text, *phrases], return_offsets_mapping=True)
+        pieces = enc["input_ids"]
+        segment = torch.cat([torch.full((len(ids),), k) for k, ids in enumerate(pieces)])
+        out = self.minilm.model(
+            input_ids=torch.tensor([[i for ids in pieces for i in ids]]),
+            attention_mask=(segment[:, None] == segment[None, :])[None, None],
+            position_ids=torch.cat([torch.arange(len(ids)) for ids in pieces])[None],
+            token_type_ids=torch.zeros(1, len(segment), dtype=torch.long),
+            output_hidden_states=True,
+        )
+        n = len(pieces[0])
+        offsets = torch.tensor(enc["offset_mapping"][0])
+        feats = _command_features(text, offsets, tuple(h[0, :n] for h in out.hidden_states))
+        last = out.hidden_states[PHRASE_LAYER][0]
+        means = [last[segment == k].mean(0) for k in range(1, len(pieces))]
+        return feats, _phrase_vectors(torch.stack(means)) if means else torch.zeros(0, last.shape[-1])
+
+
+def _text(command: str) -> str:
+    """The text MiniLM reads: the command, or "." if it has no word."""
+    return command if WORD.search(command) else "."
+
+
+def _command_features(text: str, offsets: torch.Tensor, hidden: tuple[torch.Tensor, ...]) -> CommandFeatures:
+    """A command's words and each word's :data:`ROLE_LAYER` state (its first word piece's), from its
+    tokens' ``offsets`` (tokens, 2; CLS ... SEP) and ``hidden`` states (per layer, tokens x 384)."""
+    n = len(offsets)
+    spans = [m.span() for m in WORD.finditer(text)]
+    firsts = [next((t for t in range(1, n - 1) if offsets[t, 0] < end and offsets[t, 1] > start), 0)
+              for start, end in spans]  # fmt: skip
+    words = [text[s:e].lower() for s, e in spans] or ["."]
+    return CommandFeatures(words, hidden[ROLE_LAYER][firsts or [0]], hidden)
+
+
+def _phrase_vectors(means: torch.Tensor) -> torch.Tensor:
+    """Mean-pooled phrase states, scaled to length 10 (the task head's input scale)."""
+    return nn.functional.normalize(means, dim=1) * 10.0
 
 
 class CommandReader:
@@ -285,23 +351,30 @@ class CommandReader:
     def analyse(self, command: str) -> dict:
         """Everything the heads see and say: the words, the colour mentions, the role logits, the task
         probabilities (``stacks``, ``rows``, ``other``) and the MiniLM features (for the masker's cache)."""
-        feats = self.features([command])[0]
-        mentions = find_colours(feats.words)
-        roles = (self.heads.role(feats.role_inputs([m.index for m in mentions])).squeeze(-1).numpy()
-                 if mentions else np.zeros(0))  # fmt: skip
+        words = words_of(_text(command)) or ["."]
+        mentions = find_colours(words)
         colours = list(dict.fromkeys(m.colour for m in mentions))
+        indices = [m.index for m in mentions]
+        # the relation window depends on which colour is b, which the role head decides from this same
+        # pass: embed the window before each colour (and the no-b fallback) and pick one afterwards
+        if len(colours) >= 2:
+            windows = {c: relation_window(words, next(m.index for m in mentions if m.colour == c), indices)
+                       for c in colours}  # fmt: skip
+        else:
+            windows = {None: relation_window(words, None, indices)}
+        action = action_window(words, mentions[0].index if mentions else None)
+        phrases = list(dict.fromkeys([action, *windows.values()]))
+        feats, vectors = self.features.packed(command, phrases)
+        roles = self.heads.role(feats.role_inputs(indices)).squeeze(-1).numpy() if mentions else np.zeros(0)
         per_colour = np.array([max(r for m, r in zip(mentions, roles) if m.colour == c) for c in colours])
         role_p = np.exp(per_colour - per_colour.max()) if len(colours) else np.zeros(0)
         role_p = role_p / role_p.sum() if len(colours) else role_p
-        a_index = b_index = None
-        if len(colours) >= 2:
-            order = np.argsort(-role_p)
-            a_index = next(m.index for m in mentions if m.colour == colours[int(order[0])])
-            b_index = next(m.index for m in mentions if m.colour == colours[int(order[1])])
-        relation = feats.relation(a_index, b_index, [m.index for m in mentions])
-        task_p = torch.softmax(self.heads.task(self.features.phrases([relation])[0]), -1).numpy()
+        b = colours[int(np.argsort(-role_p)[1])] if len(colours) >= 2 else None
+        relation = windows[b]
+        task_x = torch.cat([vectors[phrases.index(relation)], vectors[phrases.index(action)]])
+        task_p = torch.softmax(self.heads.task(task_x), -1).numpy()
         return {"features": feats, "mentions": mentions, "colours": colours, "role_p": role_p, "task_p": task_p,
-                "relation": relation}
+                "relation": relation, "action": action}
 
     def read(self, command: str) -> Reading:
         """The task, the block to move and the block it goes onto / next to; :class:`CommandRefused` if unclear."""
@@ -372,15 +445,16 @@ def training_commands(count: int, seed: int, language: str = "seen") -> list[tup
 
 def _head_batches(features: Sequence[CommandFeatures], data, embed) -> tuple[torch.Tensor, ...]:
     """Training rows: task inputs and labels (every command), role inputs (N, M, 385), their mask and *a*'s index."""
-    relations, task_y, groups, targets = [], [], [], []
+    relations, actions, task_y, groups, targets = [], [], [], [], []
     for feats, (_, task, a, b) in zip(features, data):
         mentions = find_colours(feats.words)
         colours = [m.colour for m in mentions]
-        a_index = next((m.index for m in mentions if m.colour == a), None) if task != "other" else None
-        b_index = next((m.index for m in mentions if m.colour == b), None) if task != "other" else None
-        if task == "other" and len(mentions) >= 2:
-            a_index, b_index = mentions[0].index, mentions[-1].index
-        relations.append(feats.relation(a_index, b_index, [m.index for m in mentions]))
+        if task != "other":
+            b_index = next((m.index for m in mentions if m.colour == b), None)
+        else:  # a request for something else: its last colour stands for b
+            b_index = mentions[-1].index if len(mentions) >= 2 else None
+        relations.append(feats.relation(b_index, [m.index for m in mentions]))
+        actions.append(action_window(feats.words, mentions[0].index if mentions else None))
         task_y.append(READER_TASKS.index(task))
         if task != "other" and set(colours) == {a, b}:
             groups.append(feats.role_inputs([m.index for m in mentions]))
@@ -390,7 +464,9 @@ def _head_batches(features: Sequence[CommandFeatures], data, embed) -> tuple[tor
     mask = torch.zeros(len(groups), width, dtype=torch.bool)
     for i, g in enumerate(groups):
         x[i, : len(g)], mask[i, : len(g)] = g, True
-    task_x = torch.cat([embed(relations[i : i + 256]) for i in range(0, len(relations), 256)])
+    phrases = relations + actions
+    vectors = torch.cat([embed(phrases[i : i + 256]) for i in range(0, len(phrases), 256)])
+    task_x = torch.cat([vectors[: len(relations)], vectors[len(relations) :]], dim=1)
     return task_x, torch.tensor(task_y), x, mask, torch.tensor(targets, dtype=torch.long)
 
 

@@ -251,3 +251,33 @@ def test_masker_eval_per_language_keeps_side_commands_to_rows(tiny_rows):
     metrics = evaluate_checkpoint(str(CHECKPOINTS_DIR / "masker_transformer_language"), str(tiny_rows), "train",
                                   "rows", "side")  # fmt: skip
     assert metrics["language"] == "side" and metrics["examples"] == len(side)
+
+
+def test_one_packed_minilm_pass_gives_each_segment_the_states_it_gets_alone():
+    import torch
+
+    from lgm_lite.guide.reader import Features
+
+    feats = Features()
+    command = "Could you please put the red cube right on top of the blue one?"
+    phrases = ["on top of", "please put", ""]
+    packed, vectors = feats.packed(command, phrases)
+    alone = feats([command])[0]
+    assert packed.words == alone.words
+    assert all(torch.allclose(p, a, atol=1e-4) for p, a in zip(packed.hidden, alone.hidden))
+    assert torch.allclose(packed.states, alone.states, atol=1e-4)
+    assert torch.allclose(vectors, feats.phrases(phrases), atol=1e-3)
+
+
+@pytest.mark.parametrize("command, action", [
+    ("could you please put the red block on the blue one", "put"),
+    ("pick up the red block and put it on the blue one", "pick up"),
+    ("red on blue", ""), ("the red block goes next to the blue block", ""),
+    ("hide the red block behind the blue block", "hide"), ("make me a sandwich", "make me sandwich"),
+])  # fmt: skip
+def test_the_action_window_holds_the_words_before_the_first_colour(command, action):
+    from lgm_lite.guide.reader import action_window
+
+    words = words_of(command)
+    first = next((m.index for m in find_colours(words)), None)
+    assert action_window(words, first) == action

@@ -361,3 +361,30 @@ def test_location_loss_makes_the_locations_compete_for_the_target():
     targets = {f"{t}_mask": positive.long() for t in ("grasp", "place")}
     targets.update({f"{t}_state": torch.zeros(1, 4, 4, dtype=torch.long) for t in ("grasp", "place")})
     assert loss_eq2(out, targets, location_weight=1.0) > loss_eq2(out, targets) + 1.0
+
+
+def test_the_offset_bias_kept_outside_autograd_is_the_one_gathered_afresh_and_follows_the_weights():
+    from dataclasses import replace
+
+    model = TransformerMasker(replace(TINY, relative_bias=True)).eval()
+    torch.manual_seed(0)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.normal_(0.0, 0.1)
+    images = torch.randn(2, TINY.in_channels, TINY.image_size, TINY.image_size)
+    tokens = torch.randn(2, 5, TINY.embed_dim)
+    padding = torch.tensor([[False] * 5, [False, False, False, True, True]])
+
+    def outputs(grad: bool) -> dict:
+        with torch.set_grad_enabled(grad):
+            return {k: v.detach() for k, v in model(images, tokens, padding).items()}
+
+    fresh, kept = outputs(True), outputs(False)
+    assert all(torch.equal(fresh[k], kept[k]) for k in fresh)
+    with torch.no_grad():  # an optimiser step or a state-dict load changes the table in place
+        for name, p in model.named_parameters():
+            if name.endswith("rel_bias"):
+                p.add_(1.0)
+    moved, fresh = outputs(False), outputs(True)
+    assert all(torch.equal(moved[k], fresh[k]) for k in fresh)
+    assert not torch.equal(moved["place_mask"], kept["place_mask"])

@@ -75,9 +75,9 @@ display(Markdown("\\n".join(lines)))"""),
 
 * **colours**: each word matched to the eight colour names with rapidfuzz's edit-distance ratio, so *"gren"* and *"bleu"* count, and grammar words (*"grab"*, *"cube"*) do not;
 * **roles** (learned): a linear head on MiniLM's layer-3 state of each colour word says which block moves; a softmax over the named colours;
-* **task** (learned): a linear head on the relation words between the two colours (*"on top of"*, *"next to"*), embedded alone, says stack, row or *something else*.
+* **task** (learned): a linear head on two short phrases, each embedded alone, says stack, row or *something else*: the *relation*, the words just before the second block (*"on top of"*, *"next to"*), and the *action*, the words before the first colour (*"put"*, *"pick up"*, *"paint"*). The action is what tells *"hide the red block behind the blue one"* from a row. The command and both phrases go through MiniLM in one pass, laid end to end, each attending only to itself.
 
-Both heads train in about a minute on seen paraphrases and a small grammar of other requests. A command is refused, in one line saying what could not be told, when it names no colour or one, more than two or the same twice, when the task head is unsure or reads *something else*, when the role head is unsure, or when a colour is not in the scene. Nothing moves."""),
+Both heads train in a few minutes on one core, on seen paraphrases and a small grammar of other requests. A command is refused, in one line saying what could not be told, when it names no colour or one, more than two or the same twice, when the task head is unsure or reads *something else*, when the role head is unsure, or when a colour is not in the scene. Nothing moves."""),
     ("code", """reader = default_reader()
 for command in ["Stack the red block on the blue block.", "put the red one on top of the blue block", "red on blue",
                 "stak the red blok on the blue block", "onto the green block, place the yellow one",

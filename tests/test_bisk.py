@@ -1,7 +1,7 @@
 """The Bisk et al. data (§4.4, App. C): loader, examples, grids, port, feasibility filter, dataset, CLI.
 
 Every test writes its own small records in the v2 schema; only
-``test_real_data_counts`` reads the published files, when ``LGM_BISK_DIR`` is set.
+``test_real_data_counts`` reads the published files (``LGM_BISK_DIR`` or the cache; it skips without them).
 """
 
 from __future__ import annotations
@@ -350,7 +350,7 @@ def test_cli_filter_and_stats(bisk_folder, tmp_path, capsys):
     assert "lacks trainset_v2.json.gz" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(not os.environ.get("LGM_BISK_DIR"), reason="LGM_BISK_DIR is not set")
+@pytest.mark.bisk_data  # skips without the data, fails instead under LGM_REQUIRE_BISK=1 (tests/bisk_data.py)
 def test_real_data_counts():
     folder = bisk_dir()
     assert all(loader.verify(folder).values())

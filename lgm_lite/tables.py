@@ -1,9 +1,10 @@
-"""Tables of measured figures, rendered from results files (DESIGN.md, "Files").
+"""Tables of measured figures, rendered from results files (docs/design.md, "Files").
 
-Every number a table shows is read from ``data/results/*.json``; nothing is
-typed in by hand. :func:`update_readme` rewrites the README's marked sections
-(``<!-- NAME:start -->`` ... ``<!-- NAME:end -->``) from the same files, and
-a test checks that the README and the results agree.
+Every number a table shows is read from ``data/results/*.json`` (the paper's
+from :mod:`lgm_lite.paper`); nothing is typed in by hand. :func:`update_readme`
+rewrites the marked sections (``<!-- NAME:start -->`` ... ``<!-- NAME:end -->``)
+of every page in :data:`PAGES`, the README and ``docs/*.md``, from the same
+files, and a test checks that the pages and the results agree.
 """
 
 from __future__ import annotations
@@ -15,8 +16,11 @@ from pathlib import Path
 
 from lgm_lite.bisk.seeds import seed_means
 from lgm_lite.paper import (
+    BISK_TABLE6,
     GOOD_ROBOT_SPOTQ,
+    PAPER_B3_FAILURES,
     PAPER_TABLE1,
+    PAPER_TABLE2,
     PAPER_TABLE3,
     PAPER_TABLE4,
     PAPER_TABLE5,
@@ -26,6 +30,9 @@ from lgm_lite.paper import (
 from lgm_lite.provenance import REPO_ROOT, RESULTS_DIR, atomic_write_text, read_results, short_commit
 
 README = REPO_ROOT / "README.md"
+DOCS = REPO_ROOT / "docs"
+PAGES = [README, *sorted(DOCS.glob("*.md"))]
+"""Every page whose marked sections :func:`update_readme` renders: the README, then ``docs/*.md``."""
 
 WORLD_BENCH_BARS = [
     # (metric, label, bar as text, test)
@@ -616,7 +623,121 @@ def language_markdown(results_dir: Path = RESULTS_DIR) -> str:
                           language_speed_table(results_dir)])  # fmt: skip
 
 
+def _pair(values: list[float | None], spec: str) -> str:
+    """``a / b`` of figures, ``-`` for one that is missing."""
+    return " / ".join("-" if v is None else format(v, spec) for v in values)
+
+
+def _from(*recs: dict | None) -> str:
+    """The short commits of the records a summary line read (``not yet run`` when none was there)."""
+    commits = sorted({short_commit(r["git_commit"]) for r in recs if r})
+    return ", ".join(f"`{c}`" for c in commits) if commits else "not yet run"
+
+
+def _metric(rec: dict | None, key: str) -> float | None:
+    return None if rec is None else rec["metrics"][key]
+
+
+def _test_acc(c: dict | None) -> float | None:
+    """A grid cell's test block accuracy (the mean over its seeds)."""
+    return None if c is None else c["test"]["block_accuracy"]
+
+
+def _grid_means(results_dir: Path, feasible: bool) -> tuple[str, str, str, dict | None]:
+    """Tables 7-8's headline: our mean test block accuracy over the paper-recipe cells run, the paper's over
+    the same cells, and how many of its cells those are."""
+    paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
+    cells, rec = _bisk_cells(results_dir, feasible)
+    ours = {_cell_key(c): c for c in cells if _recipe(c) == "paper" and _cell_key(c) in paper}
+    if not ours:
+        return f"0 of {len(paper)}", "-", "-", rec
+    mean = sum(_test_acc(c) for c in ours.values()) / len(ours)
+    paper_mean = sum(paper[k][0] for k in ours) / len(ours)
+    return f"{len(ours)} of {len(paper)}", f"{mean:.3f}", f"{paper_mean:.3f}", rec
+
+
+def summary_table(results_dir: Path = RESULTS_DIR) -> str:
+    """The README's summary: one line per table of the paper (and SPOT-Q, App. B.3, the free-form commands),
+    the headline figure ours beside the paper's, each line linking to the page that has the whole table."""
+    lines = ["| paper | headline figure | ours | paper's | commit | page |", "|---|---|---|---|---|---|"]
+
+    def add(what: str, figure: str, ours: str, paper: str, recs: tuple, page: str) -> None:
+        name = page.split("#")[0].removeprefix("docs/").removesuffix(".md")
+        lines.append(f"| {what} | {figure} | {ours} | {paper} | {_from(*recs)} | [{name}]({page}) |")
+
+    stack, row = _read(results_dir, "spotq_stack_eval"), _read(results_dir, "spotq_row_eval")
+    add("SPOT-Q (App. A.3)", "trial success, 4-block stacks / rows (Good Robot's protocol)",
+        _pair([_metric(stack, "trial_success"), _metric(row, "trial_success")], ".2f"),
+        " / ".join(GOOD_ROBOT_SPOTQ[k].split()[0] for k in ("stack", "row")) + " (Good Robot)",
+        (stack, row), "docs/spotq.md#measured")  # fmt: skip
+
+    t1 = _read(results_dir, "masker_table1")
+    c1 = {(c["model"], c["train"], c["test"]): c for c in t1["metrics"]["cells"]} if t1 else {}
+    tf = [c1.get(("transformer", "both", test)) for test in ("stacks", "rows")]
+    add("Table 1 (§5.1)", "TFMR trained on both tasks: block accuracy, stacks / rows; IES, stacks / rows",
+        f"{_pair([c and c['block_accuracy'] for c in tf], '.3f')}; {_pair([c and c['ies'] for c in tf], '.2f')}",
+        f"{_pair([PAPER_TABLE1[('transformer', 'both', x)][0] for x in ('stacks', 'rows')], '.3f')}; "
+        f"{_pair([PAPER_TABLE1[('transformer', 'both', x)][1] for x in ('stacks', 'rows')], '.1f')}",
+        (t1,), "docs/masker.md#table-1-vgp-metrics-by-training-and-test-task-test-splits")  # fmt: skip
+
+    t2 = [_read(results_dir, f"table2_{task}_transformer") for task in ("stacks", "rows")]
+    add("Table 2 (§5.1)", "TFMR-guided task success, stacks / rows (100 trials each)",
+        _pair([_metric(r, "task_success") for r in t2], ".0%"),
+        _pair([PAPER_TABLE2[(task, "transformer")][0] for task in ("stacks", "rows")], ".0%"),
+        tuple(t2), "docs/guide.md#table-2-language-guided-trials-100-per-cell-scene-seeds-0-99")  # fmt: skip
+
+    t3 = _read(results_dir, "masker_table3")
+    c3 = {(c["task"], c["design"]): c for c in t3["metrics"]["cells"]} if t3 else {}
+    add("Table 3 (§5.1)", "TFMR block accuracy on unseen colour pairs, stacks / rows",
+        _pair([c3[(x, "unseen")]["block_accuracy"] if (x, "unseen") in c3 else None for x in ("stacks", "rows")],
+              ".3f"),
+        _pair([PAPER_TABLE3[(x, "unseen")][0] for x in ("stacks", "rows")], ".3f"),
+        (t3,), "docs/masker.md#table-3-unseen-colour-pairs-test-splits-means-over-4-folds")  # fmt: skip
+
+    bisk_page = "docs/bisk.md#the-masker-on-the-bisk-data-tables-4-5-7-8"
+    full, rec7 = _bisk_cells(results_dir, False)
+    add("Table 4 (§5.2)", "full data, state input: block accuracy of the best TFMR / the best UNet",
+        _pair([_test_acc(_best(full, model=m, input="state")) for m in ("transformer", "unet")], ".3f"),
+        _pair([max(v[1] for k, v in PAPER_TABLE4.items() if k[0] == m and k[2] == "state")
+               for m in ("transformer", "unet")], ".3f"),
+        (rec7,), bisk_page)  # fmt: skip
+    feas, rec8 = _bisk_cells(results_dir, True)
+    add("Table 5 (§5.2)", "feasible subset, image input: block accuracy of the best TFMR / the best UNet",
+        _pair([_test_acc(_best(feas, model=m, input="image")) for m in ("transformer", "unet")], ".3f"),
+        _pair([max(v[1] for k, v in PAPER_TABLE5.items() if k[0] == m) for m in ("transformer", "unet")], ".3f"),
+        (rec8,), bisk_page)  # fmt: skip
+
+    t6 = _read(results_dir, "bisk_table6")
+    ours6 = "-" if t6 is None else " / ".join(f"{t6['metrics']['table6'][k]['utterances']:,}"
+                                               for k in ("all", "feasible"))  # fmt: skip
+    add("Table 6 (App. C.2)", "utterances, all moves / physically feasible", ours6,
+        " / ".join(f"{BISK_TABLE6[k]['utterances']:,}" for k in ("bisk", "feasible")),
+        (t6,), "docs/bisk.md#table-6-the-data-and-its-feasible-subset")  # fmt: skip
+
+    for number, feasible, data in ((7, False, "full data"), (8, True, "feasible subset")):
+        run, ours, paper, rec = _grid_means(results_dir, feasible)
+        add(f"Table {number} (App. C.5)", f"{data}: mean block accuracy over the {run} cells run (the paper's: "
+            "the same cells)", ours, paper, (rec,), bisk_page)  # fmt: skip
+
+    b3 = t2[0]
+    groups = list(PAPER_B3_FAILURES)
+    ours_b3 = "-" if b3 is None else _pair([b3["metrics"]["failure_groups_b3"].get(g) for g in groups], ".0%")
+    add("App. B.3", "TFMR stacking failures: " + " / ".join(groups), ours_b3,
+        _pair([PAPER_B3_FAILURES[g] for g in groups], ".0%"), (b3,),
+        "docs/guide.md#table-2-language-guided-trials-100-per-cell-scene-seeds-0-99")  # fmt: skip
+
+    lang = [_read(results_dir, language_guide_record(task, "transformer", "heldout")) for task in ("stacks", "rows")]
+    add("beyond the paper", "commands in held-out paraphrases: TFMR-guided task success, stacks / rows",
+        _pair([_metric(r, "task_success") for r in lang], ".0%"), "- (templates only)", tuple(lang),
+        "docs/language.md#guided-trials-per-language-table-2s-protocol")  # fmt: skip
+    lines += ["", "The commit column is that of each results file read (for the Bisk grids, of the latest run "
+              "merged into the file). Each page names the files, with their commands, seeds and machines; the "
+              "paper's figures are in `lgm_lite/paper.py`."]  # fmt: skip
+    return "\n".join(lines)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
+    "summary": summary_table,
     "world_bench": world_bench_table,
     "spotq": spotq_table,
     "masker_table1": masker_table1,
@@ -639,20 +760,24 @@ SECTIONS: dict[str, Callable[[], str]] = {
 
 
 def render_sections(text: str) -> str:
-    """Replace every marked README section with its freshly rendered table."""
+    """Replace every marked section of ``text`` (any page) with its freshly rendered table."""
     for name, render in SECTIONS.items():
         pattern = re.compile(rf"(<!-- {name}:start -->\n).*?(<!-- {name}:end -->)", re.S)
         text = pattern.sub(lambda mt, r=render: mt.group(1) + r() + "\n" + mt.group(2), text)
     return text
 
 
-def update_readme(path: Path = README) -> bool:
-    """Rewrite the README's marked sections; returns whether anything changed."""
-    old = path.read_text()
-    new = render_sections(old)
-    if new != old:
-        atomic_write_text(path, new)
-    return new != old
+def update_readme(path: Path | None = None) -> bool:
+    """Rewrite the marked sections of ``path``, or of every page in :data:`PAGES` (the README and
+    ``docs/*.md``); returns whether anything changed."""
+    changed = False
+    for page in [path] if path is not None else PAGES:
+        old = page.read_text()
+        new = render_sections(old)
+        if new != old:
+            atomic_write_text(page, new)
+            changed = True
+    return changed
 
 
 def print_tables() -> None:

@@ -1,7 +1,7 @@
 """The project's checkpoint format: ``NAME.safetensors`` (tensors only) + ``NAME.json`` (the card).
 
 Every stage that ships weights (SPOT-Q, the masker) writes and reads them
-through these two functions, so all share one convention (DESIGN.md, "Files"):
+through these two functions, so all share one convention (docs/design.md, "Files"):
 nothing is unpickled, both files are written atomically, and a missing,
 corrupt or foreign checkpoint gets a one-line error naming the file.
 """

@@ -1,4 +1,4 @@
-"""The published numbers that lgm_lite's tables print beside its own (DESIGN.md: one module, data only).
+"""The published numbers the tables print beside lgm_lite's, as data in one module (docs/design.md, "The pipeline").
 
 Sources: Stengel-Eskin, Hundt et al. (CoRL 2021), and for SPOT-Q the figures
 quoted from Hundt et al. (2020, "Good Robot!") by this project's issue tracker.

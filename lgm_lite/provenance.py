@@ -1,4 +1,4 @@
-"""Results files with provenance, and atomic writes (DESIGN.md, "Files").
+"""Results files with provenance, and atomic writes (docs/design.md, "Files").
 
 Every figure the project reports lives in ``data/results/NAME.json`` as
 ``{"metrics": ..., "command", "seed", "git_commit", "wall_seconds", "machine",

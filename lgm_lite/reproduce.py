@@ -1,4 +1,4 @@
-"""``python -m lgm_lite reproduce``: every stage, in order, from nothing (DESIGN.md, "Run levels").
+"""``python -m lgm_lite reproduce``: every stage, in order, from nothing (docs/design.md, "Run levels").
 
 The plan is the list of stage commands that made the shipped files, each a
 plain ``python -m lgm_lite STAGE VERB ...`` call, so that any step can be run
@@ -35,7 +35,7 @@ from pathlib import Path
 
 LEVELS = ("quick", "full")
 STAGES = ("world", "spotq", "commands", "masker", "language", "guide", "bisk", "tables")
-"""The stages in pipeline order (DESIGN.md, "The pipeline")."""
+"""The stages in pipeline order (docs/design.md, "The pipeline")."""
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The dataset's files: one compressed ``.npz`` per split, byte-identical for one seed (DESIGN.md, "Files").
+"""The dataset's files: one compressed ``.npz`` per split, byte-identical for one seed (docs/design.md, "Files").
 
 A split file is a zip of ``.npy`` arrays, written here rather than by
 ``np.savez_compressed`` so that nothing in it depends on the clock: every

@@ -1,4 +1,4 @@
-"""Shipped SPOT-Q checkpoints: safetensors weights plus a JSON card (DESIGN.md, "Files").
+"""Shipped SPOT-Q checkpoints: safetensors weights plus a JSON card (docs/design.md, "Files").
 
 ``NAME.safetensors`` holds only tensors, so loading it runs no pickled code;
 ``NAME.json`` beside it holds the task, the network's config, the training

@@ -63,7 +63,7 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 CODE_PATHS = ("lgm_lite", "requirements.txt", "pyproject.toml")
-"""What produces results: uncommitted changes here mark a commit ``-dirty`` (prose in the README does not)."""
+"""What produces results: uncommitted changes here mark a commit ``-dirty`` (prose in the README and docs/ does not)."""
 
 
 def git_commit() -> str:

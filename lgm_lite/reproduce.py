@@ -18,7 +18,7 @@ Two levels:
   of up to 25 minutes, two at a time) most of a night.
 
 A step's ``minutes`` is its expected wall time on a 2-core CPU, from the
-measured runs (the README's tables give the actual times).
+measured runs (the tables in docs/ give the actual times).
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ def _masker_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
 
 
 def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
-    """The README's rows-IES tables: the shipped TFMR by row context, and the both-task TFMR trained alone
+    """The rows-IES tables of docs/masker.md: the shipped TFMR by row context, and the both-task TFMR trained alone
     on each row start's recording, once per seed (``masker row-sides``, :mod:`lgm_lite.masker.row_sides`)."""
     from lgm_lite.tables import row_start_record
 

@@ -169,10 +169,10 @@ def test_the_refusal_file_is_refused_and_nothing_moves():
     rows = metrics["per_command"]
     assert all(r["one_line"] and not r["moved"] for r in rows if r["refused"])  # a refusal moves nothing
     assert all(r["refused"] for r in rows if r["why"] != "other task"), [r for r in rows if not r["refused"]]
-    # requests for other tasks that name two colours are the reader's weak spot (README, "Refusals and speed"):
-    # this guards today's share, below the 95% the issue asks for over the whole file
+    # requests for other tasks that name two colours are the reader's weak spot (docs/language.md, "Refusals and
+    # speed"): this guards today's share (13 of 17), below the 95% the issue asks for over the whole file
     other = [r["refused"] for r in rows if r["why"] == "other task"]
-    assert sum(other) >= 10, metrics["by_reason"]
+    assert sum(other) >= 13, metrics["by_reason"]
 
 
 def test_a_command_for_another_block_puts_the_held_one_back():

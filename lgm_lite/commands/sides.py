@@ -1,8 +1,8 @@
 """Sides of a block in the camera's picture: what "to the left of the blue block" means (lgm_lite's addition).
 
 "Move the red block next to the blue block" names no side: for a lone blue
-block every side is right, which keeps the rows IES high (the README's
-row-sides analysis). A side command names one.
+block every side is right, which keeps the rows IES high (docs/masker.md,
+"Where the rows IES comes from"). A side command names one.
 
 **Image frame.** Sides are read in the top-down image as a person looking at
 it would: *left* is towards column 0, *right* towards the last column,

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from lgm_lite.guide import TABLE2_MODELS
-from lgm_lite.paper import PAPER_B3_FAILURES, PAPER_TABLE2
+from lgm_lite.paper import PAPER_B3_FAILURES, PAPER_B3_WRONG_GRASPS, PAPER_TABLE2
 from lgm_lite.provenance import RESULTS_DIR, read_results
 
 MODEL_LABELS = {"rl-only": "RL only", "unet": "UNet", "transformer": "TFMR", "reference": "reference masks"}
@@ -107,5 +107,6 @@ def b3_markdown(results_dir: Path = RESULTS_DIR, task: str = "stacks", model: st
         paper = PAPER_B3_FAILURES.get(group)
         lines.append(f"| {group} | {_pct(share) if failures else '-'} | {_pct(paper) if paper is not None else '-'} |")
     wrong = 1 - m["color_success"] if m["successful_grasps"] else None
-    lines.append(f"| grasps of the wrong block (share of successful grasps) | {_pct(wrong)} | 21.4% |")
+    paper_wrong = _pct(PAPER_B3_WRONG_GRASPS)
+    lines.append(f"| grasps of the wrong block (share of successful grasps) | {_pct(wrong)} | {paper_wrong} |")
     return "\n".join(lines)

@@ -12,7 +12,7 @@ for the template commands, with the input and the class count of this data:
 
 The state reconstruction has 21 classes (background and the 20 blocks), and
 can be switched off (λ = 0), one of the grid's axes. The paper's GloVe and
-BERT are MiniLM's static and contextual embeddings here (see the README's
+BERT are MiniLM's static and contextual embeddings here (see docs/bisk.md's
 table of differences). There is no flip augmentation: these commands talk
 about directions and logos, and a flipped logo is not the same logo.
 """
@@ -38,7 +38,7 @@ NUM_CLASSES = 21
 IMAGE_SIDE = 56
 """The image model's input side: 224 pooled by 4."""
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
-"""The paper's embedding each MiniLM stand-in replaces (README, differences)."""
+"""The paper's embedding each MiniLM stand-in replaces (docs/bisk.md, "Differences from the paper")."""
 _COOLDOWN = {"cooldown": 0.3}
 _LAYER3 = {"minilm_layer": 3}
 _DROPOUT = {"dropout": 0.3}

@@ -65,7 +65,7 @@ CPU_CONFIG = TransformerConfig()
 width 64, 2 shared and 2 + 2 split layers, a 2-D patch encoding and a relative-offset
 attention bias. The last two are lgm_lite's additions: a row place lies one block beside
 the named block, on the side away from its row neighbour, and both make "beside" and
-"away from" a matter of patch offsets. They cost about 50% more time per step; the README's
+"away from" a matter of patch offsets. They cost about 50% more time per step; docs/masker.md's
 Table 1 section says what they bought on the rows IES."""
 
 PAPER_CONFIG = TransformerConfig(image_size=224, patch=8, hidden=256, ff=512, heads=8, shared_layers=2, split_layers=2,

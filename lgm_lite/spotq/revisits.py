@@ -4,7 +4,7 @@ A greedy policy is a function of what it sees. When an action leaves the
 scene as it was, for example a block picked up and set down where it lay, the
 policy sees the same image and chooses the same action again. The trial then
 loops until Good Robot's 30-action limit. All 11 failed trials of the shipped row
-policy at plain greedy were such loops (README, SPOT-Q).
+policy at plain greedy were such loops (docs/spotq.md).
 
 :class:`RevisitMemory` is lgm_lite's addition to the test protocol. It is not
 part of Good Robot. Within one trial it keeps, per primitive (and per

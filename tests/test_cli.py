@@ -1,8 +1,10 @@
 """The command line: JSON on the last stdout line, one-line errors for bad arguments."""
 
+import ast
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -69,3 +71,61 @@ def test_demo_follows_the_named_order(tmp_path):
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["goal"] == ["green", "yellow", "blue", "red"]
     assert summary["steps"][0]["command"] == "stack the yellow block on the green block"
+
+
+# -- the layout: the stages' command lines import cli_support, never the top of the command line -------
+PACKAGE = Path(__file__).resolve().parents[1] / "lgm_lite"
+
+
+def imported_modules(source: str, module: str, package: bool = False) -> set[str]:
+    """Every module that the source of ``module`` (dotted; ``package`` for an ``__init__.py``) imports:
+    import statements anywhere, relative ones resolved, and ``import_module("...")`` of a constant."""
+    names = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            names |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = module.split(".") if package else module.split(".")[:-1]
+                base = ".".join([*parts[: len(parts) - node.level + 1], *([base] if base else [])])
+            names |= {base} | {f"{base}.{alias.name}" for alias in node.names}
+        elif isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", None)) in (
+            "import_module", "__import__"
+        ) and node.args and isinstance(node.args[0], ast.Constant):  # fmt: skip
+            names.add(str(node.args[0].value))
+    return names
+
+
+def package_modules() -> dict[str, tuple[Path, bool]]:
+    """Each module of lgm_lite by dotted name: its file, and whether it is a package's ``__init__.py``."""
+    return {".".join(p.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(".__init__"):
+            (p, p.name == "__init__.py") for p in sorted(PACKAGE.rglob("*.py"))}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "source, module, hit",
+    [
+        ("from lgm_lite.cli import _Parser", "lgm_lite.masker.cli", True),
+        ("import lgm_lite.cli", "lgm_lite.x", True),
+        ("from lgm_lite import cli", "lgm_lite.x", True),
+        ("def f():\n    from ..cli import main", "lgm_lite.guide.cli", True),
+        ("from . import cli", "lgm_lite.world.cli", False),  # lgm_lite.world.cli
+        ("from . import cli", "lgm_lite", True),  # in lgm_lite/__init__.py
+        ("importlib.import_module('lgm_lite.cli')", "lgm_lite.x", True),
+        ("from lgm_lite.cli_support import _Parser", "lgm_lite.masker.cli", False),
+    ],
+)
+def test_the_import_check_sees_every_spelling(source, module, hit):
+    assert ("lgm_lite.cli" in imported_modules(source, module, package=module == "lgm_lite")) is hit
+
+
+def test_only_main_imports_the_top_level_command_line():
+    importers = [name for name, (path, package) in package_modules().items()
+                 if "lgm_lite.cli" in imported_modules(path.read_text(), name, package)]  # fmt: skip
+    assert importers == ["lgm_lite.__main__"]
+    support = imported_modules((PACKAGE / "cli_support.py").read_text(), "lgm_lite.cli_support")
+    assert not [m for m in support if m.startswith("lgm_lite")], "cli_support imports no stage"
+    for stage in ("world", "spotq", "commands", "masker", "guide", "bisk"):
+        path = PACKAGE / stage / "cli.py"
+        assert "lgm_lite.cli_support" in imported_modules(path.read_text(), f"lgm_lite.{stage}.cli"), path

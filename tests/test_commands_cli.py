@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from lgm_lite import provenance
-from lgm_lite.cli import _Parser
+from lgm_lite.cli_support import _Parser
 from lgm_lite.commands.cli import add_parser
 from lgm_lite.commands.recording import RecordingError, checkpoint_path, default_source, record_pairs, resolve_source
 

@@ -25,7 +25,7 @@ import os
 import sys
 import time
 
-from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
 
 
 def _fail(exc: Exception) -> int:

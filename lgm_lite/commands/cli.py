@@ -6,7 +6,7 @@
 * ``commands stats DIR [--json]``: counts per split (base and augmented), the colour-pair
   histograms, the vocabulary, the held-out pairs of each fold and the label check.
 
-As everywhere in lgm_lite (DESIGN.md, "Command line"), progress bars go to
+As everywhere in lgm_lite (docs/design.md, "Command line"), progress bars go to
 stderr, ``--json`` makes the last stdout line one JSON object, and a bad
 argument exits with status 2 and one line naming the value and what was expected.
 Wire it into ``lgm_lite/cli.py`` by calling :func:`add_parser` on the stages subparsers.
@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
 from lgm_lite.commands.recording import SOURCES, RecordingError
 from lgm_lite.commands.row_start import ROW_STARTS
 from lgm_lite.commands.storage import DatasetError

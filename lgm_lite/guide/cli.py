@@ -21,7 +21,7 @@ import argparse
 import sys
 import time
 
-from lgm_lite.cli import _emit_json, _emit_metrics, _nonnegative_int, _positive_int
+from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _positive_int
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
 
 LANGUAGES = ("template", "seen", "heldout")

@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
 
 REFUSALS_FILE = Path(__file__).resolve().parents[2] / "tests" / "data" / "unexecutable_commands.json"
 

@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.cli import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
 from lgm_lite.masker import EMBEDDINGS, MODELS
 
 LANGUAGES = ("template", "seen", "heldout", "side")

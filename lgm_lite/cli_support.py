@@ -1,0 +1,53 @@
+"""What every stage's command line shares (docs/design.md, "Command line"); it imports no stage.
+
+* :class:`_Parser`: argparse whose errors are one line on stderr and exit code 2.
+* :func:`_int_at_least` and the validators :data:`_nonnegative_int` and :data:`_positive_int`.
+* :func:`_emit_json` and :func:`_emit_metrics`: with ``--json`` the last stdout line is one JSON object.
+
+The stage modules (``lgm_lite/*/cli.py``) import from here; ``lgm_lite/cli.py`` imports them and
+registers their stages, so nothing below it imports the top of the command line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _int_at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            expected = f"expected a whole number >= {minimum}"
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer; {expected}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} is too small; expected a whole number >= {minimum}")
+        return value
+
+    return parse
+
+
+_nonnegative_int = _int_at_least(0)
+_positive_int = _int_at_least(1)
+
+
+def _emit_json(payload: dict) -> None:
+    sys.stdout.write(json.dumps(payload, sort_keys=False) + "\n")
+
+
+def _emit_metrics(metrics: dict, as_json: bool, width: int = 22) -> None:
+    """A run's figures: one JSON line with ``--json``, else one aligned ``key value`` line each."""
+    if as_json:
+        _emit_json(metrics)
+        return
+    for key, value in metrics.items():
+        print(f"{key:{width}s} {value}")

@@ -1,0 +1,46 @@
+"""``python -m lgm_lite world bench``: the simulated block world from the command line.
+
+* ``world bench [--trials N] [--seed S] [--blocks B] [--json] [--results PATH]``: the scripted oracle's
+  stack and row success, grasp success, seconds per action, render time and peak memory
+  (:mod:`lgm_lite.world.bench`), on one core.
+
+As everywhere in lgm_lite (docs/design.md, "Command line"), progress bars go to stderr, ``--json`` makes
+the last stdout line one JSON object, and a bad argument exits with status 2 and one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from lgm_lite.cli_support import _emit_metrics, _nonnegative_int, _Parser, _positive_int
+
+
+def cmd_world_bench(args: argparse.Namespace) -> int:
+    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.world.bench import run_bench
+
+    start = time.perf_counter()
+    metrics = run_bench(args.trials, args.seed, num_blocks=args.blocks, progress=not args.no_progress, one_core=True)
+    wall = time.perf_counter() - start
+    if args.results:
+        write_results(args.results, results_record(metrics, args.seed, wall))
+        print(f"wrote {args.results}", file=sys.stderr)
+    _emit_metrics(metrics, args.json, width=28)
+    return 0
+
+
+def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``world`` stage, with its verb ``bench``, to ``python -m lgm_lite``'s stages."""
+    world = stages.add_parser("world", help="the simulated block world")
+    verbs = world.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    bench = verbs.add_parser("bench", help="oracle success, action speed, render speed and memory")
+    bench.add_argument("--trials", type=_positive_int, default=100)
+    bench.add_argument("--seed", type=_nonnegative_int, default=0)
+    bench.add_argument("--blocks", type=_positive_int, default=4)
+    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--results", default=None, help="also write a results file with provenance here")
+    bench.add_argument("--no-progress", action="store_true")
+    bench.set_defaults(func=cmd_world_bench)
+    return world

@@ -129,3 +129,36 @@ def test_only_main_imports_the_top_level_command_line():
     for stage in ("world", "spotq", "commands", "masker", "guide", "bisk"):
         path = PACKAGE / stage / "cli.py"
         assert "lgm_lite.cli_support" in imported_modules(path.read_text(), f"lgm_lite.{stage}.cli"), path
+
+
+# -- task spellings: stack or stacks, row or rows; each stage keeps the name it records ----------------
+@pytest.mark.parametrize(
+    "argv, key, recorded",
+    [
+        (("spotq", "train", "--actions", "3", "--out", "x", "--task"), "task", {"stack": "stack", "row": "row"}),
+        (("spotq", "eval", "--checkpoint", "c", "--task"), "task", {"stack": "stack", "row": "row"}),
+        (("commands", "build", "--out", "x", "--seed", "0", "--task"), "task", {"stack": "stacks", "row": "rows"}),
+        (("masker", "train", "--model", "unet", "--out", "x", "--train-on"), "train_on",
+         {"stack": "stacks", "row": "rows"}),
+        (("masker", "eval", "--checkpoint", "c", "--task"), "task", {"stack": "stacks", "row": "rows"}),
+        (("guide", "--task"), "task", {"stack": "stacks", "row": "rows"}),
+    ],
+)  # fmt: skip
+def test_every_task_option_takes_both_spellings(argv, key, recorded):
+    from lgm_lite.cli import build_parser
+
+    parser = build_parser()
+    for task, name in recorded.items():
+        for spelling in (task, task + "s"):
+            assert getattr(parser.parse_args([*argv, spelling]), key) == name, (argv, spelling)
+
+
+def test_an_unknown_task_is_named_with_the_stages_choices(capsys):
+    from lgm_lite.cli import build_parser
+
+    for argv, choices in ((("spotq", "eval", "--checkpoint", "c", "--task", "towers"), "'stack', 'row'"),
+                          (("guide", "--task", "towers"), "'stacks', 'rows'")):  # fmt: skip
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(list(argv))
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"invalid choice: 'towers' (choose from {choices})" in err[0]

@@ -52,6 +52,9 @@ def test_train_both_then_eval_per_task_and_on_one(data, tmp_path, capsys):
     )
     status, one, _ = run(capsys, "masker", "eval", "--checkpoint", str(ckpt), "--data", str(data / "stacks"), "--json")
     assert status == 0 and one["task"] == "stacks" and one["examples"] == both["per_task"]["stacks"]["examples"]
+    status, singular, _ = run(capsys, "masker", "eval", "--checkpoint", str(ckpt), "--data", str(data), "--task",
+                              "stack", "--json")  # fmt: skip
+    assert status == 0 and singular["task"] == "stacks" and singular["examples"] == one["examples"]
     assert {"block_accuracy", "ies", "ms_per_example"} <= set(one)
     low, high = one["ies_ci95"]
     assert low <= one["ies"] <= high

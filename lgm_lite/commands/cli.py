@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, add_task_argument
 from lgm_lite.commands.recording import SOURCES, RecordingError
 from lgm_lite.commands.row_start import ROW_STARTS
 from lgm_lite.commands.storage import DatasetError
@@ -92,7 +92,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     verbs = commands.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
     build = verbs.add_parser("build", help="record grasp/place pairs, annotate them and write the splits")
-    build.add_argument("--task", choices=TASKS, required=True)
+    add_task_argument(build, names=TASKS, required=True, help="the task whose pairs to record")
     build.add_argument("--out", required=True, help="output folder (new or empty, or use --force)")
     build.add_argument("--seed", type=_nonnegative_int, required=True)
     build.add_argument(

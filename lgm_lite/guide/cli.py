@@ -21,7 +21,7 @@ import argparse
 import sys
 import time
 
-from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _positive_int
+from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _positive_int, add_task_argument
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
 
 LANGUAGES = ("template", "seen", "heldout")
@@ -166,7 +166,7 @@ def cmd_guide(args: argparse.Namespace) -> int:
 
 def add_parser(stages) -> None:
     guide = stages.add_parser("guide", help="language-guided manipulation: Q' = M * Q (Table 2, ad-hoc commands)")
-    guide.add_argument("--task", choices=GUIDE_TASKS, default=None, help="run guided trials of this task")
+    add_task_argument(guide, names=GUIDE_TASKS, default=None, help="run guided trials of this task")
     guide.add_argument("--model", choices=GUIDE_MODELS, default="transformer", help="the mask source")
     guide.add_argument("--trials", type=_positive_int, default=100)
     guide.add_argument("--seed", type=_nonnegative_int, default=0)

@@ -17,11 +17,13 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, add_task_argument
 from lgm_lite.masker import EMBEDDINGS, MODELS
 
 LANGUAGES = ("template", "seen", "heldout", "side")
 """As :data:`lgm_lite.commands.paraphrase.LANGUAGES` (spelt out, so the parser imports no numpy)."""
+TASKS = ("rows", "stacks")
+"""As :data:`lgm_lite.commands.templates.TASKS`, in its order."""
 MINILM_LAYERS = 6
 """MiniLM's last layer (as :mod:`lgm_lite.masker.embeddings` says; not imported here, so the parser needs no torch)."""
 
@@ -206,7 +208,8 @@ def add_parser(stages) -> None:
     verbs = masker.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     train = verbs.add_parser("train", help="train a Transformer or UNet masker")
     train.add_argument("--model", choices=MODELS, required=True)
-    train.add_argument("--train-on", choices=("rows", "stacks", "both"), required=True)
+    add_task_argument(train, "--train-on", names=TASKS, others=("both",), required=True,
+                      help="the task(s) to train on: rows, stacks or both")
     train.add_argument("--data", default=None, help=DATA_HELP)
     train.add_argument("--out", required=True, help="checkpoint path (.safetensors + .json)")
     train.add_argument("--embed", choices=EMBEDDINGS, default="learned")
@@ -236,8 +239,8 @@ def add_parser(stages) -> None:
     ev.add_argument("--checkpoint", required=True)
     ev.add_argument("--data", default=None, help=DATA_HELP)
     ev.add_argument("--split", default="test")
-    ev.add_argument("--task", choices=("rows", "stacks"), default=None,
-                    help="the task to test on (default: the checkpoint's training tasks)")
+    add_task_argument(ev, names=TASKS, default=None,
+                      help="the task to test on (default: the checkpoint's training tasks)")
     ev.add_argument("--language", choices=LANGUAGES, default="template",
                     help="the test commands: templates, seen or held-out paraphrases, or side commands (rows)")
     ev.add_argument("--seed", type=_nonnegative_int, default=0, help="seeds the paraphrases")

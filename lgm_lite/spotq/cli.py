@@ -6,6 +6,9 @@
 * ``spotq eval --task {stack,row} --checkpoint PATH [--trials N] [--blocks B] [--plain-greedy] --json``:
   Good Robot's test protocol (:mod:`lgm_lite.spotq.evaluate`).
 
+``--task`` takes ``stack`` or ``stacks``, ``row`` or ``rows``; SPOT-Q records the singular (its
+checkpoints ``spotq_stack``/``spotq_row``, their cards and its results), so that is the name it prints.
+
 As everywhere in lgm_lite (docs/design.md, "Command line"), progress bars go to stderr, ``--json``
 makes the last stdout line one JSON object, and a bad argument exits with status 2 and one line.
 """
@@ -18,7 +21,10 @@ import sys
 import time
 from dataclasses import asdict
 
-from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _Parser, _positive_int, add_task_argument
+
+SPOTQ_TASKS = ("stack", "row")
+"""SPOT-Q's names of the tasks, as its checkpoints and results record them."""
 
 
 def _block_counts(text: str) -> list[int]:
@@ -97,7 +103,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     spotq = stages.add_parser("spotq", help="SPOT-Q: pixel-wise Q-learning of grasp and place")
     verbs = spotq.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     train = verbs.add_parser("train", help="train a SPOT-Q policy, with checkpoints and CSV logs")
-    train.add_argument("--task", choices=["stack", "row"], required=True)
+    add_task_argument(train, names=SPOTQ_TASKS, required=True, help="the task to learn")
     train.add_argument("--actions", type=_positive_int, required=True)
     train.add_argument("--out", required=True, help="run folder: logs, checkpoint and replay")
     train.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
@@ -114,7 +120,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     train.add_argument("--no-progress", action="store_true")
     train.set_defaults(func=cmd_spotq_train)
     ev = verbs.add_parser("eval", help="Good Robot's test protocol: trials of at most 30 actions")
-    ev.add_argument("--task", choices=["stack", "row"], required=True)
+    add_task_argument(ev, names=SPOTQ_TASKS, required=True, help="the task the checkpoint was trained for")
     ev.add_argument("--checkpoint", required=True)
     ev.add_argument("--trials", type=_positive_int, default=100)
     ev.add_argument("--seed", type=_nonnegative_int, default=0)

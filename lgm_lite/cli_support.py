@@ -5,6 +5,7 @@
 * :func:`_emit_json` and :func:`_emit_metrics`: with ``--json`` the last stdout line is one JSON object.
 * :func:`add_task_argument`: a task option that takes both spellings, ``stack``/``stacks`` and ``row``/``rows``,
   and hands the stage the one it records.
+* :func:`add_data_argument`: the data folder, ``--data`` everywhere (older spellings kept as aliases).
 
 The stage modules (``lgm_lite/*/cli.py``) import from here; ``lgm_lite/cli.py`` imports them and
 registers their stages, so nothing below it imports the top of the command line.
@@ -86,3 +87,9 @@ def add_task_argument(parser: argparse.ArgumentParser, flag: str = "--task", nam
     spelt = " (stack or stacks, row or rows)"
     return parser.add_argument(flag, type=task_name(names), choices=(*names, *others),
                                help=(help or "the task") + spelt, **kwargs)  # fmt: skip
+
+
+# -- data folders -------------------------------------------------------------------------------------
+def add_data_argument(parser: argparse.ArgumentParser, *aliases: str, help: str, **kwargs) -> argparse.Action:
+    """The option naming a stage's data folder: ``--data`` (``aliases`` are older spellings that still work)."""
+    return parser.add_argument("--data", *aliases, dest="data", metavar="DIR", help=help, **kwargs)

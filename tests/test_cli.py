@@ -1,5 +1,6 @@
 """The command line: JSON on the last stdout line, one-line errors for bad arguments."""
 
+import argparse
 import ast
 import json
 import subprocess
@@ -162,3 +163,44 @@ def test_an_unknown_task_is_named_with_the_stages_choices(capsys):
             build_parser().parse_args(list(argv))
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and f"invalid choice: 'towers' (choose from {choices})" in err[0]
+
+
+# -- a data folder is --data everywhere; --dir (bisk) and the positional (commands stats) still work ------
+def verbs(parser, path=()):
+    """Every (path, parser) of the command line, down to the verbs."""
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from verbs(sub, (*path, name))
+
+
+def test_every_data_folder_option_is_spelt_data():
+    from lgm_lite.cli import build_parser
+
+    seen = []
+    for path, parser in verbs(build_parser()):
+        for action in parser._actions:
+            folder = {"--dir", "--data", "--data-dir"} & set(action.option_strings)
+            if folder or action.dest in ("data", "dir", "directory"):
+                seen.append(" ".join(path))
+                assert action.dest in ("data", "directory"), (path, action.option_strings)
+                assert action.dest == "directory" or "--data" in action.option_strings, (path, action.option_strings)
+    assert {"masker train", "masker eval", "bisk stats", "bisk probe", "commands stats"} <= set(seen)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("bisk", "stats", "--data", "d"),
+        ("bisk", "stats", "--dir", "d"),
+        ("bisk", "grid", "--dir", "d", "--only", "a"),
+        ("commands", "stats", "--data", "d"),
+        ("masker", "eval", "--checkpoint", "c", "--data", "d"),
+    ],
+)
+def test_data_and_its_old_spellings_give_the_folder(argv):
+    from lgm_lite.cli import build_parser
+
+    assert build_parser().parse_args(list(argv)).data == "d"
+    assert build_parser().parse_args(["commands", "stats", "d"]).directory == "d"

@@ -49,6 +49,7 @@ def test_build_then_stats_json(tmp_path, capsys):
     assert set(stats["folds"]) == {"0", "1", "2", "3"}
     status, stdout, _ = run(capsys, "commands", "stats", str(out))
     assert status == 0 and "train" in stdout and "label check" in stdout
+    assert run(capsys, "commands", "stats", "--data", str(out)) == (status, stdout, [])  # --data, as elsewhere
 
 
 @pytest.mark.parametrize(
@@ -77,6 +78,12 @@ def test_build_refuses_a_non_empty_folder_without_force(tmp_path, capsys):
 def test_stats_of_a_folder_without_a_dataset_is_one_line(tmp_path, capsys):
     status, _, lines = run(capsys, "commands", "stats", str(tmp_path))
     assert status == 2 and len(lines) == 1 and "no split files" in lines[0]
+    status, _, lines = run(capsys, "commands", "stats", "--data", str(tmp_path))
+    assert status == 2 and len(lines) == 1 and "no split files" in lines[0]
+    status, _, lines = run(capsys, "commands", "stats")
+    assert status == 2 and len(lines) == 1 and "no dataset folder; expected --data DIR" in lines[0]
+    status, _, lines = run(capsys, "commands", "stats", str(tmp_path), "--data", str(tmp_path / "other"))
+    assert status == 2 and len(lines) == 1 and "two dataset folders" in lines[0]
 
 
 # -- spotq or oracle -------------------------------------------------------------------------------

@@ -11,8 +11,8 @@
 * ``bisk probe [--train N]``: which MiniLM layer tells the block a command moves from the other
   blocks it names (:mod:`lgm_lite.masker.role_probe`), into ``data/results/bisk_role_probe.json``.
 
-Every verb takes ``--dir`` (default: ``LGM_BISK_DIR``, else the cache, downloading when online),
-``--configs N`` (the first N configurations of each split) and ``--no-progress``.
+Every verb takes ``--data DIR`` (or ``--dir DIR``, its older spelling; default: ``LGM_BISK_DIR``, else the
+cache, downloading when online), ``--configs N`` (the first N configurations of each split) and ``--no-progress``.
 Progress bars go to stderr; with ``--json`` the last stdout line is one JSON object;
 a bad argument or missing data exits with status 2 and one line naming the value and what was expected.
 """
@@ -25,7 +25,7 @@ import os
 import sys
 import time
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, add_data_argument
 
 
 def _fail(exc: Exception) -> int:
@@ -50,7 +50,7 @@ def cmd_bisk_filter(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     try:
-        filtered = filter_all(args.dir, args.configs, progress=not args.no_progress)
+        filtered = filter_all(args.data, args.configs, progress=not args.no_progress)
         atomic_write_text(args.out, _kept_lines(filtered))
     except (BiskError, OSError) as exc:
         return _fail(exc)
@@ -78,7 +78,7 @@ def cmd_bisk_stats(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     try:
-        folder = bisk_dir(args.dir)
+        folder = bisk_dir(args.data)
         metrics = table6_metrics(filter_all(folder, args.configs, progress=not args.no_progress))
     except (BiskError, OSError) as exc:
         return _fail(exc)
@@ -107,7 +107,7 @@ def cmd_bisk_port(args: argparse.Namespace) -> int:
     try:
         for split in SPLITS:
             start = time.perf_counter()
-            configs = load_split(split, args.dir)[: args.configs]
+            configs = load_split(split, args.data)[: args.configs]
             renders = render_split(split, configs=configs, progress=not args.no_progress, refresh=args.force)
             timings[split] = {
                 "states": int(len(renders.color)),
@@ -142,7 +142,7 @@ def cmd_bisk_train(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         run = _bisk_run(args)
-        result = run_cell(run, args.out, args.steps, args.minutes, args.seed, args.threads, args.configs, args.dir)
+        result = run_cell(run, args.out, args.steps, args.minutes, args.seed, args.threads, args.configs, args.data)
     except (BiskError, ValueError, OSError) as exc:
         return _fail(exc)
     if args.results:
@@ -164,7 +164,7 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
 
     try:
         metrics = evaluate_checkpoint(args.checkpoint, args.split, True if args.feasible else None, args.configs,
-                                      args.dir)  # fmt: skip
+                                      args.data)  # fmt: skip
     except (BiskError, MaskerError, ValueError, OSError) as exc:
         return _fail(exc)
     _emit_json(metrics) if args.json else print(json.dumps(metrics))
@@ -187,7 +187,7 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
             return _fail(ValueError(f"unknown cell {unknown[0]!r}; expected one of {', '.join(names)}"))
         runs = [r for r in runs if r.name in args.only]
     start = time.perf_counter()
-    new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.dir)
+    new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data)
     path = args.results or str(RESULTS_DIR / f"bisk_table{8 if args.feasible else 7}.json")
     old = read_results(path)["metrics"]["cells"] if os.path.isfile(path) else []
     cells = merge_cells(old, new)
@@ -234,7 +234,7 @@ def cmd_bisk_probe(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     try:
-        examples = {split: examples_of(usable_moves(load_split(split, args.dir)[: args.configs])[0])
+        examples = {split: examples_of(usable_moves(load_split(split, args.data)[: args.configs])[0])
                     for split in ("train", "dev")}  # fmt: skip
     except (BiskError, OSError) as exc:
         return _fail(exc)
@@ -273,7 +273,8 @@ def _cell_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dir", default=None, help="folder with the three v2 files (default: LGM_BISK_DIR or cache)")
+    add_data_argument(parser, "--dir", default=None,
+                      help="folder with the three v2 files (default: LGM_BISK_DIR or cache); --dir is the same")
     parser.add_argument("--configs", type=_positive_int, default=None, help="the first N configurations per split")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--no-progress", action="store_true")

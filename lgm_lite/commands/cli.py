@@ -3,8 +3,8 @@
 * ``commands build --task {rows,stacks} --out DIR --seed S [--source {spotq,oracle}] [--pairs N] [--force]
   [--row-start {policy,centre}]``
   records, splits and writes the dataset (§4.1, §4.3); it refuses a non-empty ``DIR`` without ``--force``.
-* ``commands stats DIR [--json]``: counts per split (base and augmented), the colour-pair
-  histograms, the vocabulary, the held-out pairs of each fold and the label check.
+* ``commands stats --data DIR [--json]`` (or ``commands stats DIR``): counts per split (base and augmented),
+  the colour-pair histograms, the vocabulary, the held-out pairs of each fold and the label check.
 
 As everywhere in lgm_lite (docs/design.md, "Command line"), progress bars go to
 stderr, ``--json`` makes the last stdout line one JSON object, and a bad
@@ -17,7 +17,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, add_task_argument
+from lgm_lite.cli_support import (
+    _emit_json,
+    _nonnegative_int,
+    _Parser,
+    _positive_int,
+    add_data_argument,
+    add_task_argument,
+)
 from lgm_lite.commands.recording import SOURCES, RecordingError
 from lgm_lite.commands.row_start import ROW_STARTS
 from lgm_lite.commands.storage import DatasetError
@@ -69,8 +76,14 @@ def cmd_commands_build(args: argparse.Namespace) -> int:
 def cmd_commands_stats(args: argparse.Namespace) -> int:
     from lgm_lite.commands.build import BuildError, dataset_stats
 
+    if args.directory and args.data and args.directory != args.data:
+        return _fail(ValueError(f"two dataset folders, {args.directory} and --data {args.data}; expected one"))
+    folder = args.data or args.directory
+    if not folder:
+        return _fail(ValueError("no dataset folder; expected --data DIR (or DIR), a folder written by "
+                                "`commands build`"))
     try:
-        stats = dataset_stats(args.directory, check=not args.no_check)
+        stats = dataset_stats(folder, check=not args.no_check)
     except (BuildError, *ERRORS) as exc:
         return _fail(exc)
     if args.json:
@@ -114,7 +127,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     build.set_defaults(func=cmd_commands_build)
 
     stats = verbs.add_parser("stats", help="split sizes, colour pairs, vocabulary, folds and the label check")
-    stats.add_argument("directory", help="a folder written by `commands build`")
+    add_data_argument(stats, default=None, help="a folder written by `commands build`")
+    stats.add_argument("directory", nargs="?", default=None, metavar="DIR", help="the same as --data DIR")
     stats.add_argument("--json", action="store_true")
     stats.add_argument("--no-check", action="store_true", help="skip the label check")
     stats.set_defaults(func=cmd_commands_stats)

@@ -17,7 +17,14 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, add_task_argument
+from lgm_lite.cli_support import (
+    _emit_json,
+    _nonnegative_int,
+    _Parser,
+    _positive_int,
+    add_data_argument,
+    add_task_argument,
+)
 from lgm_lite.masker import EMBEDDINGS, MODELS
 
 LANGUAGES = ("template", "seen", "heldout", "side")
@@ -210,7 +217,7 @@ def add_parser(stages) -> None:
     train.add_argument("--model", choices=MODELS, required=True)
     add_task_argument(train, "--train-on", names=TASKS, others=("both",), required=True,
                       help="the task(s) to train on: rows, stacks or both")
-    train.add_argument("--data", default=None, help=DATA_HELP)
+    add_data_argument(train, default=None, help=DATA_HELP)
     train.add_argument("--out", required=True, help="checkpoint path (.safetensors + .json)")
     train.add_argument("--embed", choices=EMBEDDINGS, default="learned")
     train.add_argument("--config", choices=("cpu", "paper"), default="cpu")
@@ -237,7 +244,7 @@ def add_parser(stages) -> None:
     train.set_defaults(func=cmd_masker_train)
     ev = verbs.add_parser("eval", help="block accuracy, IES and inference time on a split")
     ev.add_argument("--checkpoint", required=True)
-    ev.add_argument("--data", default=None, help=DATA_HELP)
+    add_data_argument(ev, default=None, help=DATA_HELP)
     ev.add_argument("--split", default="test")
     add_task_argument(ev, names=TASKS, default=None,
                       help="the task to test on (default: the checkpoint's training tasks)")
@@ -249,7 +256,7 @@ def add_parser(stages) -> None:
     ev.set_defaults(func=cmd_masker_eval)
     sides = verbs.add_parser("row-sides", help="rows IES by how much of a row the named block already has")
     sides.add_argument("--checkpoint", required=True)
-    sides.add_argument("--data", default=None, help=DATA_HELP)
+    add_data_argument(sides, default=None, help=DATA_HELP)
     sides.add_argument("--split", default="test")
     sides.add_argument("--results", default=None)
     sides.add_argument("--json", action="store_true")
@@ -257,7 +264,7 @@ def add_parser(stages) -> None:
     for verb, steps, what in (("table1", 2000, "Table 1: UNet and TFMR trained on rows, stacks and both"),
                               ("table3", 800, "Table 3: TFMR on unseen colour pairs vs random splits")):  # fmt: skip
         table = verbs.add_parser(verb, help=what)
-        table.add_argument("--data", default=None, help=DATA_HELP)
+        add_data_argument(table, default=None, help=DATA_HELP)
         table.add_argument("--out", default=f"runs/masker_{verb}", help="folder for the runs' checkpoints")
         table.add_argument("--steps", type=_positive_int, default=steps, help="training steps per run")
         table.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per run")

@@ -143,6 +143,7 @@ def test_only_main_imports_the_top_level_command_line():
          {"stack": "stacks", "row": "rows"}),
         (("masker", "eval", "--checkpoint", "c", "--task"), "task", {"stack": "stacks", "row": "rows"}),
         (("guide", "--task"), "task", {"stack": "stacks", "row": "rows"}),
+        (("guide", "trials", "--task"), "task", {"stack": "stacks", "row": "rows"}),
     ],
 )  # fmt: skip
 def test_every_task_option_takes_both_spellings(argv, key, recorded):
@@ -204,3 +205,54 @@ def test_data_and_its_old_spellings_give_the_folder(argv):
 
     assert build_parser().parse_args(list(argv)).data == "d"
     assert build_parser().parse_args(["commands", "stats", "d"]).directory == "d"
+
+
+# -- guide's verbs, beside its flag forms: the same runs, the same output ----------------------------------
+def run_main(capsys, *argv):
+    """``main(argv)`` in this process: (exit status, stdout, stderr lines without pybullet's banner)."""
+    from lgm_lite.cli import main
+
+    try:
+        status = main(list(argv))
+    except SystemExit as exc:
+        status = exc.code
+    out, err = capsys.readouterr()
+    return status, out, [line for line in err.splitlines() if line.strip() and "pybullet" not in line]
+
+
+def test_guide_trials_is_guide_task(capsys):
+    options = ("--model", "reference", "--trials", "1", "--seed", "1001", "--json", "--no-progress")
+    old = run_main(capsys, "guide", "--task", "stacks", *options)
+    new = run_main(capsys, "guide", "trials", "--task", "stack", *options)
+    first = run_main(capsys, "guide", "--seed", "1001", "--model", "reference", "trials", "--task", "stacks",
+                     "--trials", "1", "--json", "--no-progress")  # fmt: skip
+    runs = [(status, json.loads(out.strip().splitlines()[-1])) for status, out, _ in (old, new, first)]
+    for _, metrics in runs:
+        metrics.pop("seconds_per_action")
+    assert runs[0][0] == 0 and runs[0][1]["task"] == "stacks" and runs[0][1]["trials"] == 1
+    assert runs[1] == runs[0] and runs[2] == runs[0]
+
+
+def test_guide_run_is_guide_command(capsys):
+    command = "stack the brown block on the red block"
+    old = run_main(capsys, "guide", "--model", "reference", "--seed", "1001", "--command", command)
+    new = run_main(capsys, "guide", "run", command, "--model", "reference", "--seed", "1001")
+    assert old[0] == new[0] == 0 and new[1] == old[1] and "understood: stacks: move brown onto red" in new[1]
+    status, out, _ = run_main(capsys, "guide", "run", "--command", command, "--model", "reference", "--seed", "1001",
+                              "--json")  # fmt: skip
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert status == 0 and summary["commands"][0]["done"] and summary["seed"] == 1001
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (("guide", "run"), "guide run needs one or more commands"),
+        (("guide", "run", "stack the red block on the blue block", "--command", "x"), "both as arguments and with"),
+        (("guide", "trials", "--model", "unet"), "the following arguments are required: --task"),
+        (("guide", "trials", "--task", "towers"), "invalid choice: 'towers'"),
+    ],
+)
+def test_guide_verbs_refuse_bad_input_in_one_line(capsys, argv, needle):
+    status, _, err = run_main(capsys, *argv)
+    assert status == 2 and len(err) == 1 and needle in err[0], err

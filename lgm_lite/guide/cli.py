@@ -3,13 +3,18 @@
 * ``guide --task {stacks,rows} --model {rl-only,unet,transformer,reference} --trials 100 --seed S --json
   [--results PATH]`` runs the guided trials and prints ``task_success``, ``color_success``,
   ``mean_actions`` and ``failure_causes``.
-* ``guide --task T --model M --language {template,seen,heldout,side} ...``: the same trials with each
+* ``guide --task T --model M --language {template,seen,heldout} ...``: the same trials with each
   command drawn (seeded) from that language split (:mod:`lgm_lite.commands.paraphrase`); ``refused``
   is the share of commands the agent refused.
 * ``guide --command "put the red one on top of the blue block" [--command ...] [--colors red,blue,...]
   --seed S --json`` builds one seeded scene (the colours given, or those the commands name plus
   seeded others) and carries out each command, in any words, in order: it prints what it understood
   (task, block, target), then every action.
+
+The verbs say the same: ``guide trials --task T ...`` is ``guide --task T ...``, and
+``guide run "COMMAND" ["COMMAND" ...] ...`` (or ``guide run --command C ...``) is ``guide --command C ...``,
+with the same options and the same output. ``--task`` takes ``stack`` or ``stacks``, ``row`` or ``rows``
+and records ``stacks``/``rows``.
 
 A bad command, an unknown colour or a missing checkpoint exits with code 2 and one line naming
 the value and what was expected. Building the parser imports no torch.
@@ -21,7 +26,7 @@ import argparse
 import sys
 import time
 
-from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _positive_int, add_task_argument
+from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _Parser, _positive_int, add_task_argument
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
 
 LANGUAGES = ("template", "seen", "heldout")
@@ -164,23 +169,78 @@ def cmd_guide(args: argparse.Namespace) -> int:
     return cmd_guide_trials(args)
 
 
+def cmd_guide_run(args: argparse.Namespace) -> int:
+    """``guide run COMMAND ...``: the commands given as arguments (or with ``--command``), carried out in order."""
+    if args.words and args.command:
+        return _fail(ValueError("commands given both as arguments and with --command; expected one of the two"))
+    args.command = args.words or args.command
+    if not args.command:
+        return _fail(ValueError("guide run needs one or more commands; expected e.g. "
+                                "guide run 'put the red one on top of the blue block'"))  # fmt: skip
+    return cmd_guide_commands(args)
+
+
+def _defaults(verb: bool):
+    """An option's default: its value for ``guide`` itself; none for a verb, so that one not given to the verb
+    keeps ``guide``'s (given before the verb, or its default)."""
+    return (lambda value: argparse.SUPPRESS) if verb else (lambda value: value)
+
+
+def _agent_options(parser: argparse.ArgumentParser, default) -> None:
+    """The mask source, checkpoints, seed, threads and ``--json``, as every form of ``guide`` takes them."""
+    parser.add_argument("--model", choices=GUIDE_MODELS, default=default("transformer"),
+                        help="the mask source (default: transformer)")  # fmt: skip
+    parser.add_argument("--seed", type=_nonnegative_int, default=default(0), help="default: 0")
+    parser.add_argument("--masker", default=default(None),
+                        help="masker checkpoint (default: the shipped one for --model)")  # fmt: skip
+    parser.add_argument("--spotq-stack", default=default(None),
+                        help="SPOT-Q stack checkpoint (default: the shipped one)")  # fmt: skip
+    parser.add_argument("--spotq-row", default=default(None),
+                        help="SPOT-Q row checkpoint (default: the shipped one)")  # fmt: skip
+    parser.add_argument("--threads", type=_positive_int, default=default(1),
+                        help="torch threads (default 1, which keeps runs identical)")  # fmt: skip
+    parser.add_argument("--json", action="store_true", default=default(False))
+
+
+def _trial_options(parser: argparse.ArgumentParser, default) -> None:
+    parser.add_argument("--trials", type=_positive_int, default=default(100), help="default: 100")
+    parser.add_argument("--language", choices=LANGUAGES, default=default("template"),
+                        help="trials: the words of each command (lgm_lite/commands/paraphrase.py; default: template)")
+    parser.add_argument("--results", default=default(None), help="also write a results file with provenance here")
+    parser.add_argument("--no-progress", action="store_true", default=default(False))
+
+
+def _command_options(parser: argparse.ArgumentParser, default) -> None:
+    parser.add_argument("--command", action="append", default=default(None),
+                        help="a command in any words to carry out (repeat for several, in order)")  # fmt: skip
+    parser.add_argument("--colors", type=_colors, default=default(None),
+                        help="the scene's blocks, e.g. red,blue,green (default: the named colours and seeded others)")
+
+
 def add_parser(stages) -> None:
+    """Add ``guide``, with its verbs ``trials`` and ``run`` beside the older flag forms, to the stages.
+
+    ``guide --task T ...`` (trials) and ``guide --command C ...`` (commands) keep working as they did.
+    The verbs leave an option they are not given to ``guide``'s own, so ``guide --seed 3 trials --task rows``
+    and ``guide trials --task rows --seed 3`` are the same run.
+    """
     guide = stages.add_parser("guide", help="language-guided manipulation: Q' = M * Q (Table 2, ad-hoc commands)")
     add_task_argument(guide, names=GUIDE_TASKS, default=None, help="run guided trials of this task")
-    guide.add_argument("--model", choices=GUIDE_MODELS, default="transformer", help="the mask source")
-    guide.add_argument("--trials", type=_positive_int, default=100)
-    guide.add_argument("--seed", type=_nonnegative_int, default=0)
-    guide.add_argument("--language", choices=LANGUAGES, default="template",
-                       help="trials: the words of each command (lgm_lite/commands/paraphrase.py)")
-    guide.add_argument("--command", action="append", default=None,
-                       help="a command in any words to carry out (repeat for several, in order)")  # fmt: skip
-    guide.add_argument("--colors", type=_colors, default=None,
-                       help="the scene's blocks, e.g. red,blue,green (default: the named colours and seeded others)")
-    guide.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped one for --model)")
-    guide.add_argument("--spotq-stack", default=None, help="SPOT-Q stack checkpoint (default: the shipped one)")
-    guide.add_argument("--spotq-row", default=None, help="SPOT-Q row checkpoint (default: the shipped one)")
-    guide.add_argument("--threads", type=_positive_int, default=1, help="torch threads (1 keeps runs identical)")
-    guide.add_argument("--results", default=None, help="also write a results file with provenance here")
-    guide.add_argument("--json", action="store_true")
-    guide.add_argument("--no-progress", action="store_true")
+    _agent_options(guide, _defaults(verb=False))
+    _trial_options(guide, _defaults(verb=False))
+    _command_options(guide, _defaults(verb=False))
     guide.set_defaults(func=cmd_guide)
+
+    verbs = guide.add_subparsers(dest="verb", parser_class=_Parser, metavar="{trials,run}",
+                                 description="or no verb: --task T for trials, --command C to carry commands out")
+    trials = verbs.add_parser("trials", help="guided trials of one task: Table 2's metrics (as guide --task)")
+    add_task_argument(trials, names=GUIDE_TASKS, required=True, help="the trials' task")
+    _agent_options(trials, _defaults(verb=True))
+    _trial_options(trials, _defaults(verb=True))
+    trials.set_defaults(func=cmd_guide_trials)
+    run = verbs.add_parser("run", help="carry out commands in any words in one seeded scene (as guide --command)")
+    run.add_argument("words", nargs="*", default=[], metavar="COMMAND",
+                     help="a command in any words, e.g. 'put the red one on top of the blue block' (several: in order)")
+    _agent_options(run, _defaults(verb=True))
+    _command_options(run, _defaults(verb=True))
+    run.set_defaults(func=cmd_guide_run)

@@ -76,6 +76,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         for step in steps:
             print(f"{step.minutes:7.1f} min  {step.command}")
         print(f"{sum(s.minutes for s in steps):7.1f} min in all ({len(steps)} steps, {level} level), into {out}")
+        if args.json:  # the same plan, as one JSON line after it
+            _emit_json({"level": level, "out": str(out), "minutes": round(sum(s.minutes for s in steps), 1),
+                        "steps": [{"stage": s.stage, "name": s.name, "minutes": s.minutes, "command": s.command}
+                                  for s in steps]})  # fmt: skip
         return 0
     summary = run_plan(steps, out)
     table = {s["name"]: s["wall_seconds"] for s in summary["steps"]}
@@ -123,7 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--only", nargs="+", default=None, metavar="STAGE",
                            help="run only these stages (they read earlier stages' files from --out)")
     reproduce.add_argument("--dry-run", action="store_true", help="print the plan and its expected time, run nothing")
-    reproduce.add_argument("--json", action="store_true")
+    reproduce.add_argument("--json", action="store_true",
+                           help="the last stdout line is one JSON object: the steps' times, or with --dry-run the plan")
     reproduce.set_defaults(func=cmd_reproduce)
     return parser
 

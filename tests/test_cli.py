@@ -256,3 +256,32 @@ def test_guide_run_is_guide_command(capsys):
 def test_guide_verbs_refuse_bad_input_in_one_line(capsys, argv, needle):
     status, _, err = run_main(capsys, *argv)
     assert status == 2 and len(err) == 1 and needle in err[0], err
+
+
+# -- --json works wherever it is offered -----------------------------------------------------------------
+def test_spotq_train_json_names_the_run_and_records_the_singular_task(tmp_path, monkeypatch, capsys):
+    from lgm_lite import provenance
+
+    monkeypatch.setattr(provenance, "RESULTS_DIR", tmp_path / "results")  # the export's training record
+    tiny = ("--actions", "2", "--checkpoint-every", "2", "--no-progress")
+    status, out, _ = run_main(capsys, "spotq", "train", "--task", "row", "--out", str(tmp_path / "plain"), *tiny)
+    plain = json.loads(out.strip().splitlines()[-1])
+    assert status == 0 and list(plain) == ["actions", "trials", "recent_trial_success", "wall_seconds"]
+    export = tmp_path / "spotq_stack"
+    status, out, _ = run_main(capsys, "spotq", "train", "--task", "stacks", "--out", str(tmp_path / "j"), *tiny,
+                              "--export", str(export), "--json")  # fmt: skip
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert status == 0 and list(summary)[:4] == list(plain) and summary["actions"] == 2
+    assert summary["task"] == "stack" and summary["seed"] == 0 and summary["out"] == str(tmp_path / "j")
+    assert summary["checkpoint"] == str(export.with_suffix(".safetensors"))
+    assert json.loads(export.with_suffix(".json").read_text())["task"] == "stack"  # SPOT-Q's name, as before
+    assert (tmp_path / "results" / "spotq_stack_train.json").is_file()
+
+
+def test_reproduce_dry_run_json_is_the_plan_on_one_line(tmp_path, capsys):
+    status, out, _ = run_main(capsys, "reproduce", "--dry-run", "--out", str(tmp_path), "--only", "spotq", "--json")
+    lines = out.rstrip("\n").splitlines()
+    plan = json.loads(lines[-1])
+    assert status == 0 and plan["level"] == "quick" and len(plan["steps"]) == 6 == len(lines) - 2
+    assert [f"{s['minutes']:7.1f} min  {s['command']}" for s in plan["steps"]] == lines[:-2]
+    assert not any(tmp_path.iterdir())

@@ -2,13 +2,13 @@
 
 * ``spotq train --task {stack,row} --actions N --out DIR [--resume] [--export PATH] [--json]`` trains a
   policy with checkpoints and CSV logs in ``DIR`` (:mod:`lgm_lite.spotq.train`); ``--resume`` continues
-  from the folder's last checkpoint. It prints one JSON line of the run's figures.
+  from the folder's last checkpoint. It prints one JSON line of the run's figures; with ``--json`` that
+  line also names the task, seed, run folder and exported checkpoint.
 * ``spotq eval --task {stack,row} --checkpoint PATH [--trials N] [--blocks B] [--plain-greedy] --json``:
   Good Robot's test protocol (:mod:`lgm_lite.spotq.evaluate`).
 
 ``--task`` takes ``stack`` or ``stacks``, ``row`` or ``rows``; SPOT-Q records the singular (its
 checkpoints ``spotq_stack``/``spotq_row``, their cards and its results), so that is the name it prints.
-
 As everywhere in lgm_lite (docs/design.md, "Command line"), progress bars go to stderr, ``--json``
 makes the last stdout line one JSON object, and a bad argument exits with status 2 and one line.
 """
@@ -72,8 +72,9 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
         "recent_trial_success": sum(recent) / max(len(recent), 1),
         "wall_seconds": round(trainer.wall_seconds, 1),
     }
-    if args.json:
-        _emit_json(metrics)
+    if args.json:  # the same figures first, then what the run was and where it went
+        _emit_json({**metrics, "task": args.task, "seed": args.seed, "out": str(args.out),
+                    "checkpoint": None if exported is None else str(exported)})  # fmt: skip
     else:
         print(json.dumps(metrics))
     return 0
@@ -116,7 +117,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     train.add_argument("--place-anchor", choices=("gripper", "block"), default=None,
                        help="what a place puts over its pixel: the gripper (default) or the held block")
     train.add_argument("--export", default=None, help="write the final policy here (.safetensors + .json card)")
-    train.add_argument("--json", action="store_true")
+    train.add_argument("--json", action="store_true",
+                       help="the summary line also names the task, seed, run folder and exported checkpoint")
     train.add_argument("--no-progress", action="store_true")
     train.set_defaults(func=cmd_spotq_train)
     ev = verbs.add_parser("eval", help="Good Robot's test protocol: trials of at most 30 actions")

@@ -100,7 +100,7 @@ def row_place_candidates(
        its block to go): the part of the band whose nearest block is the one the
        place mask points at (chosen as for grasps). "Next to *b*" in the template
        data means that *b* is the nearest block to where the block was set down
-       (§4.1; :mod:`lgm_lite.commands.recording`);
+       (§4.1; :mod:`lgm_lite.commands.pairs`);
     4. the plain threshold over ``allowed``.
 
     A guided trial that knows its row's length keeps, of each candidate, the places that leave room to

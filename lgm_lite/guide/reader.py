@@ -14,16 +14,14 @@ guided agent, or refuses with one line that says what it could not tell:
   all-MiniLM-L6-v2's last layer (the sentence space that model was trained for, where unseen words
   land near seen ones): the *relation*, the words just before *b* ("on top of", "next to", "atop"),
   and the *action*, the words before the first colour ("put", "pick up", "paint", "how many"). The
-  relation decides between stack and row; both weigh "something else": the action is what tells
-  "hide the red block behind the blue one" from a row. The heads are trained
+  action is what tells "hide the red block behind the blue one" from a row. The head is trained
   on the seen paraphrases of :mod:`~lgm_lite.commands.paraphrase` and a small grammar of other
   requests (:data:`OTHER_FRAMES`), never on held-out forms or the refusal test file.
 * **Roles** (learned): a linear head on MiniLM's layer-3 state of each colour word scores how
   much it is the block to move; a softmax over the named colours picks *a*, the other is *b*.
   Layer 3 is where the Bisk role probe found the roles best told apart (notebook 07).
 * **Refusals**: no colour, one colour, more than two, the same colour twice, a task or role
-  softmax below :data:`TASK_CONFIDENCE` / :data:`ROLE_CONFIDENCE`, or ``other`` at
-  :data:`OTHER_CONFIDENCE` or more.
+  softmax below :data:`TASK_CONFIDENCE` / :data:`ROLE_CONFIDENCE`, or the task ``other``.
   Each is a :class:`CommandRefused` (a :class:`~lgm_lite.guide.commands.GuideError`) raised before anything moves.
 
 ``python -m lgm_lite commands reader`` trains the two heads (seconds) and writes
@@ -188,26 +186,13 @@ class Reading:
 
 
 class ReaderHeads(nn.Module):
-    """The reader's three linear heads.
-
-    ``task``: the logits of stack, row and something else from the relation phrase; ``action``: a term
-    added to the logit of something else, from the action phrase (each phrase embedded alone); ``role``:
-    how much each colour word is the block to move, from its layer-3 state. The action never votes
-    between stack and row: the verbs of the two tasks overlap ("put", "place", "move"), so a verb seen
-    with one task only ("push") must not pull an unseen one ("grab") towards it.
-    """
+    """The two linear heads: the task from the relation and action phrases (each embedded alone, side by side),
+    and how much each colour word is the block to move (from its layer-3 state)."""
 
     def __init__(self, dim: int = 384) -> None:
         super().__init__()
-        self.task = nn.Linear(dim, len(READER_TASKS))
-        self.action = nn.Linear(dim, 1)
+        self.task = nn.Linear(2 * dim, len(READER_TASKS))
         self.role = nn.Linear(ROLE_DIM, 1)
-
-    def task_logits(self, relation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """(N, 3) logits of :data:`READER_TASKS` from (N, 384) relation and action phrase vectors."""
-        other = torch.zeros(1, len(READER_TASKS))
-        other[0, READER_TASKS.index("other")] = 1.0
-        return self.task(relation) + self.action(action) * other
 
 
 RELATION_WINDOW = 3
@@ -386,8 +371,8 @@ class CommandReader:
         role_p = role_p / role_p.sum() if len(colours) else role_p
         b = colours[int(np.argsort(-role_p)[1])] if len(colours) >= 2 else None
         relation = windows[b]
-        logits = self.heads.task_logits(vectors[phrases.index(relation)][None], vectors[phrases.index(action)][None])
-        task_p = torch.softmax(logits[0], -1).numpy()
+        task_x = torch.cat([vectors[phrases.index(relation)], vectors[phrases.index(action)]])
+        task_p = torch.softmax(self.heads.task(task_x), -1).numpy()
         return {"features": feats, "mentions": mentions, "colours": colours, "role_p": role_p, "task_p": task_p,
                 "relation": relation, "action": action}
 
@@ -459,8 +444,7 @@ def training_commands(count: int, seed: int, language: str = "seen") -> list[tup
 
 
 def _head_batches(features: Sequence[CommandFeatures], data, embed) -> tuple[torch.Tensor, ...]:
-    """Training rows: relation and action inputs and task labels (every command), role inputs (N, M, 385), their
-    mask and *a*'s index."""
+    """Training rows: task inputs and labels (every command), role inputs (N, M, 385), their mask and *a*'s index."""
     relations, actions, task_y, groups, targets = [], [], [], [], []
     for feats, (_, task, a, b) in zip(features, data):
         mentions = find_colours(feats.words)
@@ -482,8 +466,8 @@ def _head_batches(features: Sequence[CommandFeatures], data, embed) -> tuple[tor
         x[i, : len(g)], mask[i, : len(g)] = g, True
     phrases = relations + actions
     vectors = torch.cat([embed(phrases[i : i + 256]) for i in range(0, len(phrases), 256)])
-    return vectors[: len(relations)], vectors[len(relations) :], torch.tensor(task_y), x, mask, \
-        torch.tensor(targets, dtype=torch.long)
+    task_x = torch.cat([vectors[: len(relations)], vectors[len(relations) :]], dim=1)
+    return task_x, torch.tensor(task_y), x, mask, torch.tensor(targets, dtype=torch.long)
 
 
 def train_reader(count: int = 4000, seed: int = 0, steps: int = 300, progress: bool = True) -> tuple[ReaderHeads, dict]:
@@ -496,14 +480,14 @@ def train_reader(count: int = 4000, seed: int = 0, steps: int = 300, progress: b
     features: list[CommandFeatures] = []
     for start in tqdm(range(0, len(data), 64), desc="reader features", disable=not progress, file=sys.stderr):
         features += feats([c for c, *_ in data[start : start + 64]])
-    x_task, x_action, y_task, x_role, mask, y_role = _head_batches(features, data, feats.phrases)
+    x_task, y_task, x_role, mask, y_role = _head_batches(features, data, feats.phrases)
     heads = ReaderHeads()
     opt = torch.optim.Adam(heads.parameters(), lr=0.02, weight_decay=1e-4)
     for _ in range(steps):
         opt.zero_grad()
         role_logits = heads.role(x_role).squeeze(-1).masked_fill(~mask, -1e9)
         cross = nn.functional.cross_entropy
-        loss = cross(heads.task_logits(x_task, x_action), y_task) + cross(role_logits, y_role)
+        loss = cross(heads.task(x_task), y_task) + cross(role_logits, y_role)
         loss.backward()
         opt.step()
     return heads.eval(), {"commands": len(data), "role_examples": len(y_role), "steps": steps,

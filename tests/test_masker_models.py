@@ -381,6 +381,10 @@ def test_the_offset_bias_kept_outside_autograd_is_the_one_gathered_afresh_and_fo
 
     fresh, kept = outputs(True), outputs(False)
     assert all(torch.equal(fresh[k], kept[k]) for k in fresh)
+    five = tokens, padding
+    tokens, padding = torch.randn(2, 8, TINY.embed_dim), torch.zeros(2, 8, dtype=torch.bool)  # another length
+    assert all(torch.equal(a, b) for a, b in zip(outputs(True).values(), outputs(False).values()))
+    tokens, padding = five
     with torch.no_grad():  # an optimiser step or a state-dict load changes the table in place
         for name, p in model.named_parameters():
             if name.endswith("rel_bias"):

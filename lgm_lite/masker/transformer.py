@@ -134,27 +134,28 @@ class Attention(nn.Module):
         if grid:
             self.rel_bias = nn.Parameter(torch.zeros(heads, (2 * grid - 1) ** 2))
             self.register_buffer("rel_index", relative_offsets(grid), persistent=False)
-            self._cached_mask: torch.Tensor | None = None
+            self._cached_bias: torch.Tensor | None = None
             self._cached_key: tuple | None = None
 
     def _offset_mask(self, length: int) -> torch.Tensor:
-        """(1, heads, length, length): the learned bias of each patch pair, 0 wherever a word token is involved.
-
-        Gathering it from the offset table costs about 2 ms a layer on one core; without autograd
-        (evaluation, the guided agent) it is kept until the table changes (its version counter moves
-        on every optimiser step and state-dict load) or the sequence length does."""
-        if torch.is_grad_enabled():
-            return self._gather_offset_mask(length)
-        key = (self.rel_bias._version, self.rel_bias.data_ptr(), length)
-        if self._cached_key != key:
-            self._cached_mask, self._cached_key = self._gather_offset_mask(length), key
-        return self._cached_mask
-
-    def _gather_offset_mask(self, length: int) -> torch.Tensor:
+        """(1, heads, length, length): the learned bias of each patch pair, 0 wherever a word token is involved."""
         patches = self.grid * self.grid
         mask = self.rel_bias.new_zeros(1, self.heads, length, length)
-        mask[0, :, :patches, :patches] = self.rel_bias[:, self.rel_index]
+        mask[0, :, :patches, :patches] = self._patch_bias()
         return mask
+
+    def _patch_bias(self) -> torch.Tensor:
+        """(heads, g*g, g*g): the offset table gathered for every patch pair.
+
+        The gather costs about 2 ms a layer on one core; without autograd (evaluation, the guided
+        agent) its result is kept until the table changes (its version counter moves on every
+        optimiser step and state-dict load)."""
+        if torch.is_grad_enabled():
+            return self.rel_bias[:, self.rel_index]
+        key = (self.rel_bias._version, self.rel_bias.data_ptr())
+        if self._cached_key != key:
+            self._cached_bias, self._cached_key = self.rel_bias[:, self.rel_index], key
+        return self._cached_bias
 
     def _mask(self, length: int, padding: torch.Tensor | None) -> torch.Tensor | None:
         mask = self._offset_mask(length) if self.grid else None

@@ -33,6 +33,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from lgm_lite.records import language_guide_record, language_masker_record, row_start_record
+
 LEVELS = ("quick", "full")
 STAGES = ("world", "spotq", "commands", "masker", "language", "guide", "bisk", "tables")
 """The stages in pipeline order (docs/design.md, "The pipeline")."""
@@ -156,8 +158,6 @@ def _masker_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
 def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     """The rows-IES tables of docs/masker.md: the shipped TFMR by row context, and the both-task TFMR trained alone
     on each row start's recording, once per seed (``masker row-sides``, :mod:`lgm_lite.masker.row_sides`)."""
-    from lgm_lite.tables import row_start_record
-
     sides = ("masker", "row-sides", "--checkpoint", at.checkpoint("masker_transformer.safetensors"),
              "--data", str(at.data), "--results", at.results("masker_row_sides"), "--json")  # fmt: skip
     steps = [Step("masker", "masker_row_sides", sides, 0.5 if full else 0.2)]
@@ -184,8 +184,6 @@ LANGUAGE_MODELS = {"transformer": "masker_transformer_language", "unet": "masker
 def _language_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     """Free-form commands: the reader, the two mixed-language maskers (shipped as the guided agent's defaults),
     their tests per language split, the refusal file and the speed of understanding."""
-    from lgm_lite.tables import language_masker_record
-
     reader = ("reader", "train", "--out", at.checkpoint("command_reader"), "--seed", "0", "--count",
               str(s["reader_count"]), "--results", at.results("language_reader"), "--json",
               "--no-progress")  # fmt: skip
@@ -211,8 +209,6 @@ def _language_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
 
 def _guide_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     """The six cells of Table 2, then the same trials with seen and held-out paraphrases, one after another."""
-    from lgm_lite.tables import language_guide_record
-
     return [Step("guide", language_guide_record(task, model, language),
                  ("guide", "--task", task, "--model", model, "--language", language, "--trials",
                   str(s["guide_trials"]), "--seed", "0", "--json", "--no-progress", "--results",

@@ -28,6 +28,7 @@ from lgm_lite.paper import (
     PAPER_TABLE8,
 )
 from lgm_lite.provenance import REPO_ROOT, RESULTS_DIR, atomic_write_text, read_results, short_commit
+from lgm_lite.records import language_guide_record, language_masker_record, row_start_record  # re-exported
 
 README = REPO_ROOT / "README.md"
 DOCS = REPO_ROOT / "docs"
@@ -225,14 +226,6 @@ def _rule_note(m: dict) -> str:
 
 def _context_cell(c: dict | None) -> str:
     return "-" if c is None else f"{c['ies']:.2f} ({c['same_side']:.0%}, {c['examples']})"
-
-
-def row_start_record(start: str, seed: int | str) -> str:
-    """The results name of a row-start run's row-sides record (its training record adds ``_train``).
-
-    Seed 0 is ``masker_row_start_{start}``; another seed S adds ``_seed{S}`` (``"*"`` gives the glob of them).
-    """
-    return f"masker_row_start_{start}" + ("" if seed == 0 else f"_seed{seed}")
 
 
 def _row_start_runs(results_dir: Path) -> list[tuple[str, dict, dict]]:
@@ -526,16 +519,6 @@ LANGUAGE_BARS = {"heldout_block_accuracy": 0.97, "side_rows_ies": 0.45, "guide_h
                  "guide_heldout_color": 0.98, "guide_heldout_refused": 0.02}  # fmt: skip
 """Issue 24's bars: held-out block accuracy, the side split's rows IES, guided held-out TFMR trials."""
 GUIDE_MODEL_LABEL = {"transformer": "TFMR", "unet": "UNet", "rl-only": "RL only"}
-
-
-def language_masker_record(model: str, language: str) -> str:
-    """The results file of ``masker eval --language`` for the shipped ``model``."""
-    return f"language_masker_{model}_{language}"
-
-
-def language_guide_record(task: str, model: str, language: str) -> str:
-    """The results file of guided trials in ``language`` (templates: Table 2's own file)."""
-    return f"table2_{task}_{model}" if language == "template" else f"language_guide_{task}_{model}_{language}"
 
 
 def _read(results_dir: Path, name: str) -> dict | None:

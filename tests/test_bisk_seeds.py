@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from lgm_lite.bisk.seeds import cell_seed, seed_groups, seed_mean, seed_means
-from lgm_lite.masker.bisk_training import BiskRun
+from lgm_lite.bisk.training import BiskRun
 from lgm_lite.provenance import results_record, write_results
 
 UNET_A = BiskRun("unet", "static", "image", 1, False, feasible=True)

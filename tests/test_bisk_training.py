@@ -6,8 +6,8 @@ import json
 
 import pytest
 
+from lgm_lite.bisk.training import BiskRun, grid_runs, merge_cells
 from lgm_lite.cli import main
-from lgm_lite.masker.bisk_training import BiskRun, grid_runs, merge_cells
 from tests.test_bisk import make_bisk_folder, three_block_config
 
 
@@ -72,7 +72,7 @@ def test_another_seed_of_a_cell_sits_beside_it_and_the_same_seed_replaces_it():
 
 
 def test_one_cell_at_a_time_trains_with_every_core(bisk_folder, tmp_path, monkeypatch):
-    from lgm_lite.masker import bisk_training
+    from lgm_lite.bisk import training as bisk_training
     from lgm_lite.provenance import usable_cores
 
     seen = []
@@ -109,7 +109,7 @@ def test_tfmr_vs_unet_table_takes_each_models_best_cell_on_dev(tmp_path):
 
 def test_lgm_recipe_cells_are_named_ordered_and_tabled_beside_the_paper_cells(tmp_path):
     from lgm_lite.bisk.cli import RECIPE_NAMES
-    from lgm_lite.masker.bisk_training import RECIPES
+    from lgm_lite.bisk.training import RECIPES
     from lgm_lite.provenance import results_record, write_results
     from lgm_lite.tables import bisk_grid_table, bisk_tfmr_vs_unet
 

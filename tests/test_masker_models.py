@@ -305,7 +305,7 @@ def test_written_out_biased_attention_equals_sdpa_with_its_gradients():
 
 
 def test_dev_curves_draw_one_line_per_cell_with_a_history():
-    from lgm_lite.masker.plots import show_dev_curves
+    from lgm_lite.bisk.plots import show_dev_curves
 
     history = [{"step": 10, "block_accuracy": 0.5, "ies": 2.0, "seconds": 60.0},
                {"step": 20, "block_accuracy": 0.8, "ies": 1.5, "seconds": 120.0}]  # fmt: skip

@@ -1,4 +1,4 @@
-"""The MiniLM role probe (lgm_lite.masker.role_probe): name matching, the probe on made-up features,
+"""The MiniLM role probe (lgm_lite.bisk.role_probe): name matching, the probe on made-up features,
 and ``bisk probe`` end to end on a tiny folder of the project's own records."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from types import SimpleNamespace
 import torch
 
 from lgm_lite.bisk.loader import BLOCK_NAMES
+from lgm_lite.bisk.role_probe import first_named_accuracy, layer_accuracies, mentions, probe_commands
 from lgm_lite.cli import main
-from lgm_lite.masker.role_probe import first_named_accuracy, layer_accuracies, mentions, probe_commands
 from tests.test_bisk import make_bisk_folder, three_block_config, unstable_config
 
 
@@ -63,7 +63,7 @@ def test_bisk_probe_writes_a_results_file_and_refuses_data_without_two_named_blo
 
 
 def test_layer3_recipe_names_its_cells():
-    from lgm_lite.masker.bisk_training import RECIPES, BiskRun
+    from lgm_lite.bisk.training import RECIPES, BiskRun
 
     assert RECIPES["layer3"] == {"minilm_layer": 3}
     run = BiskRun("transformer", "contextual", "state", 4, False, recipe="layer3")

@@ -9,7 +9,7 @@
   of Tables 7/8; ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] --json``: its metrics;
   ``bisk grid [--feasible] [--only CELL ...]``: cells into ``data/results/bisk_table{7,8}.json``.
 * ``bisk probe [--train N]``: which MiniLM layer tells the block a command moves from the other
-  blocks it names (:mod:`lgm_lite.masker.role_probe`), into ``data/results/bisk_role_probe.json``.
+  blocks it names (:mod:`lgm_lite.bisk.role_probe`), into ``data/results/bisk_role_probe.json``.
 
 Every verb takes ``--data DIR`` (or ``--dir DIR``, its older spelling; default: ``LGM_BISK_DIR``, else the
 cache, downloading when online), ``--configs N`` (the first N configurations of each split) and ``--no-progress``.
@@ -124,7 +124,7 @@ def cmd_bisk_port(args: argparse.Namespace) -> int:
 
 
 def _bisk_run(args: argparse.Namespace):
-    from lgm_lite.masker.bisk_training import BiskRun
+    from lgm_lite.bisk.training import BiskRun
 
     if args.model == "unet" and args.k != 1:
         raise ValueError(f"--k {args.k} with --model unet; the UNet has no patches, expected --k 1")
@@ -136,7 +136,7 @@ def _bisk_run(args: argparse.Namespace):
 def cmd_bisk_train(args: argparse.Namespace) -> int:
     """``bisk train``: one cell of Tables 7/8, trained on train, best on dev kept, tested on test."""
     from lgm_lite.bisk.loader import BiskError
-    from lgm_lite.masker.bisk_training import run_cell
+    from lgm_lite.bisk.training import run_cell
     from lgm_lite.provenance import results_record, write_results
 
     start = time.perf_counter()
@@ -159,7 +159,7 @@ def cmd_bisk_train(args: argparse.Namespace) -> int:
 def cmd_bisk_eval(args: argparse.Namespace) -> int:
     """``bisk eval``: block accuracy and IES of a Bisk checkpoint on dev or test."""
     from lgm_lite.bisk.loader import BiskError
-    from lgm_lite.masker.bisk_training import evaluate_checkpoint
+    from lgm_lite.bisk.training import evaluate_checkpoint
     from lgm_lite.masker.model import MaskerError
 
     try:
@@ -173,7 +173,7 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
 
 def cmd_bisk_grid(args: argparse.Namespace) -> int:
     """``bisk grid``: cells of Table 7 (or 8 with ``--feasible``), merged into their results file."""
-    from lgm_lite.masker.bisk_training import grid_runs, merge_cells, run_grid
+    from lgm_lite.bisk.training import grid_runs, merge_cells, run_grid
     from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, read_results, results_record, write_results
 
     if args.ship and args.feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
@@ -229,7 +229,7 @@ def cmd_bisk_probe(args: argparse.Namespace) -> int:
     """``bisk probe``: which MiniLM layer tells the moved block from the others a command names."""
     from lgm_lite.bisk.examples import examples_of, usable_moves
     from lgm_lite.bisk.loader import BiskError, load_split
-    from lgm_lite.masker.role_probe import run_probe
+    from lgm_lite.bisk.role_probe import run_probe
     from lgm_lite.provenance import RESULTS_DIR, results_record, write_results
 
     start = time.perf_counter()
@@ -256,7 +256,7 @@ def cmd_bisk_probe(args: argparse.Namespace) -> int:
 
 
 RECIPE_NAMES = ("paper", "lgm", "layer3", "layer3_cooldown", "layer3_dropout", "layer3_dropout_cooldown")
-"""The keys of :data:`lgm_lite.masker.bisk_training.RECIPES` (named here so that ``--help`` needs no torch)."""
+"""The keys of :data:`lgm_lite.bisk.training.RECIPES` (named here so that ``--help`` needs no torch)."""
 
 
 def _cell_options(parser: argparse.ArgumentParser) -> None:

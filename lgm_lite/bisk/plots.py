@@ -1,9 +1,11 @@
-"""Figures and small tables of notebook 07: the Bisk et al. data, its grids, its port and its filter (§4.4, App. C)."""
+"""Figures and small tables of notebook 07: the Bisk et al. data, its grids, its port and its filter (§4.4, App. C),
+and the masker's dev curves on it (Tables 7-8)."""
 
 from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,6 +13,10 @@ from lgm_lite.bisk.examples import Move
 from lgm_lite.bisk.grid import GRID_SIZE, move_masks, state_grid
 from lgm_lite.bisk.loader import BLOCK_NAMES, Configuration
 from lgm_lite.bisk.port import BLOCK_COLORS
+from lgm_lite.bisk.seeds import cell_seed
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 TABLE_RGB = (0.82, 0.80, 0.76)
 
@@ -90,4 +96,39 @@ def show_verdicts(shots: Sequence[tuple[str, np.ndarray, np.ndarray]]):
             a.set_xticks([])
             a.set_yticks([])
     fig.tight_layout()
+    return fig
+
+
+def _run_suffix(cell: dict) -> str:
+    """What tells apart the lines of one grid cell in :func:`show_dev_curves`: a recipe other than the
+    paper's, and a seed other than 0."""
+    recipe = cell.get("recipe", "paper")
+    return ("" if recipe == "paper" else f" {recipe}") + (f" seed {cell_seed(cell)}" if cell_seed(cell) else "")
+
+
+def show_dev_curves(cells: list[dict], title: str = "") -> Figure:
+    """Dev block accuracy and IES against wall-clock minutes, one line per grid cell (Tables 7-8).
+
+    ``cells`` are the rows of a ``bisk grid`` results file, each with its ``dev_history``; UNet cells
+    are dashed and TFMR cells solid, so the two models' learning within the time cap can be compared.
+    A cell's recipe and seed, where not the paper's and 0, follow its label.
+    """
+    from lgm_lite.viz import pyplot
+
+    plt = pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.8), layout="constrained")
+    colours = plt.get_cmap("tab20").colors
+    for i, c in enumerate(cell for cell in cells if cell.get("dev_history")):
+        history = c["dev_history"]
+        minutes = [h["seconds"] / 60 for h in history]
+        style = "--" if c["model"] == "unet" else "-"
+        recon = "recon" if c["reconstruction"] else "no recon"
+        label = f"{c['model']} {c['embed']} {c['input']} k{c['patch']} {recon}{_run_suffix(c)}"
+        colour = colours[i % len(colours)]
+        a.plot(minutes, [h["block_accuracy"] for h in history], style, marker=".", color=colour, label=label)
+        b.plot(minutes, [h["ies"] for h in history], style, marker=".", color=colour)
+    a.set(xlabel="minutes of training", ylabel="dev block accuracy", title=title)
+    b.set(xlabel="minutes of training", ylabel="dev IES (block lengths)")
+    if a.lines:
+        fig.legend(*a.get_legend_handles_labels(), loc="outside right center", fontsize=7)
     return fig

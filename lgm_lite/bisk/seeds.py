@@ -3,7 +3,7 @@
 One training run is a noisy figure. On this CPU the same UNet cell with the same seed moved by 0.7
 points of test block accuracy between a one-thread and a two-thread run, and a second seed of the
 feasible-image UNet lost 8 points (Table 8). So a results file keeps every seed of a cell
-(:func:`~lgm_lite.masker.bisk_training.merge_cells`), and the tables report the mean over them.
+(:func:`~lgm_lite.bisk.training.merge_cells`), and the tables report the mean over them.
 
 Choosing a cell and reporting it are kept apart. A cell is chosen on the dev figures of its first
 seed, the lowest, which is 0 for every cell of the grid, so that a cell run with more seeds neither

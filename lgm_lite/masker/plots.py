@@ -124,38 +124,3 @@ def show_table(cells: list[dict], paper: dict, key: Sequence[str], label: str) -
     ax.set(ylabel="block accuracy", ylim=(0, 1.05), title=label)
     ax.legend(loc="lower right")
     return fig
-
-
-def _run_suffix(cell: dict) -> str:
-    """What tells apart the lines of one grid cell in :func:`show_dev_curves`: a recipe other than the
-    paper's, and a seed other than 0."""
-    from lgm_lite.bisk.seeds import cell_seed
-
-    recipe = cell.get("recipe", "paper")
-    return ("" if recipe == "paper" else f" {recipe}") + (f" seed {cell_seed(cell)}" if cell_seed(cell) else "")
-
-
-def show_dev_curves(cells: list[dict], title: str = "") -> Figure:
-    """Dev block accuracy and IES against wall-clock minutes, one line per grid cell (Tables 7-8).
-
-    ``cells`` are the rows of a ``bisk grid`` results file, each with its ``dev_history``; UNet cells
-    are dashed and TFMR cells solid, so the two models' learning within the time cap can be compared.
-    A cell's recipe and seed, where not the paper's and 0, follow its label.
-    """
-    plt = pyplot()
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.8), layout="constrained")
-    colours = plt.get_cmap("tab20").colors
-    for i, c in enumerate(cell for cell in cells if cell.get("dev_history")):
-        history = c["dev_history"]
-        minutes = [h["seconds"] / 60 for h in history]
-        style = "--" if c["model"] == "unet" else "-"
-        recon = "recon" if c["reconstruction"] else "no recon"
-        label = f"{c['model']} {c['embed']} {c['input']} k{c['patch']} {recon}{_run_suffix(c)}"
-        colour = colours[i % len(colours)]
-        a.plot(minutes, [h["block_accuracy"] for h in history], style, marker=".", color=colour, label=label)
-        b.plot(minutes, [h["ies"] for h in history], style, marker=".", color=colour)
-    a.set(xlabel="minutes of training", ylabel="dev block accuracy", title=title)
-    b.set(xlabel="minutes of training", ylabel="dev IES (block lengths)")
-    if a.lines:
-        fig.legend(*a.get_legend_handles_labels(), loc="outside right center", fontsize=7)
-    return fig

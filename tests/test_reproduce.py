@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -64,3 +65,42 @@ def test_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
     assert "spotq train --task row" in out and "min in all (6 steps, quick level)" in out and "--plain-greedy" in out
     assert not any(tmp_path.iterdir())
     assert main(["reproduce", "--only", "nope"]) == 2
+
+
+def test_grid_ships_the_named_cell_with_the_threads_asked_for(tmp_path, monkeypatch, capsys):
+    from dataclasses import asdict
+
+    from lgm_lite import provenance
+    from lgm_lite.bisk import training
+
+    seen = []
+
+    def fake_cell(run, out_dir, steps, minutes, seed, threads, configs, directory):
+        seen.append(threads)
+        path = Path(out_dir) / (run.name + (f"_seed{seed}" if seed else ""))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        for suffix in (".safetensors", ".json"):
+            Path(f"{path}{suffix}").write_text(f"{run.name} seed {seed}")
+        dev = 0.9 if run.reconstruction else 0.5  # the recon cell is the better on dev
+        return {**asdict(run), "name": run.name, "seed": seed, "threads": threads, "checkpoint": str(path),
+                "steps": steps, "dev_block_accuracy": dev, "dev_ies": 1.0, "test": {"block_accuracy": dev, "ies": 1.0}}
+
+    monkeypatch.setattr(training, "run_cell", fake_cell)
+    monkeypatch.setattr(provenance, "CHECKPOINTS_DIR", tmp_path / "checkpoints")
+    (tmp_path / "checkpoints").mkdir()
+    recon, norecon = (f"bisk_full_transformer_contextual_state_k4_{r}_layer3" for r in ("recon", "norecon"))
+    base = ["bisk", "grid", "--recipe", "layer3", "--seed", "1", "--steps", "3", "--out", str(tmp_path / "runs"),
+            "--results", str(tmp_path / "t7.json"), "--json"]  # fmt: skip
+    assert main([*base, "--only", recon, norecon, "--jobs", "1", "--threads", "1", "--ship-cell", norecon]) == 0
+    assert seen == [1, 1]
+    shipped = tmp_path / "checkpoints" / "bisk_tfmr_state.json"
+    assert shipped.read_text() == f"{norecon} seed 1", "the named cell, not the best on dev"
+    capsys.readouterr()
+    for extra, error in (([recon, "--ship-cell", "bisk_full_unet_static_state_k1_recon"], "is not a TFMR cell"),
+                         ([recon, "--ship-cell", norecon], "is not a TFMR cell this call runs"),
+                         ([recon, "--ship", "--ship-cell", recon], "--ship with --ship-cell"),
+                         ([recon.replace("full", "feasible"), "--feasible", "--ship-cell", recon], "with --feasible")):
+        assert main([*base, "--only", *extra]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and error in lines[0], lines
+    assert seen == [1, 1], "a refused call trains nothing"

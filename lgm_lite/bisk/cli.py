@@ -7,7 +7,9 @@
 * ``bisk port``: renders every state into the cache (colour, heightmap, block ids).
 * ``bisk train --model M --embed E --input I --k K [--no-recon] [--feasible] --out DIR``: one cell
   of Tables 7/8; ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] --json``: its metrics;
-  ``bisk grid [--feasible] [--only CELL ...]``: cells into ``data/results/bisk_table{7,8}.json``.
+  ``bisk grid [--feasible] [--only CELL ...] [--jobs J] [--threads T] [--ship | --ship-cell CELL]``: cells
+  into ``data/results/bisk_table{7,8}.json``; ``--ship`` copies the best TFMR per input on dev to
+  ``data/checkpoints/bisk_tfmr_{input}``, ``--ship-cell`` the one named, as trained by this call.
 * ``bisk probe [--train N]``: which MiniLM layer tells the block a command moves from the other
   blocks it names (:mod:`lgm_lite.bisk.role_probe`), into ``data/results/bisk_role_probe.json``.
 
@@ -176,9 +178,13 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     from lgm_lite.bisk.training import grid_runs, merge_cells, run_grid
     from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, read_results, results_record, write_results
 
-    if args.ship and args.feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
-        return _fail(ValueError("--ship with --feasible: the shipped TFMRs are the best of Table 7 on the full "
-                                "data's dev split; expected --ship without --feasible"))  # fmt: skip
+    ship = "--ship" if args.ship else "--ship-cell" if args.ship_cell else None
+    if ship and args.feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
+        return _fail(ValueError(f"{ship} with --feasible: the shipped TFMRs are cells of Table 7, the full data; "
+                                f"expected {ship} without --feasible"))  # fmt: skip
+    if args.ship and args.ship_cell:
+        return _fail(ValueError("--ship with --ship-cell; expected one: the best TFMR per input on dev, or the "
+                                "TFMR cell named"))  # fmt: skip
     runs = grid_runs(args.feasible, args.recipe)
     names = [r.name for r in runs]
     if args.only:
@@ -186,8 +192,14 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
         if unknown:
             return _fail(ValueError(f"unknown cell {unknown[0]!r}; expected one of {', '.join(names)}"))
         runs = [r for r in runs if r.name in args.only]
+    if args.ship_cell:
+        tfmrs = [r.name for r in runs if r.model == "transformer"]
+        if args.ship_cell not in tfmrs:
+            return _fail(ValueError(f"--ship-cell {args.ship_cell!r} is not a TFMR cell this call runs; expected "
+                                    f"one of {', '.join(tfmrs) or 'none (add it to --only)'}"))  # fmt: skip
     start = time.perf_counter()
-    new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data)
+    new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
+                   args.threads)  # fmt: skip
     path = args.results or str(RESULTS_DIR / f"bisk_table{8 if args.feasible else 7}.json")
     old = read_results(path)["metrics"]["cells"] if os.path.isfile(path) else []
     cells = merge_cells(old, new)
@@ -196,9 +208,23 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     write_results(path, record)
     if args.ship:
         _ship_best(cells, CHECKPOINTS_DIR)
+    if args.ship_cell:
+        _ship(next(c for c in new if c["name"] == args.ship_cell), CHECKPOINTS_DIR)
     summary = {c["name"]: [round(c["test"]["block_accuracy"], 3), round(c["test"]["ies"], 2)] for c in new}
     _emit_json({"cells": summary, "results": path}) if args.json else print(json.dumps(summary, indent=1))
     return 0
+
+
+def _ship(cell: dict, folder) -> None:
+    """Copy a TFMR cell's checkpoint (``.safetensors`` and its card) to ``folder/bisk_tfmr_{input}``."""
+    from pathlib import Path
+
+    from lgm_lite.provenance import atomic_write_bytes
+
+    for suffix in (".safetensors", ".json"):
+        source = Path(cell["checkpoint"] + suffix)
+        atomic_write_bytes(Path(folder) / f"bisk_tfmr_{cell['input']}{suffix}", source.read_bytes())
+    print(f"shipped {cell['name']} (seed {cell.get('seed', 0)}) as bisk_tfmr_{cell['input']}", file=sys.stderr)
 
 
 def _ship_best(cells: list[dict], folder) -> None:
@@ -209,8 +235,6 @@ def _ship_best(cells: list[dict], folder) -> None:
     """
     from pathlib import Path
 
-    from lgm_lite.provenance import atomic_write_bytes
-
     for inp in ("state", "image"):
         pool = [c for c in cells if c["model"] == "transformer" and c["input"] == inp]
         if not pool:
@@ -220,9 +244,7 @@ def _ship_best(cells: list[dict], folder) -> None:
             print(f"not shipping bisk_tfmr_{inp}: the best cell on dev, {best['name']}, has no checkpoint at "
                   f"{best['checkpoint']}; expected its .safetensors and .json there", file=sys.stderr)  # fmt: skip
             continue
-        for suffix in (".safetensors", ".json"):
-            source = Path(best["checkpoint"] + suffix)
-            atomic_write_bytes(Path(folder) / f"bisk_tfmr_{inp}{suffix}", source.read_bytes())
+        _ship(best, folder)
 
 
 def cmd_bisk_probe(args: argparse.Namespace) -> int:
@@ -330,7 +352,13 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
                       "TFMR cell about twice the steps)")
     grid.add_argument("--out", default="runs/bisk", help="folder for the cells' checkpoints")
     grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json (8 with --feasible)")
-    grid.add_argument("--ship", action="store_true", help="copy the best TFMR per input to data/checkpoints")
+    grid.add_argument("--threads", type=_positive_int, default=None,
+                      help="CPU threads per cell (default: 1 with --jobs 2 or more, every core with --jobs 1)")
+    grid.add_argument("--ship", action="store_true",
+                      help="copy the best TFMR per input on dev, over the results file, to data/checkpoints")
+    grid.add_argument("--ship-cell", default=None, metavar="CELL",
+                      help="copy this TFMR cell, as this call trains it (seed included), to "
+                      "data/checkpoints/bisk_tfmr_{input}, whichever cell is best on dev")  # fmt: skip
     _cell_options(grid)
     _common(grid)
     grid.set_defaults(func=cmd_bisk_grid)

@@ -153,17 +153,21 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
     return {**asdict(run), "name": run.name, "steps": summary["steps"], "best_step": card["step"],
             "dev_block_accuracy": best["block_accuracy"], "dev_ies": best["ies"],
             "seconds": round(time.perf_counter() - start, 1), "threads": threads, "test": test, "checkpoint": path,
-            "dev_history": summary["history"], "git_commit": card["git_commit"], "seed": seed}  # fmt: skip
+            "dev_history": summary["history"], "git_commit": card["git_commit"], "seed": seed, "max_steps": steps,
+            "minutes": minutes}  # fmt: skip
 
 
 def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0, jobs: int = 2,
-             configs: int | None = None, directory: str | None = None) -> list[dict]:  # fmt: skip
+             configs: int | None = None, directory: str | None = None,
+             threads: int | None = None) -> list[dict]:  # fmt: skip
     """Run cells ``jobs`` at a time, in the order of ``runs``: a fresh process and one thread each, or
-    with ``jobs`` 1, in this process with every core."""
+    with ``jobs`` 1, in this process with every core; ``threads`` gives each cell that many instead."""
     if jobs <= 1:  # one cell at a time has the machine to itself
-        return [run_cell(r, out_dir, steps, minutes, seed, usable_cores(), configs, directory) for r in runs]
+        each = threads or usable_cores()
+        return [run_cell(r, out_dir, steps, minutes, seed, each, configs, directory) for r in runs]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(run_cell, r, out_dir, steps, minutes, seed, 1, configs, directory) for r in runs]
+        futures = [pool.submit(run_cell, r, out_dir, steps, minutes, seed, threads or 1, configs, directory)
+                   for r in runs]  # fmt: skip
         return [f.result() for f in futures]
 
 

@@ -14,8 +14,10 @@ Two levels:
   trials). It checks that the whole pipeline runs end to end, in minutes;
   its figures mean nothing.
 * **full**: the sizes of the shipped results. Hours: the SPOT-Q trainings take
-  about an hour, Tables 1-3 about two and a half, and the Bisk grids (40 cells
-  of up to 25 minutes, two at a time) most of a night.
+  about an hour, Tables 1-3 about two and a half, and the Bisk grids about
+  fourteen and a half: the 44 shipped runs of Tables 7-8 (:data:`BISK_GRIDS`),
+  each as it was made, most capped at 25 minutes of training, some two at a
+  time and some alone.
 
 A step's ``minutes`` is its expected wall time on a 2-core CPU, from the
 measured runs (the tables in docs/ give the actual times).
@@ -67,7 +69,7 @@ def _sizes(level: str) -> dict:
         return {"stack_actions": 5000, "row_actions": 10000, "spotq_trials": 100, "pairs": None,
                 "table1_steps": 1500, "table3_steps": 500, "folds": 4, "guide_trials": 100,
                 "row_start_steps": 3400, "row_start_minutes": 9.3, "row_start_seeds": (0, 1, 2),
-                "bisk_configs": None, "bisk_steps": 2000, "bisk_minutes": 25.0, "world_trials": 100,
+                "bisk_configs": None, "world_trials": 100,
                 "reader_count": 4000, "language_steps": 100000, "language_minutes": 14.0}  # fmt: skip
     return {"stack_actions": 30, "row_actions": 30, "spotq_trials": 2, "pairs": 16, "table1_steps": 3,
             "row_start_steps": 2, "row_start_minutes": 1.0, "row_start_seeds": (0,),
@@ -218,19 +220,112 @@ def _guide_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
             for task in ("stacks", "rows") for model in ("transformer", "unet", "rl-only")]  # fmt: skip
 
 
+@dataclass(frozen=True)
+class BiskGrid:
+    """One ``bisk grid`` call of the full plan: cells of Table 7 or 8 trained as the shipped ones were.
+
+    The shipped grids merge cells from many calls (docs/bisk.md, Tables 7-8; docs/history.md, "The Bisk
+    grids"): several recipes and seeds, most of them capped by 25 minutes of training, some at two cells at
+    a time with one thread each (``--jobs 2``), some alone with both cores (``--jobs 1 --threads 2``), and
+    the oldest two alone with one thread and their own caps. A call reruns one such group, and
+    ``tests/test_reproduce.py`` checks every shipped cell and card against these calls.
+    """
+
+    table: int
+    """7 (the full data) or 8 (the feasible subset)."""
+    cells: tuple[str, ...]
+    """Each cell's name after ``bisk_full_`` or ``bisk_feasible_`` and without the recipe's suffix."""
+    recipe: str = "paper"
+    seed: int = 0
+    steps: int = 12000
+    """The step cap; a cell stops at it or at ``minutes`` of training, whichever comes first."""
+    minutes: float = 25.0
+    jobs: int = 2
+    threads: int = 1
+    """Per cell."""
+    ship: str | None = None
+    """The cell of ``cells`` shipped as ``data/checkpoints/bisk_tfmr_{input}`` (``--ship-cell``)."""
+
+    def cell_name(self, cell: str) -> str:
+        """The full name of ``cell`` (:attr:`lgm_lite.bisk.training.BiskRun.name`)."""
+        data = "feasible" if self.table == 8 else "full"
+        return f"bisk_{data}_{cell}" + ("" if self.recipe == "paper" else f"_{self.recipe}")
+
+    @property
+    def name(self) -> str:
+        caps = "" if (self.steps, self.minutes) == (12000, 25.0) else f"_{self.steps}steps_{self.minutes:g}min"
+        return f"bisk_table{self.table}_{self.recipe}_seed{self.seed}_jobs{self.jobs}_threads{self.threads}{caps}"
+
+    @property
+    def rounds(self) -> int:
+        """How many times the machine fills with cells: ``jobs`` at a time."""
+        return -(-len(self.cells) // self.jobs)
+
+
+_TFMR_K4 = tuple(f"transformer_{embed}_{inp}_k4_{recon}" for embed in ("static", "contextual")
+                 for inp in ("state", "image") for recon in ("recon", "norecon"))  # fmt: skip
+BISK_GRIDS = (
+    # Table 7, the full data. The paper's recipe, two at a time: every k = 4 TFMR and the UNet's state cell.
+    BiskGrid(7, ("unet_static_state_k1_recon", *_TFMR_K4)),
+    BiskGrid(7, ("unet_static_image_k1_norecon",), steps=6000, minutes=28.0, jobs=1),
+    BiskGrid(7, ("unet_static_state_k1_norecon", "transformer_contextual_state_k4_recon"), recipe="lgm"),
+    BiskGrid(7, ("transformer_contextual_state_k4_norecon", "transformer_contextual_image_k4_recon"),
+             recipe="layer3", ship="transformer_contextual_image_k4_recon"),  # fmt: skip
+    # alone, with both cores
+    BiskGrid(7, ("transformer_contextual_state_k4_recon",), recipe="layer3", jobs=1, threads=2),
+    BiskGrid(7, ("transformer_contextual_state_k4_recon",), recipe="layer3_dropout", jobs=1, threads=2,
+             ship="transformer_contextual_state_k4_recon"),  # fmt: skip
+    BiskGrid(7, ("unet_static_state_k1_norecon", "unet_static_image_k1_recon"), jobs=1, threads=2),
+    # more seeds of the cells that Table 4 and the comparison choose, alone
+    BiskGrid(7, ("unet_static_state_k1_norecon", "unet_static_image_k1_recon"), seed=1, jobs=1, threads=2),
+    BiskGrid(7, ("transformer_contextual_state_k4_recon",), recipe="layer3_dropout", seed=1, jobs=1, threads=2),
+    BiskGrid(7, ("transformer_contextual_image_k4_recon",), recipe="layer3", seed=1, jobs=1, threads=2),
+    BiskGrid(7, ("transformer_contextual_state_k4_recon",), recipe="layer3_dropout", seed=2, jobs=1, threads=2),
+    BiskGrid(7, ("unet_static_state_k1_norecon",), seed=2, jobs=1, threads=2),
+    # Table 8, the feasible subset
+    BiskGrid(8, ("unet_static_state_k1_recon", "unet_static_image_k1_recon", *_TFMR_K4)),
+    BiskGrid(8, ("unet_static_state_k1_norecon",), steps=6000, minutes=20.0, jobs=1),
+    BiskGrid(8, ("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), recipe="lgm"),
+    BiskGrid(8, ("transformer_contextual_image_k4_norecon",), recipe="layer3", jobs=1),
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3", jobs=1, threads=2),
+    BiskGrid(8, ("unet_static_image_k1_norecon",), jobs=1, threads=2),
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_dropout_cooldown", jobs=1, threads=2),
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1, threads=2),
+    BiskGrid(8, ("unet_static_image_k1_norecon",), seed=1, jobs=1, threads=2),
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1, threads=2),
+)
+"""Every shipped cell of ``bisk_table7.json`` and ``bisk_table8.json``, as the calls that made them; each
+table's last call is the one its shipped record names."""
+
+
+def _bisk_grid_step(grid: BiskGrid, s: dict, at: _Layout, full: bool) -> Step:
+    """``grid`` as a step: as it was made at the full level; at the quick level its shipped cell, or its first,
+    for a few steps on a few configurations."""
+    cells = grid.cells if full else (grid.ship or grid.cells[0],)
+    configs = () if full else ("--configs", str(s["bisk_configs"]))
+    steps, minutes = (grid.steps, grid.minutes) if full else (s["bisk_steps"], s["bisk_minutes"])
+    ship = ("--ship-cell", grid.cell_name(grid.ship)) if grid.ship else ()
+    argv = ("bisk", "grid", *(("--feasible",) if grid.table == 8 else ()), "--recipe", grid.recipe,
+            "--seed", str(grid.seed), "--only", *(grid.cell_name(c) for c in cells), *configs,
+            "--steps", str(steps), "--minutes", f"{minutes:g}", "--jobs", str(grid.jobs), "--threads",
+            str(grid.threads), "--out", str(at.runs / f"bisk_table{grid.table}"), *ship,
+            "--results", at.results(f"bisk_table{grid.table}"), "--json", "--no-progress")  # fmt: skip
+    # a cell's wall time is its cap plus loading and the test: 25.4-27.5 minutes at the 25-minute cap
+    return Step("bisk", grid.name, argv, grid.rounds * (grid.minutes + 2.0) if full else 1.5)
+
+
 def _bisk_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
-    """Table 6, then the grids of Tables 7 and 8 (quick: one UNet cell each)."""
+    """Table 6, the role probe, then every shipped cell of Tables 7 and 8 (:data:`BISK_GRIDS`); the quick level
+    runs one cell of each call that ships a TFMR or ends a table's record."""
     configs = () if s["bisk_configs"] is None else ("--configs", str(s["bisk_configs"]))
     stats = ("bisk", "stats", *configs, "--json", "--no-progress", "--results", at.results("bisk_table6"))
-    steps = [Step("bisk", "bisk_table6", stats, 13.0 if full else 0.3)]
-    for table, subset in ((7, "full"), (8, "feasible")):
-        only = () if full else ("--only", f"bisk_{subset}_unet_static_state_k1_norecon")
-        grid = ("bisk", "grid", *(("--feasible",) if table == 8 else ()), *only, *configs,
-                "--steps", str(s["bisk_steps"]), "--minutes", str(s["bisk_minutes"]), "--jobs", "2",
-                "--out", str(at.runs / f"bisk_table{table}"), "--ship", "--results", at.results(f"bisk_table{table}"),
-                "--json", "--no-progress")  # fmt: skip
-        steps.append(Step("bisk", f"bisk_table{table}", grid, 250.0 if full else 0.5))
-    return steps
+    probe = ("bisk", "probe", *configs, *(() if full else ("--train", "50")), "--json", "--no-progress",
+             "--results", at.results("bisk_role_probe"))  # fmt: skip
+    steps = [Step("bisk", "bisk_table6", stats, 13.0 if full else 0.3),
+             Step("bisk", "bisk_role_probe", probe, 3.0 if full else 0.3)]  # fmt: skip
+    last = {grid.table: grid for grid in BISK_GRIDS}
+    grids = [g for g in BISK_GRIDS if full or g.ship or g is last[g.table]]
+    return steps + [_bisk_grid_step(grid, s, at, full) for grid in grids]
 
 
 def plan(level: str, out: str | Path) -> list[Step]:

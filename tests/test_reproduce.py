@@ -67,6 +67,90 @@ def test_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
     assert main(["reproduce", "--only", "nope"]) == 2
 
 
+REPO_DATA = Path(__file__).resolve().parents[1] / "data"
+TIME_SLACK = 120.0
+"""Seconds a cell's last dev evaluation may come after its time cap: the step that crossed it, then dev."""
+
+
+def _bisk_grid_calls(steps) -> list:
+    """The parsed arguments of every ``bisk grid`` step, in plan order."""
+    parser = build_parser()
+    return [parser.parse_args(list(s.argv)) for s in steps if s.argv[:2] == ("bisk", "grid")]
+
+
+def _cell_runs(calls) -> dict:
+    """(cell name, seed) -> the grid call that trains it; each trained once."""
+    from lgm_lite.bisk.training import grid_runs
+
+    runs = {}
+    for args in calls:
+        valid = {r.name for r in grid_runs(args.feasible, args.recipe)}
+        assert args.only and set(args.only) <= valid, f"--only names a cell of no grid: {args.only}"
+        for name in args.only:
+            assert (name, args.seed) not in runs, f"{name} seed {args.seed} is trained twice"
+            runs[(name, args.seed)] = args
+    return runs
+
+
+def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
+    """Each cell of the shipped bisk_table7/8.json is trained by one grid call of the plan, with its recipe,
+    seed, threads, and caps that would have stopped it where it stopped; and the plan trains no other cell."""
+    from lgm_lite.bisk.seeds import cell_seed
+    from lgm_lite.provenance import read_results
+
+    calls = _bisk_grid_calls(plan("full", tmp_path))
+    runs = _cell_runs(calls)
+    shipped = set()
+    for table in (7, 8):
+        record = read_results(REPO_DATA / "results" / f"bisk_table{table}.json")
+        for c in record["metrics"]["cells"]:
+            key = (c["name"], cell_seed(c))
+            what = f"{c['name']} seed {key[1]}"
+            shipped.add(key)
+            assert key in runs, f"{what} is shipped but not in the full plan"
+            args = runs[key]
+            assert args.feasible == (table == 8) and args.results.endswith(f"bisk_table{table}.json"), what
+            assert args.recipe == c.get("recipe", "paper"), what
+            assert args.threads == c.get("threads", 1), what  # cells recorded before threads had one (run_grid then)
+            assert args.jobs == 1 or args.threads == 1, what  # two cells of two threads would not fit two cores
+            # the caps: newer cells record them; for older ones, the caps must be the ones that stopped them
+            assert c.get("max_steps", args.steps) == args.steps and c.get("minutes", args.minutes) == args.minutes
+            trained = c["dev_history"][-1]["seconds"]
+            assert c["steps"] <= args.steps and trained <= args.minutes * 60 + TIME_SLACK, what
+            assert c["steps"] == args.steps or trained >= args.minutes * 60, f"{what}: neither cap stopped it"
+        last = [a for a in calls if a.feasible == (table == 8)][-1]  # its command heads the merged record
+        assert (last.seed, last.steps, last.jobs) == (record["seed"], record["metrics"]["steps"],
+                                                      record["metrics"]["jobs"])  # fmt: skip
+        assert f"--recipe {last.recipe}" in record["command"] and " ".join(last.only) in record["command"]
+    assert set(runs) == shipped, f"the full plan trains cells that are not shipped: {sorted(set(runs) - shipped)}"
+
+
+@pytest.mark.parametrize("level", LEVELS)
+@pytest.mark.parametrize("inp", ["state", "image"])
+def test_the_plan_ships_each_bisk_tfmr_from_the_cell_it_came_from(inp, level, tmp_path):
+    """One grid call ships ``bisk_tfmr_{inp}``: the card's cell, seed, step cap, minutes and threads (at the
+    quick level, the same cell); no call ships the best on dev, which could be another cell."""
+    from lgm_lite.bisk.training import BiskRun, grid_runs
+    from lgm_lite.provenance import read_results
+
+    card = json.loads((REPO_DATA / "checkpoints" / f"bisk_tfmr_{inp}.json").read_text())
+    run, config = BiskRun(**card["bisk_run"]), card["train_config"]
+    calls = _bisk_grid_calls(plan(level, tmp_path))
+    assert not any(a.ship for a in calls)
+    cells = {r.name: r for recipe in {a.recipe for a in calls} for r in grid_runs(False, recipe)}
+    ships = [a for a in calls if a.ship_cell and cells[a.ship_cell].input == inp]
+    assert len(ships) == 1, f"{len(ships)} calls ship bisk_tfmr_{inp}"
+    args = ships[0]
+    assert args.ship_cell == run.name and args.ship_cell in args.only and not args.feasible
+    assert (args.recipe, args.seed) == (run.recipe, config["seed"])
+    if level == "full":
+        assert (args.steps, args.minutes, args.threads) == (config["max_steps"], config["minutes"], config["threads"])
+    # and the card is that cell's best checkpoint in the shipped results file
+    cells7 = read_results(REPO_DATA / "results" / "bisk_table7.json")["metrics"]["cells"]
+    cell = next(c for c in cells7 if c["name"] == run.name and c.get("seed", 0) == config["seed"])
+    assert (cell["best_step"], cell["git_commit"]) == (card["step"], card["git_commit"])
+
+
 def test_grid_ships_the_named_cell_with_the_threads_asked_for(tmp_path, monkeypatch, capsys):
     from dataclasses import asdict
 

@@ -30,11 +30,7 @@ BASE = ("", "checkpoints", "provenance", "paper", "records", "cli_support")
 TOP = ("cli", "reproduce", "tables", "demo", "__main__")
 FORBIDDEN = {("reproduce", "tables"), ("masker", "bisk")}
 """Pairs (importer, imported) refused whatever the rules above allow."""
-KNOWN_EXCEPTIONS = {
-    # the mixed-language training set of the language stage (which the pipeline puts after the masker) is built
-    # in commands/, as a masker.data.TrainingSet, lazily
-    ("lgm_lite.commands.language", "lgm_lite.masker.data"),
-}
+KNOWN_EXCEPTIONS: set[tuple[str, str]] = set()
 """Backward imports that are still there, each named; the test fails when one disappears, so the list shrinks."""
 
 

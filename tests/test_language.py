@@ -64,7 +64,8 @@ def test_held_out_forms_never_appear_in_seen_commands_and_every_held_out_command
 
 def test_the_mixed_training_set_holds_no_held_out_form(tiny_rows):
     from lgm_lite.commands.dataset import load_split
-    from lgm_lite.commands.language import TRAINING_MIX, mixed_training_set
+    from lgm_lite.commands.language import TRAINING_MIX
+    from lgm_lite.masker.language_mix import mixed_training_set
 
     train = load_split(tiny_rows, "train")
     mixed = mixed_training_set([train], 112, seed=0)

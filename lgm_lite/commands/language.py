@@ -8,18 +8,15 @@ the paper means. A language split re-words the same examples on the fly with
   one language (``template``, ``seen``, ``heldout``, ``side``); the side split
   keeps only the rows examples whose place is on one side of *b*
   (:func:`~lgm_lite.commands.sides.example_side`);
-* :func:`mixed_training_set`: the train split's examples, each under every
-  command of :data:`TRAINING_MIX` (the template, seen paraphrases and, for
-  rows on a clear side, a side command), every flip of §4.1 rendering its own
-  command. Held-out forms never occur in it.
+* :func:`example_command`: one example's command in one language, copy and flip,
+  from which :func:`lgm_lite.masker.language_mix.mixed_training_set` builds the
+  masker's mixed training set (each example under every command of
+  :data:`TRAINING_MIX`). Held-out forms never occur in it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
-import torch
 from torch.utils.data import Dataset
 
 from lgm_lite.commands.dataset import CommandDataset
@@ -86,28 +83,3 @@ class LanguageDataset(Dataset):
 
     def __repr__(self) -> str:
         return f"LanguageDataset({self.task} {self.split}, {self.language}: {len(self)} examples)"
-
-
-def mixed_training_set(datasets: Sequence[CommandDataset], size: int, seed: int,
-                       mix: Sequence[str] = TRAINING_MIX):  # fmt: skip
-    """The :class:`~lgm_lite.masker.data.TrainingSet` of ``datasets`` with every example under each command of ``mix``.
-
-    Inputs and targets are stored once; the ``len(mix)`` copies of an example share them through
-    the set's input and target indices. Copy ``k`` of an example draws its paraphrase from
-    ``(seed, uid, k)``, and each flip renders it with its own side phrase.
-    """
-    from lgm_lite.masker.data import TrainingSet
-
-    base = TrainingSet.from_command_datasets(datasets, size)
-    rows = [(d, r) for d in datasets for r in range(d.base_size)]
-    commands, index = [], []
-    for k, language in enumerate(mix):
-        for i, (d, r) in enumerate(rows):
-            per_variant = [example_command(d.examples, r, d.task, language, seed, k, flip) for flip in base.variants]
-            if per_variant[0] is None:
-                per_variant = [example_command(d.examples, r, d.task, "seen", seed, k, f) for f in base.variants]
-            commands.append(per_variant)
-            index.append(i)
-    index_t = torch.tensor(index, dtype=torch.long)
-    return TrainingSet(base.inputs, base.targets, commands, base.variants, base.copies, base.sigma,
-                       input_index=index_t, target_index=index_t)  # fmt: skip

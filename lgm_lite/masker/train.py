@@ -66,7 +66,7 @@ class MaskerConfig:
     the rest (e.g. the word projection when the embeddings change) starts fresh (:func:`init_from`)."""
     language: str = "template"
     """The training commands: ``template`` (§4.1's two templates, the paper's data) or ``mixed`` (each example
-    also under seen paraphrases and side commands, :func:`~lgm_lite.commands.language.mixed_training_set`)."""
+    also under seen paraphrases and side commands, :func:`~lgm_lite.masker.language_mix.mixed_training_set`)."""
 
     def network_shape(self, shape: dict | None = None) -> dict:
         """``shape`` (the network-size overrides of a dataset) with this run's dropout added when it sets one."""
@@ -157,7 +157,8 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
         devs[dev.task] = dev
     side = network_side(config.model, config.config)
     if config.language == "mixed":
-        from lgm_lite.commands.language import TRAINING_MIX, LanguageDataset, mixed_training_set
+        from lgm_lite.commands.language import TRAINING_MIX, LanguageDataset
+        from lgm_lite.masker.language_mix import mixed_training_set
 
         train = mixed_training_set(splits, side, config.seed)
         card_mix = list(TRAINING_MIX)

@@ -355,7 +355,7 @@ def _cell_key(c: dict) -> tuple:
 
 
 def _recipe(c: dict) -> str:
-    """The cell's training recipe (:data:`~lgm_lite.masker.bisk_training.RECIPES`); cells run before recipes: paper."""
+    """The cell's training recipe (:data:`~lgm_lite.bisk.training.RECIPES`); cells run before recipes: paper."""
     return c.get("recipe", "paper")
 
 

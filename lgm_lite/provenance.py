@@ -91,6 +91,23 @@ def usable_cores() -> int:
     return os.cpu_count() or 1
 
 
+def idle_cores() -> int:
+    """How many threads torch should take here and now: the usable cores not already busy (by the
+    one-minute load average), at least 1; ``LGM_THREADS`` overrides it.
+
+    Notebooks ask rather than assume the machine is theirs: two torch processes on two shared cores
+    made one masker pass 10-100 times slower than one thread did.
+    """
+    value = os.environ.get("LGM_THREADS", "")
+    if value:
+        if not value.isdigit() or int(value) < 1:
+            raise ValueError(f"LGM_THREADS={value!r} is not a thread count; expected a positive integer")
+        return int(value)
+    cores = usable_cores()
+    busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    return max(1, min(cores, cores - round(busy)))
+
+
 def machine() -> str:
     """A one-line description of this machine: CPU model, core count, OS and Python."""
     cpu = platform.processor() or platform.machine()

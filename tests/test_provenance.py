@@ -37,3 +37,21 @@ def test_committed_results_files_are_complete():
     assert files, "data/results holds no results files"
     for path in files:
         read_results(path)
+
+
+def test_idle_cores_is_between_one_and_the_usable_cores_and_obeys_lgm_threads(monkeypatch):
+    import pytest
+
+    from lgm_lite.provenance import idle_cores, usable_cores
+
+    monkeypatch.delenv("LGM_THREADS", raising=False)
+    assert 1 <= idle_cores() <= usable_cores()
+    monkeypatch.setattr("os.getloadavg", lambda: (50.0, 50.0, 50.0))
+    assert idle_cores() == 1  # a machine busy with others: one thread
+    monkeypatch.setattr("os.getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert idle_cores() == usable_cores()
+    monkeypatch.setenv("LGM_THREADS", "3")
+    assert idle_cores() == 3
+    monkeypatch.setenv("LGM_THREADS", "two")
+    with pytest.raises(ValueError, match="LGM_THREADS='two' is not a thread count"):
+        idle_cores()

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -223,9 +223,17 @@ class CommandFeatures:
         position = torch.tensor([[k / max(len(self.words) - 1, 1)] for k in indices])
         return torch.cat([self.states[list(indices)], position], dim=1)
 
-    def relation(self, b_index: int | None, colour_indices: Sequence[int]) -> str:
-        """:func:`relation_window` of these words."""
-        return relation_window(self.words, b_index, colour_indices)
+
+def _words_before(words: Sequence[str], index: int, cap: int, stop: Collection[int] = ()) -> list[int]:
+    """The indices of at most ``cap`` words just before ``words[index]``, back to a :data:`BOUNDARY` word or an
+    index in ``stop``, articles skipped."""
+    picked: list[int] = []
+    for k in range(index - 1, -1, -1):
+        if k in stop or words[k] in BOUNDARY or len(picked) == cap:
+            break
+        if words[k] not in ARTICLES:
+            picked.insert(0, k)
+    return picked
 
 
 def relation_window(words: Sequence[str], b_index: int | None, colour_indices: Sequence[int]) -> str:
@@ -233,13 +241,7 @@ def relation_window(words: Sequence[str], b_index: int | None, colour_indices: S
     "and", a filler or a colour (articles skipped), at most :data:`RELATION_WINDOW`; if there are none, or
     no *b*, every word but the colours and articles."""
     skip = set(colour_indices)
-    picked: list[int] = []
-    if b_index is not None:
-        for k in range(b_index - 1, -1, -1):
-            if k in skip or words[k] in BOUNDARY or len(picked) == RELATION_WINDOW:
-                break
-            if words[k] not in ARTICLES:
-                picked.insert(0, k)
+    picked = _words_before(words, b_index, RELATION_WINDOW, skip) if b_index is not None else []
     if not picked:
         picked = [k for k in range(len(words)) if k not in skip and words[k] not in ARTICLES]
     return " ".join(words[k] for k in picked) or " ".join(words)
@@ -252,13 +254,7 @@ def action_window(words: Sequence[str], first_colour: int | None) -> str:
     articles when no colour is named."""
     if first_colour is None:
         return " ".join(w for w in words if w not in ARTICLES)
-    picked: list[int] = []
-    for k in range(first_colour - 1, -1, -1):
-        if words[k] in BOUNDARY or len(picked) == ACTION_WINDOW:
-            break
-        if words[k] not in ARTICLES:
-            picked.insert(0, k)
-    return " ".join(words[k] for k in picked)
+    return " ".join(words[k] for k in _words_before(words, first_colour, ACTION_WINDOW))
 
 
 class Features:
@@ -453,7 +449,7 @@ def _head_batches(features: Sequence[CommandFeatures], data, embed) -> tuple[tor
             b_index = next((m.index for m in mentions if m.colour == b), None)
         else:  # a request for something else: its last colour stands for b
             b_index = mentions[-1].index if len(mentions) >= 2 else None
-        relations.append(feats.relation(b_index, [m.index for m in mentions]))
+        relations.append(relation_window(feats.words, b_index, [m.index for m in mentions]))
         actions.append(action_window(feats.words, mentions[0].index if mentions else None))
         task_y.append(READER_TASKS.index(task))
         if task != "other" and set(colours) == {a, b}:

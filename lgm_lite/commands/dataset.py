@@ -21,6 +21,7 @@ Sample ``i`` is example ``i // per_example``; within an example, the variant
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -66,6 +67,7 @@ class CommandDataset(Dataset):
         self.meta = meta
         self.task: str = meta["task"]
         self.split: str = meta["split"]
+        self.augment = augment
         self.variants, self.copies = augmentation_of(meta, augment)
         self.sigma = float((meta.get("augmentation") or {}).get("noise_sigma", NOISE_SIGMA))
         self.seed = int(meta["seed"] if seed is None else seed)
@@ -82,6 +84,21 @@ class CommandDataset(Dataset):
 
     def __len__(self) -> int:
         return self.base_size * self.per_example
+
+    def subset(self, fraction: float, seed: int) -> CommandDataset:
+        """The split cut to ``fraction`` of its base examples, each with all of its flips and noise copies.
+
+        The examples kept are the first ``ceil(fraction * base_size)`` of a permutation seeded by ``seed``
+        alone, so for one seed a smaller share is a subset of a larger one (the data-efficiency curve of
+        ``masker efficiency``: does a model learn from few recorded pairs?). A noise copy depends on its
+        example's uid, not its row, so a kept example is augmented exactly as in the whole split.
+        """
+        if not 0.0 < fraction <= 1.0:
+            raise ValueError(f"training fraction {fraction!r} is out of range; expected a share in (0, 1]")
+        keep = max(1, math.ceil(fraction * self.base_size - 1e-9))
+        order = np.random.default_rng([int(seed), 26]).permutation(self.base_size)
+        rows = np.sort(order[:keep])
+        return CommandDataset(take(self.examples, rows), self.meta, augment=self.augment, seed=self.seed)
 
     def locate(self, index: int) -> tuple[int, str, int]:
         """Sample ``index`` as (base row, flip, noise copy)."""

@@ -27,7 +27,7 @@ import numpy as np
 
 from lgm_lite.commands.templates import SPOTQ_TASK
 from lgm_lite.guide.commands import GuideError, read_in_scene
-from lgm_lite.guide.fusion import Fusion, fuse
+from lgm_lite.guide.fusion import Fusion, check_rules, fuse
 from lgm_lite.guide.maskers import MaskSource, PredictedMasks
 from lgm_lite.spotq.revisits import RevisitMemory
 from lgm_lite.spotq.segments import segment_blocks
@@ -106,13 +106,16 @@ def placed_on(world: BlockWorld, task: str, color: str) -> str:
 class GuidedAgent:
     """SPOT-Q policies plus a mask source, acting in a :class:`BlockWorld` on template commands.
 
-    ``masks`` is a :class:`~lgm_lite.guide.maskers.MaskSource`, or None for RL only.
+    ``masks`` is a :class:`~lgm_lite.guide.maskers.MaskSource`, or None for RL only. ``without`` names
+    fusion rules of :data:`~lgm_lite.guide.fusion.RULES` to turn off (an ablation; by default all are on).
     """
 
-    def __init__(self, world: BlockWorld, policies: dict, masks: MaskSource | None) -> None:
+    def __init__(self, world: BlockWorld, policies: dict, masks: MaskSource | None,
+                 without: tuple[str, ...] | frozenset[str] = ()) -> None:  # fmt: skip
         self.world = world
         self.policies = policies
         self.masks = masks
+        self.without = check_rules(without)
         self._prediction: tuple[str, PredictedMasks | None] | None = None
         self._grasped_at: tuple[tuple[int, int], float] | None = None
         """Pixel and angle of the last successful grasp (where :meth:`put_back` returns the block)."""
@@ -169,9 +172,14 @@ class GuidedAgent:
         predicted = None if masks is None else getattr(masks, primitive)
         q = policy.q_maps(obs)
         segments = segment_blocks(obs.color, obs.depth)  # once, for the fusion and the memory
-        avoid = self.memory.avoid(obs, (command, primitive), q.shape[2:], segments)
+        avoid = None
+        if "revisit-memory" not in self.without:
+            avoid = self.memory.avoid(obs, (command, primitive), q.shape[2:], segments)
+        if task != "rows" or "row-room" in self.without:
+            row_goal = None
         fusion = fuse(q, obs.color, obs.depth, primitive, policy.task, predicted, policy.angles.numpy(),
-                      segments=segments, row_goal=row_goal if task == "rows" else None, avoid=avoid)  # fmt: skip
+                      segments=segments, row_goal=row_goal, avoid=avoid,
+                      inner_face="inner-face" not in self.without)  # fmt: skip
         return obs, masks, fusion
 
     def step(self, command: str, row_goal: int | None = None) -> Step:

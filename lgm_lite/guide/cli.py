@@ -29,6 +29,8 @@ import time
 from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _Parser, _positive_int, add_task_argument
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
 
+RULES = ("revisit-memory", "inner-face", "row-room")
+"""lgm_lite's fusion rules (:data:`lgm_lite.guide.fusion.RULES`), spelt out so building the parser imports no numpy."""
 LANGUAGES = ("template", "seen", "heldout")
 """The trial languages of :data:`lgm_lite.commands.paraphrase.LANGUAGES` (side commands need a recorded place).
 Spelt out, so building the parser imports no numpy."""
@@ -65,7 +67,8 @@ def _build_agent(args: argparse.Namespace, world, tasks_needed: tuple[str, ...])
     from lgm_lite.guide.maskers import load_mask_source
 
     policies = load_policies({"stacks": args.spotq_stack, "rows": args.spotq_row}, tasks_needed)
-    return GuidedAgent(world, policies, load_mask_source(args.model, world, args.masker))
+    without = tuple(getattr(args, "without", None) or ())
+    return GuidedAgent(world, policies, load_mask_source(args.model, world, args.masker), without)
 
 
 def cmd_guide_trials(args: argparse.Namespace) -> int:
@@ -86,11 +89,11 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
     metrics = evaluate_guided(agent, args.task, args.trials, args.seed, progress=not args.no_progress,
                               label=f"{args.model} {args.language}", language=args.language)  # fmt: skip
     world.close()
-    metrics = {"model": args.model, **metrics, "checkpoints": _checkpoints(args)}
+    metrics = {"model": args.model, "without": sorted(args.without or []), **metrics, "checkpoints": _checkpoints(args)}
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
         print(f"wrote {args.results}", file=sys.stderr)
-    shown = {k: metrics[k] for k in ("model", "task", "language", "trials", "task_success", "color_success",
+    shown = {k: metrics[k] for k in ("model", "without", "task", "language", "trials", "task_success", "color_success",
                                      "mean_actions", "refused", "failure_causes", "seconds_per_action")}  # fmt: skip
     _emit_metrics(shown, args.json, width=20)
     return 0
@@ -207,6 +210,9 @@ def _trial_options(parser: argparse.ArgumentParser, default) -> None:
     parser.add_argument("--language", choices=LANGUAGES, default=default("template"),
                         help="trials: the words of each command (lgm_lite/commands/paraphrase.py; default: template)")
     parser.add_argument("--results", default=default(None), help="also write a results file with provenance here")
+    parser.add_argument("--without", action="append", choices=RULES, default=default(None), metavar="RULE",
+                        help="turn off one of lgm_lite's fusion rules (an ablation; repeat for several): "
+                             + ", ".join(RULES))  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", default=default(False))
 
 

@@ -78,6 +78,7 @@ __all__ = [
     "BLOCK_MARGIN",
     "EDGE_MARGIN",
     "PRIMITIVES",
+    "RULES",
     "ROW_LINE_TOLERANCE",
     "ROW_PLACE_MARGIN",
     "ROW_PLACE_THRESHOLD",
@@ -86,6 +87,7 @@ __all__ = [
     "argmax_patch",
     "block_distance",
     "block_mask",
+    "check_rules",
     "erode",
     "fuse",
     "language_mask",
@@ -103,6 +105,23 @@ __all__ = [
 ]
 
 PRIMITIVES = ("grasp", "place")
+RULES = ("revisit-memory", "inner-face", "row-room")
+"""lgm_lite's three additions to App. B.1's fusion, each of which a run can turn off (``guide trials --without``)
+to measure what it carries in Table 2:
+
+* ``revisit-memory``: a choice is not repeated in a scene already seen
+  (:class:`~lgm_lite.spotq.revisits.RevisitMemory`);
+* ``inner-face``: block selection keeps only the inner part of the chosen block's top face (:data:`BLOCK_MARGIN`);
+* ``row-room``: a row place must leave room to finish the row (:func:`row_room`).
+"""
+
+
+def check_rules(names) -> frozenset[str]:
+    """``names`` as a set of :data:`RULES`; an unknown one raises ``ValueError`` naming it."""
+    unknown = [n for n in names if n not in RULES]
+    if unknown:
+        raise ValueError(f"unknown fusion rule {unknown[0]!r}; expected one of {', '.join(RULES)}")
+    return frozenset(names)
 
 
 def mask_method(task: str, primitive: str) -> str:
@@ -119,10 +138,12 @@ def language_mask(
     primitive: str,
     task: str,
     segments: np.ndarray | None = None,
+    inner_face: bool = True,
 ) -> np.ndarray:
     """Binary M at 224 x 224 for ``primitive`` from a predicted probability mask (None: RL only, all ones).
 
     ``task`` is SPOT-Q's (``"stack"`` or ``"row"``); M always lies inside the common-sense mask.
+    ``inner_face`` False keeps the whole of the chosen block (App. B.1 as written; the ``inner-face`` ablation).
     """
     allowed = action_mask(depth, primitive, task)
     if mask is None:
@@ -132,6 +153,8 @@ def language_mask(
     if segments is None:
         segments = segment_blocks(color, depth)
     chosen = block_mask(mask, segments, allowed)
+    if not inner_face:
+        return chosen
     inner = erode(chosen, BLOCK_MARGIN)
     return inner if inner.any() else chosen
 
@@ -174,6 +197,7 @@ def fuse(
     segments: np.ndarray | None = None,
     row_goal: int | None = None,
     avoid: np.ndarray | None = None,
+    inner_face: bool = True,
 ) -> Fusion:
     """Q' = M ⊙ Q and its argmax for ``primitive``, from SPOT-Q's ``q`` (R, 2, 56, 56) and a predicted mask.
 
@@ -186,6 +210,7 @@ def fuse(
     ``avoid`` (cells chosen before in the same scene, :class:`~lgm_lite.spotq.revisits.RevisitMemory`)
     is then removed from M, unless that would leave no cell. With block selection M is often
     one block's inner face, all of it inside the avoided square; the choice then stands.
+    ``inner_face`` is :func:`language_mask`'s.
     """
     channel = PRIMITIVES.index(primitive)
     maps = np.asarray(q)[:, channel]
@@ -196,7 +221,7 @@ def fuse(
     if needs_room:
         mask, grid = roomy_row_place(predicted, color, depth, common, segments, row_goal)
     else:
-        mask = language_mask(predicted, color, depth, primitive, task, segments)
+        mask = language_mask(predicted, color, depth, primitive, task, segments, inner_face)
         grid = to_action_grid(mask)
     if not grid.any():
         grid = to_action_grid(common)

@@ -27,6 +27,11 @@ from lgm_lite.cli_support import (
 )
 from lgm_lite.masker import EMBEDDINGS, MODELS
 
+EFFICIENCY_FRACTIONS = (0.05, 0.1, 0.25, 0.5, 1.0)
+EFFICIENCY_SEEDS = (0, 1, 2)
+"""``masker efficiency``'s defaults, as :mod:`lgm_lite.masker.experiments` has them (spelt out: the parser imports
+no torch)."""
+
 LANGUAGES = ("template", "seen", "heldout", "side")
 """As :data:`lgm_lite.commands.paraphrase.LANGUAGES` (spelt out, so the parser imports no numpy)."""
 TASKS = ("rows", "stacks")
@@ -158,6 +163,8 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         return _fail(exc)
     if args.verb == "table1":
         runs = ex.table1_runs(args.steps, args.minutes, args.seed)
+    elif args.verb == "efficiency":
+        runs = ex.efficiency_runs(args.steps, args.minutes, args.fractions, args.seeds)
     else:
         runs = ex.table3_runs(args.steps, args.minutes, args.seed, args.folds)
     if args.only:
@@ -168,7 +175,8 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
             _ship_both_task_checkpoint(result, CHECKPOINTS_DIR)
 
     results = ex.run_table(runs, folders, Path(args.out), jobs=args.jobs, on_result=ship)
-    cells = ex.table1_cells(results) if args.verb == "table1" else ex.table3_cells(results)
+    tabulate = {"table1": ex.table1_cells, "table3": ex.table3_cells, "efficiency": ex.efficiency_cells}[args.verb]
+    cells = tabulate(results)
     wall = time.perf_counter() - start
     metrics = {"cells": cells, "runs": results, "jobs": args.jobs, "data": ex.describe_data(folders),
                "table_minutes": round(wall / 60, 1)}  # fmt: skip
@@ -191,6 +199,16 @@ def _ship_both_task_checkpoint(result: dict, folder: Path) -> None:
     card["test"] = {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in result["test"].items()}
     card["command"] = "python -m lgm_lite masker table1 --ship (run " + result["name"] + ")"
     atomic_write_text(folder / f"masker_{result['model']}.json", json.dumps(card, indent=1))
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; expected a share of the pairs in (0, 1]") from None
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{value} is out of range; expected a share of the pairs in (0, 1]")
+    return value
 
 
 def _dropout_rate(text: str) -> float:
@@ -262,7 +280,8 @@ def add_parser(stages) -> None:
     sides.add_argument("--json", action="store_true")
     sides.set_defaults(func=cmd_masker_row_sides)
     for verb, steps, what in (("table1", 2000, "Table 1: UNet and TFMR trained on rows, stacks and both"),
-                              ("table3", 800, "Table 3: TFMR on unseen colour pairs vs random splits")):  # fmt: skip
+                              ("table3", 800, "Table 3: TFMR on unseen colour pairs vs random splits"),
+                              ("efficiency", 400, "data efficiency: UNet and TFMR on 5-100%% of the training pairs")):
         table = verbs.add_parser(verb, help=what)
         add_data_argument(table, default=None, help=DATA_HELP)
         table.add_argument("--out", default=f"runs/masker_{verb}", help="folder for the runs' checkpoints")
@@ -273,11 +292,16 @@ def add_parser(stages) -> None:
         table.add_argument("--seed", type=_nonnegative_int, default=0)
         table.add_argument("--only", nargs="+", default=None, help="run only these runs (by name)")
         table.add_argument("--results", default=None, help=f"default: data/results/masker_{verb}.json")
+        if verb == "efficiency":
+            table.add_argument("--fractions", type=_fraction, nargs="+", default=list(EFFICIENCY_FRACTIONS),
+                               help="shares of the training pairs (default: 0.05 0.1 0.25 0.5 1)")  # fmt: skip
+            table.add_argument("--seeds", type=_nonnegative_int, nargs="+", default=list(EFFICIENCY_SEEDS),
+                               help="seeds per share (default: 0 1 2)")
         if verb == "table1":
             table.add_argument("--folds", type=_positive_int, default=None, help=argparse.SUPPRESS)
             table.add_argument("--ship", action="store_true",
                                help="copy the both-task checkpoints to data/checkpoints/masker_{model}")
-        else:
+        elif verb == "table3":
             table.add_argument("--folds", type=_positive_int, default=4, help="compositional folds to run")
         table.add_argument("--json", action="store_true")
         table.add_argument("--no-progress", action="store_true")

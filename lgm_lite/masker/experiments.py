@@ -5,6 +5,10 @@ Each table is a list of training runs and the evaluations that read them:
 * **Table 1**: UNet and TFMR, each trained on rows, on stacks and on both;
   the row models are tested on the rows test split, the stack models on the
   stacks test split, and the both-task models on each.
+* **Data efficiency** (lgm_lite's addition, after §5.1's claim that the Transformer
+  learns from few examples): UNet and TFMR trained on both tasks with a share of the
+  train split's recorded pairs (5% to 100%), several seeds each, tested as Table 1's
+  both-task models are (:func:`efficiency_runs`, :func:`efficiency_cells`).
 * **Table 3**: TFMR trained on every compositional fold's ``unseen{k}_train``
   and on its random control ``random{k}_train`` (same size, all colour pairs
   seen), tested on the matching test split; block accuracy and IES are
@@ -111,6 +115,45 @@ def table1_runs(steps: int, minutes: float, seed: int = 0) -> list[Run]:
     return runs
 
 
+EFFICIENCY_FRACTIONS = (0.05, 0.1, 0.25, 0.5, 1.0)
+"""The shares of the training pairs on the data-efficiency curve."""
+EFFICIENCY_SEEDS = (0, 1, 2)
+
+
+def efficiency_runs(steps: int, minutes: float, fractions=EFFICIENCY_FRACTIONS, seeds=EFFICIENCY_SEEDS) -> list[Run]:
+    """The data-efficiency curve's trainings: each model, share of the pairs and seed, on both tasks.
+
+    Every run takes the same number of steps, so a smaller share is seen more often, not for less time:
+    the curve asks how much a model learns from fewer recorded pairs, not from less compute.
+    """
+    runs = []
+    for fraction in fractions:
+        for seed in seeds:
+            for model in ("unet", "transformer"):
+                cfg = MaskerConfig(model=model, seed=seed, minutes=minutes, max_steps=steps, epochs=1000, threads=1,
+                                   train_fraction=fraction)  # fmt: skip
+                runs.append(Run(f"{model}_both_{round(fraction * 100):g}pct_seed{seed}", model, list(TASKS),
+                                config=cfg))  # fmt: skip
+    return runs
+
+
+def efficiency_cells(results: list[dict]) -> list[dict]:
+    """Per model, share and test task: the mean and standard deviation over seeds of block accuracy and IES."""
+    cells = []
+    for model in ("unet", "transformer"):
+        for fraction in sorted({r["config"]["train_fraction"] for r in results}):
+            rs = [r for r in results if r["model"] == model and r["config"]["train_fraction"] == fraction]
+            for test in TASKS:
+                acc = [r["test"][test]["block_accuracy"] for r in rs]
+                ies = [r["test"][test]["ies"] for r in rs]
+                cells.append({"model": model, "fraction": fraction, "test": test, "seeds": [r["config"]["seed"]
+                              for r in rs], "pairs": [r["train_pairs"] for r in rs][0],
+                              "block_accuracy": float(np.mean(acc)), "block_accuracy_std": float(np.std(acc)),
+                              "ies": float(np.mean(ies)), "ies_std": float(np.std(ies)),
+                              "block_accuracy_per_seed": acc, "ies_per_seed": ies})  # fmt: skip
+    return cells
+
+
 def table3_runs(steps: int, minutes: float, seed: int = 0, folds: int = NUM_FOLDS) -> list[Run]:
     """Table 3's trainings: TFMR on every fold's unseen split and its random control, per task."""
     runs = []
@@ -139,9 +182,12 @@ def execute(run: Run, folders: dict[str, Path], out_dir: Path) -> dict:
                            progress=False)  # fmt: skip
     masker, card = load_masker(path)
     tests = {t: evaluate_masker(masker, load_split(folders[t], run.test_split, augment=False)) for t in run.tasks}
+    pairs = {t: load_split(folders[t], run.train_split, augment=False).subset(run.config.train_fraction,
+                                                                           run.config.seed).base_size
+             for t in run.tasks}  # fmt: skip
     return {
         "name": run.name, "model": run.model, "train_on": run.tasks, "train_split": run.train_split,
-        "test_split": run.test_split, "steps": summary["steps"], "best_epoch": card["epoch"],
+        "test_split": run.test_split, "train_pairs": pairs, "steps": summary["steps"], "best_epoch": card["epoch"],
         "best_step": card["step"], "train_seconds": round(summary["wall_seconds"], 1),
         "seconds": round(time.perf_counter() - start, 1), "test": tests, "checkpoint": str(path),
         "config": asdict(run.config),

@@ -64,6 +64,9 @@ class MaskerConfig:
     init: str | None = None
     """lgm_lite's addition: a masker checkpoint to start from. Every tensor whose name and shape match is copied;
     the rest (e.g. the word projection when the embeddings change) starts fresh (:func:`init_from`)."""
+    train_fraction: float = 1.0
+    """lgm_lite's addition: train on this share of each train split's recorded pairs (seeded by ``seed``,
+    :meth:`~lgm_lite.commands.dataset.CommandDataset.subset`), for the data-efficiency curve; 1 is all."""
     language: str = "template"
     """The training commands: ``template`` (§4.1's two templates, the paper's data) or ``mixed`` (each example
     also under seen paraphrases and side commands, :func:`~lgm_lite.masker.language_mix.mixed_training_set`)."""
@@ -151,6 +154,8 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
     splits = [load_split(f, train_split) for f in folders]
+    if config.train_fraction < 1.0:
+        splits = [s.subset(config.train_fraction, config.seed) for s in splits]
     devs = {}
     for f in folders:
         dev = load_split(f, dev_split, augment=False)

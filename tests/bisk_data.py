@@ -19,8 +19,8 @@ from lgm_lite.bisk.loader import BiskError, bisk_dir
 
 REQUIRE_VAR = "LGM_REQUIRE_BISK"
 MARKER = "bisk_data"
-BISK_NOTEBOOKS = frozenset({"07_bisk_blocks.ipynb"})
-"""Notebooks (by file name) that read the real data."""
+BISK_NOTEBOOKS = frozenset({"07_bisk_blocks.ipynb", "07_bisk_blocks_solutions.ipynb"})
+"""Notebooks (by file name) that read the real data: notebook 07 and its worked exercises."""
 
 
 def missing_reason() -> str | None:

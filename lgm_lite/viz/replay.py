@@ -379,3 +379,19 @@ def render_page(title: str, js: str, data_json: str) -> str:
             "",
         ]
     )
+
+
+def embed_replay(path: str | os.PathLike[str], height: int = 460):
+    """The replay page at ``path`` as a notebook output that keeps working after the kernel stops.
+
+    The live meshcat view is an iframe to a server in the kernel, so it goes blank once the kernel ends;
+    this puts the whole self-contained page (viewer, scene and frames) into the output itself, as the
+    ``srcdoc`` of an iframe, so a saved or exported notebook still plays the episode in any browser.
+    Returns an ``IPython.display.HTML``.
+    """
+    from IPython.display import HTML
+
+    page = Path(path).read_text(encoding="utf-8")
+    frame = (f'<iframe srcdoc="{html.escape(page, quote=True)}" style="width:100%;height:{int(height)}px;'
+             'border:1px solid #ccc" title="offline 3D replay"></iframe>')  # fmt: skip
+    return HTML(frame)

@@ -394,4 +394,6 @@ def embed_replay(path: str | os.PathLike[str], height: int = 460):
     page = Path(path).read_text(encoding="utf-8")
     frame = (f'<iframe srcdoc="{html.escape(page, quote=True)}" style="width:100%;height:{int(height)}px;'
              'border:1px solid #ccc" title="offline 3D replay"></iframe>')  # fmt: skip
-    return HTML(frame)
+    with warnings.catch_warnings():  # IPython suggests IFrame(src=...), which needs the file beside the notebook
+        warnings.simplefilter("ignore", UserWarning)
+        return HTML(frame)

@@ -87,6 +87,32 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0 if summary["ok"] else 1
 
 
+def cmd_notebooks_time(args: argparse.Namespace) -> int:
+    """``notebooks time``: run the notebooks at the default level, one at a time; write their times."""
+    import json
+    import time
+
+    from lgm_lite.notebook_times import TIMES_FILE, merge_times, time_notebooks
+    from lgm_lite.provenance import results_record, write_results
+
+    start = time.perf_counter()
+    path = Path(args.results) if args.results else TIMES_FILE
+    if path.is_dir():
+        print(f"error: --results {path} is a directory; expected a JSON file path", file=sys.stderr)
+        return 2
+    try:
+        run = time_notebooks(args.only, args.empty_cache, progress=not args.no_progress)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    old = json.loads(path.read_text())["metrics"] if path.is_file() else None
+    write_results(path, results_record(merge_times(old, run), None, time.perf_counter() - start))
+    _emit_metrics({"cache": run["cache"], "total_seconds": run["total_seconds"],
+                   **{r["notebook"]: r["seconds"] if r["passed"] else f"FAILED: {r['error']}"
+                      for r in run["notebooks"]}}, args.json)  # fmt: skip
+    return 0 if all(r["passed"] for r in run["notebooks"]) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m lgm_lite", description=__doc__.splitlines()[0])
     stages = parser.add_subparsers(dest="stage", required=True, parser_class=_Parser)
@@ -118,6 +144,17 @@ def build_parser() -> argparse.ArgumentParser:
     tables = stages.add_parser("tables", help="print every measured table from data/results")
     tables.add_argument("--update-readme", action="store_true", help="rewrite the README's tables from the results")
     tables.set_defaults(func=cmd_tables)
+
+    notebooks = stages.add_parser("notebooks", help="the notebooks themselves: their measured times")
+    verbs = notebooks.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    timing = verbs.add_parser("time", help="run the notebooks at the default level, one at a time, and time them")
+    timing.add_argument("--only", nargs="+", default=None, metavar="NN", help="only these notebooks (e.g. 04 05)")
+    timing.add_argument("--empty-cache", action="store_true",
+                        help="each notebook from an empty cache folder (a fresh machine); default: the cache as is")
+    timing.add_argument("--results", default=None, help="default: data/results/notebook_times.json")
+    timing.add_argument("--json", action="store_true")
+    timing.add_argument("--no-progress", action="store_true")
+    timing.set_defaults(func=cmd_notebooks_time)
 
     reproduce = stages.add_parser("reproduce", help="every stage in order, from nothing, into one folder")
     reproduce.add_argument("--full", action="store_true", help="the shipped sizes (hours); default: quick sizes")

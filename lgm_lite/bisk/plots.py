@@ -1,8 +1,14 @@
 """Figures and small tables of notebook 07: the Bisk et al. data, its grids, its port and its filter (§4.4, App. C),
-and the masker's dev curves on it (Tables 7-8)."""
+and the masker's dev curves and masks on it (Tables 7-8, App. C.4).
+
+Every grid, image and mask goes through :func:`lgm_lite.viz.grids.show_grid` and every outline through
+:func:`lgm_lite.viz.grids.outline_mask`, so an outline lands on the cells it names (row 0 at the top).
+Blocks are drawn in the port's colours (:data:`lgm_lite.bisk.port.BLOCK_COLORS`), the ones the renders use.
+"""
 
 from __future__ import annotations
 
+import textwrap
 from collections import Counter
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -10,15 +16,28 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lgm_lite.bisk.examples import Move
-from lgm_lite.bisk.grid import GRID_SIZE, move_masks, state_grid
+from lgm_lite.bisk.grid import move_masks, state_grid
 from lgm_lite.bisk.loader import BLOCK_NAMES, Configuration
 from lgm_lite.bisk.port import BLOCK_COLORS
 from lgm_lite.bisk.seeds import cell_seed
+from lgm_lite.viz.grids import outline_mask, show_grid
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 TABLE_RGB = (0.82, 0.80, 0.76)
+GRASP_COLOR, PLACE_COLOR = "cyan", "magenta"
+CELL_AXES = ("column (cell, ¼ block side)", "row (cell)")
+PIXEL_AXES = ("column (pixel, 2 mm)", "row (pixel)")
+SEED_STYLES = ("-", "--", ":", "-.")
+"""Line style of a dev curve by seed (0, 1, 2, 3)."""
+
+
+def _pyplot():
+    from lgm_lite.viz import pyplot
+
+    return pyplot()
 
 
 def grid_rgb(grid: np.ndarray) -> np.ndarray:
@@ -38,64 +57,141 @@ def logo_agreement(moves: Sequence[Move]) -> dict[str, float]:
     return {name: round(hits[name] / totals[name], 3) for name in BLOCK_NAMES if totals[name]}
 
 
-def show_move(config: Configuration, move: Move, ax=None):
-    """The grid before and after a move, the grasp mask outlined in cyan and the place mask in magenta."""
-    import matplotlib.pyplot as plt
-
+def show_move(config: Configuration, move: Move, ax: Sequence[Axes] | None = None) -> Sequence[Axes]:
+    """The grid before and after a move (§4.4), the grasp mask outlined in cyan and the place mask in magenta
+    on both frames (App. C.1: the moved block's cells before and after)."""
     if ax is None:
-        _, ax = plt.subplots(1, 2, figsize=(7, 3.6))
+        _, ax = _pyplot().subplots(1, 2, figsize=(8, 4.2), layout="constrained")
     before, after = config.states[move.start], config.states[move.finish]
     grasp, place = move_masks(before, after, move.moved_block, config.side_length)
     panels = ((ax[0], before, "before", move.start), (ax[1], after, "after", move.finish))
     for a, state, title, index in panels:
-        a.imshow(grid_rgb(state_grid(state, config.side_length)), extent=(0, GRID_SIZE, GRID_SIZE, 0))
-        a.contour(grasp, levels=[0.5], colors="cyan", linewidths=1.5, extent=(0, GRID_SIZE, 0, GRID_SIZE),
-                  origin="upper")  # fmt: skip
-        a.contour(place, levels=[0.5], colors="magenta", linewidths=1.5, extent=(0, GRID_SIZE, 0, GRID_SIZE),
-                  origin="upper")  # fmt: skip
-        a.set_title(f"{title}: state {index}", fontsize=9)
-        a.set_xticks([])
-        a.set_yticks([])
+        show_grid(a, grid_rgb(state_grid(state, config.side_length)), f"{title}: state {index}", axis_labels=CELL_AXES)
+        outline_mask(a, grasp, GRASP_COLOR, label="grasp mask")
+        outline_mask(a, place, PLACE_COLOR, label="place mask")
+    ax[1].legend(loc="lower right", fontsize=7)
     name = BLOCK_NAMES[move.moved_block]
     ax[0].figure.suptitle(f"{config.filename}: move {name}\n“{move.instructions[0][:90]}”", fontsize=9)
     return ax
 
 
-def show_port(config: Configuration, renders, config_index: int, states: Sequence[int]):
-    """For each state: its grid, the rendered colour image and the heightmap, side by side."""
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(states), 3, figsize=(9, 3 * len(states)), squeeze=False)
+def show_port(config: Configuration, renders, config_index: int, states: Sequence[int]) -> Figure:
+    """For each state: its 64 x 64 grid, the rendered 224 x 224 colour image and the heightmap (§4.4), which
+    cover the same square of table."""
+    fig, axes = _pyplot().subplots(len(states), 3, figsize=(12, 3.7 * len(states)), squeeze=False,
+                                   layout="constrained")  # fmt: skip
     for row, s in zip(axes, states):
         r = renders.row(config_index, s)
-        row[0].imshow(grid_rgb(state_grid(config.states[s], config.side_length)))
-        row[0].set_title(f"{config.filename} state {s}: 64 x 64 grid", fontsize=8)
-        row[1].imshow(renders.color[r])
-        row[1].set_title("rendered colour, 224 x 224", fontsize=8)
-        im = row[2].imshow(renders.depth[r], cmap="viridis")
-        row[2].set_title("heightmap (m)", fontsize=8)
-        fig.colorbar(im, ax=row[2], fraction=0.046)
-        for a in row:
-            a.set_xticks([])
-            a.set_yticks([])
-    fig.tight_layout()
+        show_grid(row[0], grid_rgb(state_grid(config.states[s], config.side_length)),
+                  f"{config.filename} state {s}: 64 x 64 grid", axis_labels=CELL_AXES)  # fmt: skip
+        show_grid(row[1], renders.color[r], "rendered colour, 224 x 224", axis_labels=PIXEL_AXES)
+        show_grid(row[2], 1000 * renders.depth[r], "heightmap", colorbar="height above the table (mm)",
+                  axis_labels=PIXEL_AXES, cmap="viridis")  # fmt: skip
     return fig
 
 
-def show_verdicts(shots: Sequence[tuple[str, np.ndarray, np.ndarray]]):
-    """Removed states: each as (title, the image as given, the image after physics)."""
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(shots), 2, figsize=(6, 3 * len(shots)), squeeze=False)
+def show_verdicts(shots: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> Figure:
+    """Removed states (App. C.2): each as (title, the colour image as annotated, the image after physics)."""
+    fig, axes = _pyplot().subplots(len(shots), 2, figsize=(8, 4 * len(shots)), squeeze=False, layout="constrained")
     for row, (title, given, settled) in zip(axes, shots):
-        row[0].imshow(given)
-        row[0].set_title(f"{title}\nas annotated", fontsize=8)
-        row[1].imshow(settled)
-        row[1].set_title("after 1 s of physics", fontsize=8)
-        for a in row:
-            a.set_xticks([])
-            a.set_yticks([])
-    fig.tight_layout()
+        show_grid(row[0], given, f"{title}\nas annotated", axis_labels=PIXEL_AXES)
+        show_grid(row[1], settled, "after 1 s of physics", axis_labels=PIXEL_AXES)
+    return fig
+
+
+def _nearest(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``mask`` resampled to ``shape`` by nearest cell (a reference mask at the input's side onto the output's)."""
+    mask = np.asarray(mask)
+    rows = (np.arange(shape[0]) * mask.shape[0]) // shape[0]
+    cols = (np.arange(shape[1]) * mask.shape[1]) // shape[1]
+    return mask[np.ix_(rows, cols)]
+
+
+def show_bisk_predictions(images: Sequence[np.ndarray], commands: Sequence[str], outputs: dict,
+                          targets: Sequence[dict], wrap: int = 48) -> Figure:  # fmt: skip
+    """One row per example: the grid before the move with its command, then the predicted grasp and place
+    probabilities (colour, with a colour bar), their argmax (+) and the reference mask outlined (App. C.4).
+
+    ``images``: (rows, cols, 3) pictures of the input; ``outputs``: a masker's logits, ``grasp_mask`` and
+    ``place_mask`` of shape (B, 2, n, n); ``targets``: one dict per example with the reference masks.
+    """
+    import torch
+
+    from lgm_lite.masker.metrics import argmax_location
+
+    count = len(commands)
+    if not (len(images) == count == len(targets)):
+        raise ValueError(f"got {len(images)} images, {count} commands and {len(targets)} targets; expected as many")
+    fig, axes = _pyplot().subplots(count, 3, figsize=(12, 3.9 * count), squeeze=False, layout="constrained")
+    for i in range(count):
+        show_grid(axes[i, 0], images[i], "\n".join(textwrap.wrap(commands[i], wrap)), axis_labels=CELL_AXES)
+        for j, (kind, colour) in enumerate((("grasp", GRASP_COLOR), ("place", PLACE_COLOR)), start=1):
+            prob = torch.softmax(outputs[f"{kind}_mask"][i].float(), 0)[1].numpy()
+            ax = axes[i, j]
+            show_grid(ax, prob, f"{kind}: p({kind} here), + argmax", colorbar=f"p({kind})", axis_labels=CELL_AXES,
+                      cmap="magma", vmin=0, vmax=1)  # fmt: skip
+            reference = _nearest(np.asarray(targets[i][f"{kind}_mask"], dtype=bool), prob.shape)
+            outline_mask(ax, reference, colour, label=f"reference {kind} mask")
+            row, col = argmax_location(prob)
+            ax.plot(col + 0.5, row + 0.5, "+", color="white", markersize=12, markeredgewidth=2)
+            ax.legend(loc="lower right", fontsize=7)
+    return fig
+
+
+def _variant(cell: dict) -> str:
+    """What tells apart the cells of one panel of :func:`show_dev_curves`: k, the reconstruction loss, the recipe."""
+    recipe = cell.get("recipe", "paper")
+    k = f"k{cell['patch']} " if cell["model"] == "transformer" else ""
+    return f"{k}{'recon' if cell['reconstruction'] else 'no recon'}" + ("" if recipe == "paper" else f", {recipe}")
+
+
+def _panel(cell: dict) -> str:
+    model = {"unet": "UNet", "transformer": "TFMR"}[cell["model"]]
+    return f"{model} {cell['embed']}, {cell['input']} input"
+
+
+def show_dev_panels(cells: list[dict], title: str = "", metric: str = "block_accuracy") -> Figure:
+    """A grid file's dev curves as small multiples (Tables 7-8): one panel per model, embedding and input,
+    ``metric`` (``block_accuracy`` or ``ies``) on dev against wall-clock minutes of training.
+
+    Within a panel a colour is one variant (k, the reconstruction loss, the recipe where not the paper's),
+    and the line style its seed (solid 0, dashed 1, dotted 2), so every seed of a cell shares its colour.
+    """
+    if metric not in ("block_accuracy", "ies"):
+        raise ValueError(f"metric {metric!r}; expected 'block_accuracy' or 'ies'")
+    runs = [c for c in cells if c.get("dev_history")]
+    panels = list(dict.fromkeys(_panel(c) for c in runs))
+    if not panels:
+        raise ValueError("no cell of this grid has a dev history; expected rows of a `bisk grid` results file")
+    columns = min(3, len(panels))
+    rows = -(-len(panels) // columns)
+    plt = _pyplot()
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.2 * rows), squeeze=False, sharex=True,
+                             sharey=True, layout="constrained")  # fmt: skip
+    colours = plt.get_cmap("tab10").colors
+    label = "dev block accuracy" if metric == "block_accuracy" else "dev IES (block lengths)"
+    for ax, panel in zip(axes.ravel(), panels):
+        mine = [c for c in runs if _panel(c) == panel]
+        variants = list(dict.fromkeys(_variant(c) for c in mine))
+        for c in mine:
+            colour = colours[variants.index(_variant(c)) % len(colours)]
+            history = c["dev_history"]
+            seed = cell_seed(c)
+            ax.plot([h["seconds"] / 60 for h in history], [h[metric] for h in history],
+                    SEED_STYLES[seed % len(SEED_STYLES)], marker=".", color=colour,
+                    label=_variant(c) if seed == min(cell_seed(o) for o in mine if _variant(o) == _variant(c))
+                    else None)  # fmt: skip
+        ax.set_title(panel, fontsize=9)
+        ax.legend(fontsize=7, loc="lower right" if metric == "block_accuracy" else "upper right")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("minutes of training")
+    for ax in axes[:, 0]:
+        ax.set_ylabel(label)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{title}{': ' if title else ''}{label} per cell (line style: seed, solid 0, dashed 1, dotted 2)",
+                 fontsize=10)  # fmt: skip
     return fig
 
 
@@ -111,7 +207,8 @@ def show_dev_curves(cells: list[dict], title: str = "") -> Figure:
 
     ``cells`` are the rows of a ``bisk grid`` results file, each with its ``dev_history``; UNet cells
     are dashed and TFMR cells solid, so the two models' learning within the time cap can be compared.
-    A cell's recipe and seed, where not the paper's and 0, follow its label.
+    A cell's recipe and seed, where not the paper's and 0, follow its label. With many cells the legend
+    grows long and colours repeat: :func:`show_dev_panels` draws the same curves as small multiples.
     """
     from lgm_lite.viz import pyplot
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lgm_lite.guide.fusion import RULES
-from lgm_lite.provenance import RESULTS_DIR, read_results
+from lgm_lite.provenance import RESULTS_DIR, display_path, read_results
 
 ABLATION_TASKS = ("stacks", "rows")
 ABLATION_MODELS = ("reference", "transformer")
@@ -117,7 +117,7 @@ def ablation_rows(
             for rule in (BASELINE, *TASK_RULES[task]):
                 path = ablation_path(task, model, rule, results_dir)
                 if not path.is_file():
-                    missing.append({"file": str(path), "command": ablation_command(task, model, rule)})
+                    missing.append({"file": display_path(path), "command": ablation_command(task, model, rule)})
                     continue
                 metrics = _check(read_results(path), path, rule)
                 success = float(metrics["task_success"])
@@ -256,3 +256,30 @@ def ceiling_markdown(rows: Sequence[dict]) -> str:
                      f"{r['reference_failure']} |")  # fmt: skip
     return "\n".join(lines)
 
+
+
+def unet_tfmr_markdown(results_dir: str | Path = RESULTS_DIR) -> str:
+    """UNet beside TFMR, ours and the paper's: Table 1's block accuracy and IES (both trained on both tasks)
+    and Table 2's task and colour success, per task; the numbers behind "why our UNet equals our TFMR"."""
+    from lgm_lite.paper import PAPER_TABLE1, PAPER_TABLE2
+
+    table1_path = Path(results_dir) / "masker_table1.json"
+    table1 = {}
+    if table1_path.is_file():
+        table1 = {(c["model"], c["train"], c["test"]): c for c in read_results(table1_path)["metrics"]["cells"]}
+    lines = ["| task | model | block accuracy (T1) | paper | IES (T1, blocks) | paper | task success (T2) | paper | "
+             "colour success (T2) | paper |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for task in ABLATION_TASKS:
+        for model, label in (("unet", "UNet"), ("transformer", "TFMR")):
+            t1 = table1.get((model, "both", task))
+            p1 = PAPER_TABLE1[(model, "both", task)]
+            path = ablation_path(task, model, BASELINE, results_dir)
+            t2 = read_results(path)["metrics"] if path.is_file() else None
+            p2 = PAPER_TABLE2[(task, model)]
+            acc = "not run" if t1 is None else f"{t1['block_accuracy']:.3f}"
+            ies = "not run" if t1 is None else f"{t1['ies']:.2f}"
+            success = "not run" if t2 is None else _pct(t2["task_success"])
+            colour = "not run" if t2 is None else _pct(t2["color_success"])
+            lines.append(f"| {task} | {label} | {acc} | {p1[0]:.3f} | {ies} | {p1[1]:.1f} | {success} | "
+                         f"{_pct(p2[0])} | {colour} | {_pct(p2[1])} |")  # fmt: skip
+    return "\n".join(lines)

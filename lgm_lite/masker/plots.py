@@ -1,6 +1,9 @@
-"""Figures of the masker for notebooks 04 and 06 (§3, App. A.1; Tables 1 and 3).
+"""Figures of the masker for notebooks 04 and 06 (§3, App. A.1; §5.1's metrics; Tables 1 and 3).
 
-Every function returns a matplotlib figure and never calls ``plt.show``.
+Every function returns a matplotlib figure and never calls ``plt.show``. Images and masks are drawn
+with :func:`lgm_lite.viz.grids.show_grid` and outlined with :func:`lgm_lite.viz.grids.outline_mask`;
+every value shown as colour has a labelled colour bar. A few helpers compute what a figure shows
+(:func:`example_metrics`, :func:`efficiency_reading`) with the metrics of :mod:`lgm_lite.masker.metrics`.
 """
 
 from __future__ import annotations
@@ -10,10 +13,22 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.image import AxesImage
 
-from lgm_lite.masker.metrics import argmax_location
+from lgm_lite.masker.metrics import argmax_location, chosen_block, ies_at_input
 from lgm_lite.viz import pyplot
+from lgm_lite.viz.grids import outline_mask, show_grid
+
+MODEL_NAMES = {"transformer": "TFMR", "unet": "UNet"}
+MODEL_COLORS = {"transformer": "tab:blue", "unet": "tab:orange"}
+
+
+def side_colorbar(ax: Axes, image: AxesImage, label: str) -> None:
+    """A colour bar for ``image`` just right of ``ax``, as an inset of ``ax`` (so ``fig.axes`` keeps one per panel)."""
+    cax = ax.inset_axes((1.04, 0.0, 0.05, 1.0))
+    ax.figure.colorbar(image, cax=cax, label=label)
 
 
 def show_patches(image: np.ndarray, patch: int, title: str = "") -> Figure:
@@ -34,13 +49,14 @@ def show_patches(image: np.ndarray, patch: int, title: str = "") -> Figure:
 def show_positional_encoding(encoding: torch.Tensor, grid: int, dims: Sequence[int] = (0, 8),
                              title: str = "sinusoidal encoding") -> Figure:  # fmt: skip
     """The sinusoidal encoding as a (position x dimension) heatmap, and two dimensions laid out over the patch grid."""
-    fig, axes = pyplot().subplots(1, 3, figsize=(12, 3.6), layout="constrained")
-    axes[0].imshow(encoding.numpy(), aspect="auto", cmap="RdBu", vmin=-1, vmax=1, interpolation="nearest")
-    axes[0].set(xlabel="dimension", ylabel="position", title=title)
+    fig, axes = pyplot().subplots(1, 3, figsize=(13, 3.8), layout="constrained")
+    image = axes[0].imshow(encoding.numpy(), aspect="auto", cmap="RdBu", vmin=-1, vmax=1, interpolation="nearest")
+    axes[0].set(xlabel="dimension of the code", ylabel="position (patch index)", title=title)
     for ax, dim in zip(axes[1:], dims):
-        ax.imshow(encoding[: grid * grid, dim].reshape(grid, grid).numpy(), cmap="RdBu", vmin=-1, vmax=1)
-        ax.set_title(f"dimension {dim} over the {grid} x {grid} patch grid", fontsize=10)
-        ax.axis("off")
+        show_grid(ax, encoding[: grid * grid, dim].reshape(grid, grid).numpy(),
+                  f"dimension {dim} over the {grid} x {grid} patch grid", axis_labels=("patch column", "patch row"),
+                  cmap="RdBu", vmin=-1, vmax=1)  # fmt: skip
+    fig.colorbar(image, ax=list(axes), shrink=0.9, label="encoding value (added to the embedding)")
     return fig
 
 
@@ -56,12 +72,19 @@ def show_relative_bias(model: torch.nn.Module, encoder: str = "place", layer: in
     stack = model.shared if encoder == "shared" else model.split[encoder]
     bias = stack.layers[layer].attn.rel_bias.detach()
     heads, span = bias.shape[0], int(round(bias.shape[1] ** 0.5))
-    fig, axes = pyplot().subplots(1, heads, figsize=(3 * heads, 3.2), layout="constrained", squeeze=False)
+    fig, axes = pyplot().subplots(1, heads, figsize=(3.2 * heads + 0.8, 3.4), layout="constrained", squeeze=False)
     limit = float(bias.abs().max()) or 1.0
+    reach = (span - 1) / 2
+    extent = (-reach - 0.5, reach + 0.5, reach + 0.5, -reach - 0.5)  # pixel (dr, dc) centred on its offset
+    image = None
     for head, ax in enumerate(axes[0]):
-        ax.imshow(bias[head].reshape(span, span).numpy(), cmap="RdBu_r", vmin=-limit, vmax=limit)
+        image = ax.imshow(bias[head].reshape(span, span).numpy(), cmap="RdBu_r", vmin=-limit, vmax=limit,
+                          extent=extent, interpolation="nearest")  # fmt: skip
         ax.set_title(f"{encoder} layer {layer}, head {head}", fontsize=10)
-        ax.axis("off")
+        ax.set_xlabel("column offset d_c (patches)", fontsize=8)
+        ax.set_ylabel("row offset d_r (patches)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    side_colorbar(axes[0, -1], image, "bias added to the attention logit")
     return fig
 
 
@@ -78,36 +101,57 @@ def show_predictions(images: np.ndarray, commands: Sequence[str], outputs: dict[
     outline the reference masks.
     """
     count = len(commands)
-    fig, axes = pyplot().subplots(count, 3, figsize=(9, 3.1 * count), layout="constrained", squeeze=False)
+    fig, axes = pyplot().subplots(count, 3, figsize=(10, 3.2 * count), layout="constrained", squeeze=False)
     for i in range(count):
-        axes[i, 0].imshow(images[i], interpolation="nearest")
-        axes[i, 0].set_title("\n".join(textwrap.wrap(commands[i], wrap)), fontsize=9)
+        image = np.asarray(images[i])
+        side = image.shape[:2]
+        show_grid(axes[i, 0], image, "\n".join(textwrap.wrap(commands[i], wrap)), axis_labels=None)
         for j, kind in enumerate(("grasp", "place"), start=1):
             prob = _probabilities(outputs[f"{kind}_mask"][i])
             ax = axes[i, j]
-            ax.imshow(images[i], interpolation="nearest", extent=(0, prob.shape[1], prob.shape[0], 0))
-            ax.imshow(prob, cmap="magma", alpha=0.6, vmin=0, vmax=1, extent=(0, prob.shape[1], prob.shape[0], 0))
+            show_grid(ax, image, axis_labels=None)
+            heat = ax.imshow(prob, cmap="magma", alpha=0.6, vmin=0, vmax=1, extent=(0, side[1], side[0], 0),
+                             interpolation="nearest")  # fmt: skip
             row, col = argmax_location(prob)
-            ax.plot(col + 0.5, row + 0.5, "c+", markersize=12, markeredgewidth=2)
+            ax.plot((col + 0.5) * side[1] / prob.shape[1], (row + 0.5) * side[0] / prob.shape[0], "c+",
+                    markersize=12, markeredgewidth=2)  # fmt: skip
             if targets is not None:
-                ref = np.asarray(targets[i][f"{kind}_mask"], dtype=float)
-                scale = prob.shape[0] / ref.shape[0]
-                extent = (0, ref.shape[1] * scale, ref.shape[0] * scale, 0)
-                ax.contour(ref, levels=[0.5], colors=["cyan"], linewidths=1.2, extent=extent, origin="upper")
+                outline_mask(ax, resample(np.asarray(targets[i][f"{kind}_mask"]) > 0.5, side), color="cyan",
+                             linewidth=1.2)  # fmt: skip
             ax.set_title(f"{kind} mask (+ argmax, outline: reference)", fontsize=9)
-    for ax in axes.ravel():
-        ax.axis("off")
+        side_colorbar(axes[i, 2], heat, "mask probability")
     return fig
 
 
-def show_training_history(history: list[dict]) -> Figure:
-    """Dev block accuracy and IES after each epoch of a training run."""
-    fig, (a, b) = pyplot().subplots(1, 2, figsize=(9, 3.2), layout="constrained")
+def resample(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``mask`` at ``shape`` by nearest neighbour (a reference mask drawn on an image of another size)."""
+    mask = np.asarray(mask)
+    rows = (np.arange(shape[0]) * mask.shape[0]) // shape[0]
+    cols = (np.arange(shape[1]) * mask.shape[1]) // shape[1]
+    return mask[rows[:, None], cols[None, :]]
+
+
+def show_training_history(history: list[dict], losses: Sequence[float] | None = None) -> Figure:
+    """Dev block accuracy and IES after each epoch of a training run (one point per epoch, per task too
+    when the run trained on several), and, when given, the training loss of Eq. (2) at every step."""
+    panels = 3 if losses is not None else 2
+    fig, axes = pyplot().subplots(1, panels, figsize=(4.6 * panels, 3.3), layout="constrained")
+    a, b = axes[-2], axes[-1]
     steps = [h["step"] for h in history]
-    a.plot(steps, [h["block_accuracy"] for h in history], "o-")
-    a.set(xlabel="training step", ylabel="dev block accuracy", ylim=(0, 1.02))
-    b.plot(steps, [h["ies"] for h in history], "o-", color="tab:orange")
-    b.set(xlabel="training step", ylabel="dev IES (block lengths)")
+    tasks = sorted({t for h in history for t in h.get("per_task", {})})
+    for task in tasks if len(tasks) > 1 else []:
+        a.plot(steps, [h["per_task"][task]["block_accuracy"] for h in history], ".--", alpha=0.6, label=task)
+        b.plot(steps, [h["per_task"][task]["ies"] for h in history], ".--", alpha=0.6, label=task)
+    a.plot(steps, [h["block_accuracy"] for h in history], "o-", color="black", label="mean")
+    a.set(xlabel="training step", ylabel="dev block accuracy", ylim=(0, 1.02), title="after each epoch")
+    b.plot(steps, [h["ies"] for h in history], "o-", color="black", label="mean")
+    b.set(xlabel="training step", ylabel="dev IES (block lengths)", ylim=(0, None), title="after each epoch")
+    if len(tasks) > 1:
+        a.legend(fontsize=8)
+        b.legend(fontsize=8)
+    if losses is not None:
+        axes[0].plot(np.arange(1, len(losses) + 1), losses, linewidth=0.8)
+        axes[0].set(xlabel="training step", ylabel="Eq. (2) loss of the batch", title="training loss")
     return fig
 
 
@@ -124,3 +168,157 @@ def show_table(cells: list[dict], paper: dict, key: Sequence[str], label: str) -
     ax.set(ylabel="block accuracy", ylim=(0, 1.05), title=label)
     ax.legend(loc="lower right")
     return fig
+
+
+# -- the metrics of §5.1, one example at a time ---------------------------------------------
+def show_metric_example(image: np.ndarray, ids: np.ndarray, grasp: np.ndarray, place: np.ndarray,
+                        place_pixel: Sequence[int], command: str = "") -> Figure:  # fmt: skip
+    """Block accuracy and IES (§5.1) worked on one example: a grasp and a place map over the image.
+
+    Left: ``grasp`` (any scores, H x W) with its argmax over block pixels (``ids >= 0``) and the outline
+    of the block under it. Right: ``place`` with its argmax, the reference place pixel and the line
+    between them, whose length in block lengths is the IES.
+    """
+    image, ids = np.asarray(image), np.asarray(ids)
+    fig, axes = pyplot().subplots(1, 2, figsize=(10.5, 4.6), layout="constrained")
+    for ax, scores, title in ((axes[0], grasp, "grasp scores"), (axes[1], place, "place scores")):
+        show_grid(ax, image, title)
+        heat = ax.imshow(np.asarray(scores, dtype=float), cmap="magma", alpha=0.55, extent=(0, ids.shape[1],
+                         ids.shape[0], 0), interpolation="nearest")  # fmt: skip
+        side_colorbar(ax, heat, "made-up score")
+    row, col = argmax_location(grasp, ids >= 0)
+    picked = chosen_block(np.asarray(grasp), ids)
+    outline_mask(axes[0], ids == picked, color="cyan", label="block under the argmax")
+    axes[0].plot(col + 0.5, row + 0.5, "c+", markersize=14, markeredgewidth=2, label="argmax over block pixels")
+    axes[0].legend(fontsize=7, loc="lower left")
+    row, col = argmax_location(place)
+    ref = np.asarray(place_pixel, dtype=float)
+    axes[1].plot([col + 0.5, ref[1] + 0.5], [row + 0.5, ref[0] + 0.5], "w--", linewidth=1.5)
+    axes[1].plot(col + 0.5, row + 0.5, "c+", markersize=14, markeredgewidth=2, label="argmax")
+    axes[1].plot(ref[1] + 0.5, ref[0] + 0.5, "wx", markersize=10, markeredgewidth=2, label="reference place")
+    axes[1].legend(fontsize=7, loc="lower left")
+    if command:
+        fig.suptitle(command)
+    return fig
+
+
+@torch.no_grad()
+def example_metrics(masker: torch.nn.Module, dataset, batch: int = 32) -> list[dict]:
+    """Per example of ``dataset``: whether the grasp argmax picks the named block, and its IES (§5.1).
+
+    The same computation as :func:`lgm_lite.masker.train.evaluate_masker` (whose means these are), one
+    number per example: ``index``, ``command``, ``correct``, ``chosen`` and ``named`` (block ids), ``ies``.
+    """
+    from lgm_lite.masker.model import pool_targets
+    from lgm_lite.masker.train import TEMPLATE_BLOCK_PIXELS, collate
+
+    masker.eval()
+    size = masker.size
+    first = dataset[0]
+    factor = first["input"].shape[-1] // size
+    block_pixels = float(first.get("block_pixels", TEMPLATE_BLOCK_PIXELS))
+    rows = []
+    for start in range(0, len(dataset), batch):
+        b = collate([dataset[i] for i in range(start, min(start + batch, len(dataset)))])
+        out = masker(b["input"], b["command"])
+        grasp = torch.softmax(out["grasp_mask"], 1)[:, 1].numpy()
+        place = torch.softmax(out["place_mask"], 1)[:, 1].numpy()
+        targets = pool_targets(b, size)
+        for i in range(len(grasp)):
+            ids = targets["grasp_state"][i].numpy().astype(np.int64) - 1
+            named = ids[targets["grasp_mask"][i].numpy() > 0]
+            target = int(np.bincount(named[named >= 0]).argmax()) if (named >= 0).any() else -1
+            chosen = chosen_block(grasp[i], ids)
+            rows.append({"index": start + i, "command": b["command"][i], "correct": chosen == target,
+                         "chosen": chosen, "named": target,
+                         "ies": ies_at_input(place[i], b["place_pixel"][i].numpy(), factor, block_pixels)})  # fmt: skip
+    return rows
+
+
+@torch.no_grad()
+def show_examples(masker: torch.nn.Module, dataset, indices: Sequence[int], labels: Sequence[str] | None = None,
+                  wrap: int = 40) -> Figure:  # fmt: skip
+    """The masker's grasp and place masks on the examples ``indices`` of ``dataset``, references outlined
+    (:func:`show_predictions`); ``labels`` go before each command (e.g. the example's IES)."""
+    samples = [dataset[int(i)] for i in indices]
+    outputs = masker(torch.stack([s["input"] for s in samples]), [s["command"] for s in samples])
+    images = [(s["input"][:3].permute(1, 2, 0).numpy().clip(0, 1) * 255).astype("uint8") for s in samples]
+    names = [f"{labels[k]}: {s['command']}" if labels else s["command"] for k, s in enumerate(samples)]
+    return show_predictions(images, names, outputs, samples, wrap=wrap)
+
+
+# -- the data-efficiency curve (lgm_lite's addition, after §5.1) -----------------------------
+def _efficiency_cells(record: dict) -> list[dict]:
+    cells = record.get("metrics", record).get("cells")
+    if not cells:
+        raise ValueError("the record has no metrics['cells']; expected data/results/masker_efficiency.json")
+    return cells
+
+
+def show_efficiency(record: dict) -> Figure:
+    """TFMR against UNet as the share of training pairs grows: block accuracy and IES per test task.
+
+    ``record``: ``data/results/masker_efficiency.json`` (or its ``metrics``), whose ``cells`` hold per
+    model, share and test task the mean and standard deviation over seeds (``masker efficiency``).
+    One panel per metric and test task; x is the share of the recorded training pairs (log scale),
+    error bars are ± one standard deviation over the seeds. §5.1 claims the Transformer learns from
+    few examples; this is the figure that tests it on our data.
+    """
+    cells = _efficiency_cells(record)
+    tests = [t for t in ("stacks", "rows") if any(c["test"] == t for c in cells)]
+    metrics = (("block_accuracy", "block accuracy (higher is better)"), ("ies", "IES, block lengths (lower is better)"))
+    fig, axes = pyplot().subplots(len(metrics), len(tests), figsize=(5.2 * len(tests), 7.0), layout="constrained",
+                                  squeeze=False)  # fmt: skip
+    for j, test in enumerate(tests):
+        for i, (key, label) in enumerate(metrics):
+            ax = axes[i, j]
+            for model in ("unet", "transformer"):
+                rows = sorted((c for c in cells if c["model"] == model and c["test"] == test),
+                              key=lambda c: c["fraction"])  # fmt: skip
+                if not rows:
+                    continue
+                x = [100 * c["fraction"] for c in rows]
+                seeds = len(rows[0]["seeds"])
+                ax.errorbar(x, [c[key] for c in rows], yerr=[c[f"{key}_std"] for c in rows], marker="o", capsize=3,
+                            color=MODEL_COLORS[model],
+                            label=f"{MODEL_NAMES[model]} (mean ± std, {seeds} seeds)")  # fmt: skip
+            shares = sorted({c["fraction"] for c in cells if c["test"] == test})
+            pairs = {c["fraction"]: c["pairs"].get(test) for c in cells if c["test"] == test}
+            ax.set_xscale("log")
+            ax.set_xticks([100 * f for f in shares], [f"{100 * f:g}%\n{pairs[f]} pairs" for f in shares], fontsize=7)
+            ax.minorticks_off()
+            ax.set(xlabel=f"training pairs used (% of the recorded train pairs; {test} pairs below)", ylabel=label,
+                   title=f"{test} test split")  # fmt: skip
+            if key == "block_accuracy":
+                ax.set_ylim(0, 1.02)
+            else:
+                ax.set_ylim(0, None)
+            ax.legend(fontsize=7)
+    fig.suptitle("Data efficiency: both-task models trained on a share of the pairs (same steps for every share)")
+    return fig
+
+
+def efficiency_reading(record: dict) -> str:
+    """A few lines read off the data-efficiency cells: at the smallest and the largest share, per test task,
+    which model is better in block accuracy and in IES, by how much, and whether by more than the seeds' spread."""
+    cells = _efficiency_cells(record)
+    index = {(c["model"], c["fraction"], c["test"]): c for c in cells}
+    shares = sorted({c["fraction"] for c in cells})
+    lines = []
+    for share in dict.fromkeys((shares[0], shares[-1])):
+        for test in ("stacks", "rows"):
+            t, u = index.get(("transformer", share, test)), index.get(("unet", share, test))
+            if t is None or u is None:
+                continue
+            parts = []
+            for key, name, higher in (("block_accuracy", "block accuracy", True), ("ies", "IES", False)):
+                diff = t[key] - u[key]
+                better = "TFMR" if (diff > 0) == higher else "UNet"
+                spread = t[f"{key}_std"] + u[f"{key}_std"]
+                size = "more" if abs(diff) > spread else "less"
+                parts.append(f"{name} TFMR {t[key]:.2f} ± {t[f'{key}_std']:.2f} vs UNet {u[key]:.2f} ± "
+                             f"{u[f'{key}_std']:.2f}: {'a tie' if diff == 0 else better + ' better'} by "
+                             f"{abs(diff):.2f}, {size} than the two spreads together ({spread:.2f})")  # fmt: skip
+            lines.append(f"{100 * share:g}% of the pairs ({t['pairs'].get(test)} {test} pairs), {test} test: "
+                         + "; ".join(parts))  # fmt: skip
+    return "\n".join(lines)

@@ -24,7 +24,6 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from lgm_lite.guide.report import MODEL_LABELS, TASK_LABELS
 from lgm_lite.paper import (
     BISK_REMOVED,
     BISK_TABLE6,
@@ -41,6 +40,9 @@ from lgm_lite.provenance import RESULTS_DIR, read_results, short_commit
 from lgm_lite.tables import EMBED_LABEL, _best, _bisk_cells, _cell_key, _recipe
 
 OURS, PAPER = "tab:blue", "tab:gray"
+MODEL_LABELS = {"rl-only": "RL only", "unet": "UNet", "transformer": "TFMR"}
+TASK_LABELS = {"stacks": "Stacks", "rows": "Rows"}
+"""As :mod:`lgm_lite.guide.report` names them (not imported here: it starts the simulator's modules)."""
 Z95 = 1.959964
 """The normal quantile of a two-sided 95% interval."""
 

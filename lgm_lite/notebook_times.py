@@ -103,7 +103,8 @@ def expected_time(notebook: str, times_file: Path = TIMES_FILE) -> str:
     if times_file.is_file():
         record = json.loads(times_file.read_text())
         entry = record["metrics"]["notebooks"].get(name, {})
-        parts = [f"{entry[c]['seconds'] / 60:.1f} min from a {c} cache" for c in ("warm", "empty") if c in entry]
+        article = {"warm": "a", "empty": "an"}
+        parts = [f"{entry[c]['seconds'] / 60:.1f} min from {article[c]} {c} cache" for c in article if c in entry]
         if parts:
             line = (f"Expected time at the default level: {' and '.join(parts)} (measured one notebook at a time "
                     f"on {record.get('machine', 'a 2-core machine')}, commit {str(record.get('git_commit'))[:8]}; "

@@ -114,3 +114,19 @@ def test_example_metrics_average_to_evaluate_masker():
     assert np.mean([r["ies"] for r in rows]) == pytest.approx(summary["ies"])
     fig = plots.show_examples(masker, test, [rows[0]["index"]], [f"IES {rows[0]['ies']:.2f}"])
     assert fig.axes[0].get_title().startswith("IES")
+
+
+def test_patch_floor_is_the_mean_distance_to_the_patch_centre():
+    class Places:  # two examples at 224 x 224, on a 14 x 14 grid of 16-pixel patches
+        pixels = [(8, 8), (0, 0)]  # a patch centre (7.5, 7.5) is 0.5 px away per axis; a corner 7.5 px
+
+        def __len__(self):
+            return len(self.pixels)
+
+        def __getitem__(self, i):
+            return {"input": np.zeros((4, 224, 224)), "place_pixel": np.asarray(self.pixels[i])}
+
+    want = np.mean([np.hypot(0.5, 0.5), np.hypot(7.5, 7.5)]) / 25
+    assert plots.patch_floor(Places(), 14) == pytest.approx(want)
+    with pytest.raises(ValueError, match="does not tile"):
+        plots.patch_floor(Places(), 15)

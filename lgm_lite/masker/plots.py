@@ -322,3 +322,27 @@ def efficiency_reading(record: dict) -> str:
             lines.append(f"{100 * share:g}% of the pairs ({t['pairs'].get(test)} {test} pairs), {test} test: "
                          + "; ".join(parts))  # fmt: skip
     return "\n".join(lines)
+
+
+def patch_floor(dataset, grid: int, block_pixels: float | None = None) -> float:
+    """The IES of a place map on a ``grid`` x ``grid`` patch grid that always picks the patch holding the
+    reference place pixel: the error the patches alone leave (the argmax of a patch is its centre, §5.1, App. A.1).
+
+    A Transformer with that grid can do no better on average, whatever it has learned; a pixel-level model
+    (the UNet) has no such floor.
+    """
+    from lgm_lite.masker.train import TEMPLATE_BLOCK_PIXELS
+
+    block_pixels = float(TEMPLATE_BLOCK_PIXELS if block_pixels is None else block_pixels)
+    errors = []
+    for i in range(len(dataset)):
+        sample = dataset[i]
+        side = sample["input"].shape[-1]
+        if side % grid:
+            raise ValueError(f"a {grid} x {grid} patch grid does not tile a {side}-pixel input; expected a divisor")
+        factor = side // grid
+        pixel = np.asarray(sample["place_pixel"])
+        best = np.zeros((grid, grid))
+        best[int(pixel[0]) // factor, int(pixel[1]) // factor] = 1.0
+        errors.append(ies_at_input(best, pixel, factor, block_pixels))
+    return float(np.mean(errors))

@@ -188,12 +188,14 @@ def ablation_figure(rows: Sequence[AblationRow]):
                 ax.axhline(100 * got[BASELINE].task_success, color=colour, linestyle="--", linewidth=1.2,
                            label=f"{label}, every rule on")  # fmt: skip
         ax.set_xticks(range(len(rules)), [f"without\n{r}" for r in rules], fontsize=8)
-        ax.set_ylim(0, 105)
+        ax.set_xlim(-0.5, len(rules) - 0.5)
+        ax.set_ylim(0, 135)  # room above 100% for the legend
+        ax.set_yticks(range(0, 101, 20))
         ax.set_ylabel("task success (% of 100 trials)", fontsize=8)
         ax.set_xlabel("fusion rule turned off", fontsize=8)
         ax.set_title(f"{task}: one rule off at a time", fontsize=10)
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=7, loc="upper center", ncol=2)
     return fig
 
 
@@ -214,7 +216,8 @@ def ablation_reading(rows: Sequence[AblationRow], threshold: float = 0.05) -> st
             who = f"{MODEL_LABELS.get(model, model)} {task} ({_pct(base.task_success)} with every rule on)"
             parts = [f"without {r.rule} {_pct(r.task_success)} ({_points(r.change)}, mostly {r.main_failure})"
                      for r in sorted(carries, key=lambda r: r.change)]  # fmt: skip
-            text = f"**{who}**: " + ("; ".join(parts) + " — these carry it" if parts else "no rule carries it alone")
+            carry = "this rule carries it" if len(parts) == 1 else "these rules carry it"
+            text = f"**{who}**: " + ("; ".join(parts) + f": {carry}" if parts else "no rule carries it alone")
             if rest:
                 text += "; within " + f"{100 * threshold:.0f} points without " + ", ".join(r.rule for r in rest)
             sentences.append(text + ".")

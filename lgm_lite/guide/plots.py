@@ -66,7 +66,8 @@ def fusion_figure(color: np.ndarray, fusion: Fusion, title: str = ""):
         if cmap is None:
             _tint(ax, values)
         else:
-            show_grid(ax, values, name, colorbar=unit, cmap=cmap, alpha=0.75, axis_labels=None)
+            scale = {"vmin": 0.0, "vmax": 1.0} if cmap == "magma" else {}  # a probability spans [0, 1]
+            show_grid(ax, values, name, colorbar=unit, cmap=cmap, alpha=0.75, axis_labels=None, **scale)
     axes[-1].plot(col + 0.5, row + 0.5, "rx", markersize=14, markeredgewidth=3)
     show_grid(axes[0], color, alpha=0.35, axis_labels=None)  # the scene in colour, faintly, under the mask
     degrees = np.degrees(action.angle)

@@ -187,7 +187,8 @@ def execute(run: Run, folders: dict[str, Path], out_dir: Path) -> dict:
              for t in run.tasks}  # fmt: skip
     return {
         "name": run.name, "model": run.model, "train_on": run.tasks, "train_split": run.train_split,
-        "test_split": run.test_split, "train_pairs": pairs, "steps": summary["steps"], "best_epoch": card["epoch"],
+        "test_split": run.test_split, "train_pairs": pairs, "steps": summary["steps"],
+        "capped": bool(run.config.max_steps and summary["steps"] < run.config.max_steps), "best_epoch": card["epoch"],
         "best_step": card["step"], "train_seconds": round(summary["wall_seconds"], 1),
         "seconds": round(time.perf_counter() - start, 1), "test": tests, "checkpoint": str(path),
         "config": asdict(run.config),
@@ -225,6 +226,10 @@ def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jo
 def _report(i: int, total: int, result: dict) -> None:
     scores = ", ".join(f"{t} {m['block_accuracy']:.3f} / IES {m['ies']:.2f}" for t, m in result["test"].items())
     print(f"[{i + 1}/{total}] {result['name']}: {scores} ({result['seconds']:.0f} s)", file=sys.stderr, flush=True)
+    if result.get("capped"):  # the wall-clock cap bound before the steps did: the run depends on the machine's load
+        print(f"  warning: {result['name']} stopped at the --minutes cap after {result['steps']} steps, before its "
+              f"{result['config']['max_steps']}; raise --minutes for a run that the same seed repeats",
+              file=sys.stderr, flush=True)  # fmt: skip
 
 
 def table1_cells(results: list[dict]) -> list[dict]:

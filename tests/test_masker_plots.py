@@ -54,7 +54,7 @@ def test_efficiency_reading_is_computed_from_the_cells():
     assert "block accuracy TFMR 0.62 ± 0.05 vs UNet 0.30 ± 0.05: TFMR better by 0.32, more than" in lines[0]
     assert "IES TFMR 1.45 ± 0.10 vs UNet 1.15 ± 0.10: UNet better by 0.30, more than" in lines[0]
     assert lines[2].startswith("100% of the pairs (598 stacks pairs)")
-    assert "a tie" in lines[2]  # both reach 1.00 block accuracy
+    assert "block accuracy TFMR 1.00 ± 0.05 vs UNet 1.00 ± 0.05: equal to two decimals" in lines[2]
 
 
 def test_training_history_with_and_without_the_step_losses():

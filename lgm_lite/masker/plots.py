@@ -175,16 +175,17 @@ def show_metric_example(image: np.ndarray, ids: np.ndarray, grasp: np.ndarray, p
                         place_pixel: Sequence[int], command: str = "") -> Figure:  # fmt: skip
     """Block accuracy and IES (§5.1) worked on one example: a grasp and a place map over the image.
 
-    Left: ``grasp`` (any scores, H x W) with its argmax over block pixels (``ids >= 0``) and the outline
-    of the block under it. Right: ``place`` with its argmax, the reference place pixel and the line
-    between them, whose length in block lengths is the IES.
+    Left: ``grasp`` (scores >= 0, H x W; zeros are left transparent) with its argmax over block pixels
+    (``ids >= 0``) and the outline of the block under it. Right: ``place`` with its argmax, the reference
+    place pixel and the line between them, whose length in block lengths is the IES.
     """
     image, ids = np.asarray(image), np.asarray(ids)
     fig, axes = pyplot().subplots(1, 2, figsize=(10.5, 4.6), layout="constrained")
     for ax, scores, title in ((axes[0], grasp, "grasp scores"), (axes[1], place, "place scores")):
         show_grid(ax, image, title)
-        heat = ax.imshow(np.asarray(scores, dtype=float), cmap="magma", alpha=0.55, extent=(0, ids.shape[1],
-                         ids.shape[0], 0), interpolation="nearest")  # fmt: skip
+        shown = np.ma.masked_where(np.asarray(scores) <= 0, np.asarray(scores, dtype=float))  # 0: see the image
+        heat = ax.imshow(shown, cmap="magma", alpha=0.8, vmin=0, extent=(0, ids.shape[1], ids.shape[0], 0),
+                         interpolation="nearest")  # fmt: skip
         side_colorbar(ax, heat, "made-up score")
     row, col = argmax_location(grasp, ids >= 0)
     picked = chosen_block(np.asarray(grasp), ids)
@@ -316,9 +317,10 @@ def efficiency_reading(record: dict) -> str:
                 better = "TFMR" if (diff > 0) == higher else "UNet"
                 spread = t[f"{key}_std"] + u[f"{key}_std"]
                 size = "more" if abs(diff) > spread else "less"
+                verdict = ("equal to two decimals" if round(abs(diff), 2) == 0 else
+                           f"{better} better by {abs(diff):.2f}, {size} than the two spreads together ({spread:.2f})")
                 parts.append(f"{name} TFMR {t[key]:.2f} ± {t[f'{key}_std']:.2f} vs UNet {u[key]:.2f} ± "
-                             f"{u[f'{key}_std']:.2f}: {'a tie' if diff == 0 else better + ' better'} by "
-                             f"{abs(diff):.2f}, {size} than the two spreads together ({spread:.2f})")  # fmt: skip
+                             f"{u[f'{key}_std']:.2f}: {verdict}")  # fmt: skip
             lines.append(f"{100 * share:g}% of the pairs ({t['pairs'].get(test)} {test} pairs), {test} test: "
                          + "; ".join(parts))  # fmt: skip
     return "\n".join(lines)

@@ -10,7 +10,8 @@ as does ``importlib.import_module`` of a literal name.
 * :data:`VIZ` draws any stage and imports only world and the base modules.
 * :data:`BASE` (the package root, the checkpoint format, provenance, the paper's numbers, the record names,
   and ``cli_support``, whose helpers every stage's ``cli.py`` uses) imports only other base modules.
-* :data:`TOP` (the command line, the runner, the tables, the demo) may import anything, except that
+* :data:`TOP` (the command line, the runner, the tables and figures, the demo, and the teaching aids: the
+  exercise checkers and the notebooks' measured times) may import anything, except that
   ``reproduce`` must not import ``tables``.
 """
 
@@ -27,7 +28,7 @@ STAGES = ("world", "spotq", "commands", "masker", "guide", "bisk")
 VIZ = "viz"
 BASE = ("", "checkpoints", "provenance", "paper", "records", "cli_support")
 """Top-level modules below every stage ("" is the package root, ``lgm_lite/__init__.py``)."""
-TOP = ("cli", "reproduce", "tables", "demo", "__main__")
+TOP = ("cli", "reproduce", "tables", "figures", "demo", "exercises", "notebook_times", "__main__")
 FORBIDDEN = {("reproduce", "tables"), ("masker", "bisk")}
 """Pairs (importer, imported) refused whatever the rules above allow."""
 KNOWN_EXCEPTIONS: set[tuple[str, str]] = set()

@@ -45,27 +45,36 @@ def _as_keys(answer: Iterable) -> set[str]:
     return out
 
 
-def _split_commands(folder: Path, name: str) -> list[str]:
-    from lgm_lite.commands.dataset import load_split
+def _fold_commands(folder: Path, names: Iterable[str]) -> dict[str, list[str]]:
+    """The base commands of each fold split in ``names``: the main splits are read once, and each fold split
+    (a file of references to their examples) is resolved against them, as ``load_split`` does one at a time."""
+    from lgm_lite.commands.dataset import split_path
+    from lgm_lite.commands.splits import MAIN_SPLITS
+    from lgm_lite.commands.storage import read_split
 
-    return [str(c) for c in load_split(folder, name, augment=False).examples["command"]]
+    command_of = {}
+    for split in MAIN_SPLITS:
+        arrays = read_split(split_path(folder, split))[0]
+        command_of.update({int(u): str(c) for u, c in zip(arrays["uid"], arrays["command"])})
+    return {name: [command_of[int(u)] for u in read_split(split_path(folder, name))[0]["uid"]] for name in names}
 
 
 def _try_unseen_pairs(answer: Callable, folder: str | Path) -> tuple[bool, str]:
-    from lgm_lite.commands.build import dataset_stats
+    from lgm_lite.commands.dataset import split_path
+    from lgm_lite.commands.splits import NUM_FOLDS
+    from lgm_lite.commands.storage import read_split
     from lgm_lite.commands.templates import make_command
 
     folder = Path(folder)
-    stats = dataset_stats(folder, check=False)
-    task = stats["task"]
-    # a made-up fold first: "a on b" in train and "b on a" in test is one pair, seen
+    task = read_split(split_path(folder, "test"))[1]["task"]  # the small test split: its metadata
+    folds = {str(k): read_split(split_path(folder, f"unseen{k}_test"))[1] for k in range(NUM_FOLDS)}
+    # a made-up fold first (an open answer stops here, before the dataset is read):
+    # "a on b" in train and "b on a" in test is one pair, seen
     train = [make_command(task, "red", "blue"), make_command(task, "green", "red")]
     test = [make_command(task, "blue", "red"), make_command(task, "green", "yellow")]
     cases = [("a made-up fold (train: red on blue; test: blue on red, green on yellow)", train, test)]
-    for index in stats["folds"]:
-        for design in ("unseen", "random"):
-            cases.append((f"fold {index}'s {design} split", _split_commands(folder, f"{design}{index}_train"),
-                          _split_commands(folder, f"{design}{index}_test")))  # fmt: skip
+    names = [f"{d}{k}_{p}" for k in folds for d in ("unseen", "random") for p in ("train", "test")]
+    commands: dict[str, list[str]] = {}
     for what, train, test in cases:
         got = _as_keys(answer(list(train), list(test), task))
         want = library_unseen_pairs(train, test, task)
@@ -78,14 +87,18 @@ def _try_unseen_pairs(answer: Callable, folder: str | Path) -> tuple[bool, str]:
                 hint = "; those pairs are named in the train split too"
             return False, (f"for {what} you found {sorted(got)[:8]}; the library finds {sorted(want)[:8]} "
                            f"(you add {extra[:4]}, you miss {lacking[:4]}){hint}")  # fmt: skip
-    for index, fold in stats["folds"].items():  # the library's folds hold out exactly these pairs
-        found = library_unseen_pairs(_split_commands(folder, f"unseen{index}_train"),
-                                     _split_commands(folder, f"unseen{index}_test"), task)  # fmt: skip
+        if not commands:  # the made-up fold passed: now every fold of the dataset
+            commands = _fold_commands(folder, names)
+            for index in folds:
+                for design in ("unseen", "random"):
+                    cases.append((f"fold {index}'s {design} split", commands[f"{design}{index}_train"],
+                                  commands[f"{design}{index}_test"]))  # fmt: skip
+    for index, fold in folds.items():  # the library's folds hold out exactly these pairs
+        found = library_unseen_pairs(commands[f"unseen{index}_train"], commands[f"unseen{index}_test"], task)
         if found != set(fold["heldout_pairs"]):
             return False, f"fold {index}'s files disagree with its held-out pairs; rebuild the dataset"
-    sizes = [len(library_unseen_pairs(_split_commands(folder, f"random{k}_train"),
-                                      _split_commands(folder, f"random{k}_test"), task))
-             for k in stats["folds"]]  # fmt: skip
+    sizes = [len(library_unseen_pairs(commands[f"random{k}_train"], commands[f"random{k}_test"], task))
+             for k in folds]  # fmt: skip
     return True, (f"each unseen fold's test pairs are all new (they are its held-out pairs); the random controls "
                   f"leave {sizes} pairs unseen, as a random split should leave few or none.")  # fmt: skip
 

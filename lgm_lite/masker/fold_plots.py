@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 DESIGNS = ("unseen", "random")
+FAR_BELOW = 0.25
+"""A live accuracy this far below the shipped fold's means the short run has hardly learned yet."""
 TASKS = ("stacks", "rows")
 
 
@@ -79,6 +81,8 @@ def live_against_shipped(live: dict[str, dict], table3: dict, task: str = "stack
     return {"task": task, "fold": fold, "live_gap": gap, "live_se": se, "shipped_gaps": shipped["gaps"],
             "shipped_fold_gap": shipped["gaps"][fold], "shipped_low": low, "shipped_high": high,
             "shipped_sd": shipped["sd"], "inside": bool(low - 2 * se <= gap <= high + 2 * se),
+            "live_accuracy": {d: float(live[d]["block_accuracy"]) for d in DESIGNS},
+            "shipped_fold_accuracy": {d: float(cells[(task, d)]["block_accuracy_per_fold"][fold]) for d in DESIGNS},
             "live_steps": {d: live[d].get("steps") for d in DESIGNS},
             "shipped_steps": _shipped_steps(table3)}  # fmt: skip
 
@@ -113,8 +117,15 @@ def live_reading(comparison: dict) -> str:
     else:
         lines.append("The live gap lies **outside** the shipped folds' range widened by two sampling SEs: more "
                      "than fold-to-fold and test-set noise; look at how short the live run is before reading it.")
+    live_acc, shipped_acc = c["live_accuracy"], c["shipped_fold_accuracy"]
+    if max(live_acc.values()) < min(shipped_acc.values()) - FAR_BELOW:
+        lines.append(f"Both live accuracies (unseen {live_acc['unseen']:.3f}, random {live_acc['random']:.3f}) are far "
+                     f"below the shipped fold's ({shipped_acc['unseen']:.3f}, {shipped_acc['random']:.3f}): this run "
+                     "has barely begun to learn, and its gap says little about compositionality yet.")  # fmt: skip
     if steps and shipped and steps < shipped:
-        lines.append(f"The live runs trained {steps} steps, the shipped ones {shipped}: a short run is further from "
+        done = c["live_steps"]
+        lines.append(f"The live runs trained {done['unseen']} (unseen) and {done['random']} (random) steps, the "
+                     f"shipped ones {shipped}: a short run is further from "
                      "converged, and its accuracy moves more from seed to seed.")  # fmt: skip
     return "\n\n".join(lines)
 

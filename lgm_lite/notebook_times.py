@@ -96,8 +96,13 @@ def merge_times(old: dict | None, new: dict) -> dict:
     return {"notebooks": dict(sorted(table.items()))}
 
 
-def expected_time(notebook: str, times_file: Path = TIMES_FILE) -> str:
-    """Print (and return) the measured time of ``notebook`` (its file name, with or without ``.ipynb``)."""
+def expected_time(notebook: str, times_file: Path = TIMES_FILE) -> None:
+    """Print the measured time of ``notebook`` (a notebook's first cell: nothing is returned, so it shows once)."""
+    print(expected_time_line(notebook, times_file))
+
+
+def expected_time_line(notebook: str, times_file: Path = TIMES_FILE) -> str:
+    """The measured time of ``notebook`` (its file name, with or without ``.ipynb``), as one line."""
     name = notebook if notebook.endswith(".ipynb") else f"{notebook}.ipynb"
     line = f"{name}: not measured yet (python -m lgm_lite notebooks time)"
     if times_file.is_file():
@@ -109,5 +114,4 @@ def expected_time(notebook: str, times_file: Path = TIMES_FILE) -> str:
             line = (f"Expected time at the default level: {' and '.join(parts)} (measured one notebook at a time "
                     f"on {record.get('machine', 'a 2-core machine')}, commit {str(record.get('git_commit'))[:8]}; "
                     "data/results/notebook_times.json).")  # fmt: skip
-    print(line)
     return line

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from lgm_lite.cli import main
-from lgm_lite.notebook_times import expected_time, merge_times, notebook_paths
+from lgm_lite.notebook_times import expected_time, expected_time_line, merge_times, notebook_paths
 
 
 def test_notebook_paths_are_the_numbered_notebooks_in_order():
@@ -29,14 +29,14 @@ def test_times_merge_per_notebook_and_cache_state():
 
 def test_expected_time_reads_the_measurement_or_says_it_is_missing(tmp_path, capsys):
     times = tmp_path / "times.json"
-    assert "not measured yet" in expected_time("01_a", times)
+    assert "not measured yet" in expected_time_line("01_a", times)
     record = {"git_commit": "abcdef123456", "machine": "2 cores",
               "metrics": {"notebooks": {"01_a.ipynb": {"warm": {"seconds": 90.0}, "empty": {"seconds": 300.0}}}}}
     times.write_text(json.dumps(record))
-    line = expected_time("01_a", times)
+    line = expected_time_line("01_a", times)
     assert "1.5 min from a warm cache and 5.0 min from a empty cache" not in line  # grammar is checked below
     assert "1.5 min from a warm cache" in line and "5.0 min from an empty cache" in line and "abcdef12" in line
-    assert line in capsys.readouterr().out
+    assert expected_time("01_a", times) is None and capsys.readouterr().out == line + "\n"
 
 
 def test_notebooks_time_refuses_a_directory_for_results(tmp_path, capsys):

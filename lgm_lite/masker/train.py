@@ -214,7 +214,8 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
 
     ``devs`` maps a name to an evaluation split; the best mean dev block accuracy (then IES) is
     saved to ``out`` with ``card`` added to its JSON card. Returns the history, steps, wall
-    seconds and the unknown words met by a learned vocabulary.
+    seconds, each step's loss (``losses``) and the unknown words met by a learned vocabulary. A run that a
+    step budget (``max_steps``) ends mid-epoch shows that epoch's bar counting to the steps left, not its length.
     """
     # Denormal floats (the Adam moments of rarely active weights, far tails of the softmax) run at a
     # fraction of the normal speed on x86 CPUs: on the Bisk one-hot grids a Transformer step took 1.0 s
@@ -236,9 +237,11 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
     def spent() -> float:  # the share of the budget spent: wall time or steps, whichever binds first
         return max((time.perf_counter() - start) / budget, step / config.max_steps if config.max_steps else 0.0)
 
+    losses: list[float] = []
     for epoch in range(config.epochs):
         masker.train()
-        bar = tqdm(train.epoch(config.batch, generator), total=steps_per_epoch, desc=f"{config.model} epoch {epoch}",
+        total = min(steps_per_epoch, config.max_steps - step) if config.max_steps else steps_per_epoch
+        bar = tqdm(train.epoch(config.batch, generator), total=total, desc=f"{config.model} epoch {epoch}",
                    disable=not progress, file=sys.stderr, leave=False)  # fmt: skip
         for b in bar:
             step += 1
@@ -253,7 +256,8 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            bar.set_postfix(loss=round(loss.item(), 4))
+            losses.append(round(loss.item(), 5))
+            bar.set_postfix(loss=round(losses[-1], 4))
             if out_of_time():
                 break
         metrics = _dev_metrics(masker, devs)
@@ -266,5 +270,5 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
               f"IES {metrics['ies']:.2f}", file=sys.stderr)  # fmt: skip
         if out_of_time():
             break
-    return {"history": history, "steps": step, "wall_seconds": time.perf_counter() - start,
+    return {"history": history, "steps": step, "wall_seconds": time.perf_counter() - start, "losses": losses,
             "unknown_words": dict(vocab.unknown) if vocab else {}}  # fmt: skip

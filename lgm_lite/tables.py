@@ -318,6 +318,59 @@ def masker_table3(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines + [""] + notes)
 
 
+def guide_ablation(results_dir: Path = RESULTS_DIR) -> str:
+    """lgm_lite's fusion rules turned off one at a time on Table 2's protocol (:mod:`lgm_lite.guide.ablation`)."""
+    from lgm_lite.guide.ablation import ablation_markdown, ablation_reading, ablation_rows
+
+    rows, missing = ablation_rows(results_dir)
+    lines = [ablation_markdown(rows, missing)]
+    if rows:
+        lines += ["", ablation_reading(rows)]
+        commits = sorted({short_commit(read_results(_ablation_file(results_dir, r))["git_commit"]) for r in rows})
+        lines += ["", f"Scene seeds 0-99 in every row; commit {', '.join(f'`{c}`' for c in commits)}."]
+    return "\n".join(lines)
+
+
+def _ablation_file(results_dir: Path, row) -> Path:
+    from lgm_lite.guide.ablation import ablation_path
+
+    return ablation_path(row.task, row.model, row.rule, results_dir)
+
+
+def masker_efficiency(results_dir: Path = RESULTS_DIR) -> str:
+    """The data-efficiency curve (``masker efficiency``): UNet and TFMR on a share of the training pairs, both tasks'
+    test splits, the mean ± standard deviation over seeds."""
+    path = results_dir / "masker_efficiency.json"
+    if not path.is_file():
+        return ("The data-efficiency curve is not yet run "
+                "(`python -m lgm_lite masker efficiency --data DIR --steps 400 --jobs 2`).")
+    from lgm_lite.masker.plots import efficiency_reading
+
+    rec = read_results(path)
+    cells = rec["metrics"]["cells"]
+    lines = ["| share of pairs | pairs (rows / stacks) | test | UNet block acc. | TFMR block acc. | UNet IES "
+             "| TFMR IES |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    index = {(c["model"], c["fraction"], c["test"]): c for c in cells}
+    for fraction in sorted({c["fraction"] for c in cells}):
+        for test in ("stacks", "rows"):
+            u, t = index.get(("unet", fraction, test)), index.get(("transformer", fraction, test))
+            if u is None or t is None:
+                continue
+            pairs = f"{u['pairs']['rows']} / {u['pairs']['stacks']}"
+            lines.append(f"| {100 * fraction:g}% | {pairs} | {test} | {u['block_accuracy']:.3f} ± "
+                         f"{u['block_accuracy_std']:.3f} | {t['block_accuracy']:.3f} ± {t['block_accuracy_std']:.3f} | "
+                         f"{u['ies']:.2f} ± {u['ies_std']:.2f} | {t['ies']:.2f} ± {t['ies_std']:.2f} |")  # fmt: skip
+    runs = rec["metrics"]["runs"]
+    seeds = sorted({r["config"]["seed"] for r in runs})
+    capped = sum(bool(r.get("capped")) for r in runs)
+    lines += ["", efficiency_reading(rec), "",
+              f"* {len(runs)} runs of {runs[0]['steps']} steps each (seeds {', '.join(map(str, seeds))}; ± is the "
+              f"standard deviation over them), trained on both tasks and tested on each task's test split; "
+              f"{capped} stopped early at the time cap.",
+              f"* {_provenance(rec)}; {rec['metrics']['table_minutes']:.0f} min for the whole curve."]  # fmt: skip
+    return "\n".join(lines)
+
+
 EMBED_LABEL = {"static": "GloVe → MiniLM static", "contextual": "BERT → MiniLM contextual", "learned": "learned"}
 
 
@@ -727,8 +780,10 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "masker_row_sides": masker_row_sides,
     "masker_row_start": masker_row_start,
     "masker_table3": masker_table3,
+    "masker_efficiency": masker_efficiency,
     "guide_table2": lambda: _guide("table2_markdown"),
     "guide_b3": lambda: _guide("b3_markdown"),
+    "guide_ablation": guide_ablation,
     "bisk_table6": lambda: _bisk_table6(),
     "bisk_table4": bisk_table4,
     "bisk_table5": bisk_table5,

@@ -23,6 +23,8 @@ import numpy as np
 from lgm_lite.exercises import close, verdict
 from lgm_lite.spotq import rewards
 from lgm_lite.spotq.evaluate import IDEAL_ACTIONS, TrialOutcome
+from lgm_lite.spotq.network import DOWNSAMPLE, NUM_ROTATIONS
+from lgm_lite.world.geometry import IMAGE_SIZE
 
 TARGET_ACTIONS = 6
 """Actions of each of the two short training runs (stack, row) 2.2 takes its transitions from."""
@@ -174,8 +176,22 @@ def _why_target(case: TargetCase, got: float) -> str:
     return text + "."
 
 
+def _open_first(call: Callable[[], object]) -> None:
+    """Call the answer once on a cheap input before the training runs, so that an unanswered exercise is
+    told at once; only ``NotImplementedError`` escapes (anything else is judged on the real cases)."""
+    try:
+        call()
+    except NotImplementedError:
+        raise
+    except Exception:  # a wrong answer is judged on the real cases, with a better message
+        pass
+
+
 def _try_one_step_target(answer: Callable[..., float]) -> tuple[bool, str]:
-    cases = target_cases()
+    cells = (NUM_ROTATIONS, 2, IMAGE_SIZE // DOWNSAMPLE, IMAGE_SIZE // DOWNSAMPLE)
+    _open_first(lambda: answer(1.0, np.ones(cells, dtype=np.float32), np.full((IMAGE_SIZE, IMAGE_SIZE), 0.05),
+                               "grasp", "stack", False, rewards.GAMMA))  # fmt: skip
+    cases = target_cases()  # some seconds of training, only once an answer is there
     for case in cases:
         got = float(answer(case.reward, case.q_next.copy(), case.depth_next.copy(), case.primitive_next, case.task,
                            case.ended, rewards.GAMMA))  # fmt: skip

@@ -38,6 +38,18 @@ def verdict(name: str, attempt: Callable[[], tuple[bool, str]]) -> bool:
     return bool(right)
 
 
+def open_first(call: Callable[[], object]) -> None:
+    """Call an answer once on a cheap input before a checker builds its (slow) cases, so that an unanswered
+    exercise is told at once: only ``NotImplementedError`` escapes; any other failure is judged on the real
+    cases, where the message can say more."""
+    try:
+        call()
+    except NotImplementedError:
+        raise
+    except Exception:  # a wrong answer: judged on the real cases, with a better message
+        pass
+
+
 def close(a: float, b: float, tolerance: float = 1e-6) -> bool:
     """Whether two numbers agree to ``tolerance`` (absolute, or relative for large ones)."""
     return abs(float(a) - float(b)) <= tolerance * max(1.0, abs(float(b)))

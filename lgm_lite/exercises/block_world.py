@@ -14,7 +14,7 @@ from functools import cache
 
 import numpy as np
 
-from lgm_lite.exercises import close, verdict
+from lgm_lite.exercises import close, open_first, verdict
 from lgm_lite.world.geometry import BLOCK_SIZE, IMAGE_SIZE, Workspace
 
 PIXEL_CASES = 12
@@ -86,19 +86,8 @@ def stack_cases(seed: int = STACK_SEED) -> tuple[tuple[np.ndarray, int], ...]:
     return tuple(cases)
 
 
-def _open_first(call: Callable[[], object]) -> None:
-    """Call the answer once on a cheap input before the cases are built, so that an unanswered exercise is
-    told at once; only ``NotImplementedError`` escapes (anything else is judged on the real cases)."""
-    try:
-        call()
-    except NotImplementedError:
-        raise
-    except Exception:  # a wrong answer is judged on the real cases, with a better message
-        pass
-
-
 def _try_stack_height(answer: Callable[[np.ndarray], int]) -> tuple[bool, str]:
-    _open_first(lambda: answer(np.zeros((IMAGE_SIZE, IMAGE_SIZE), dtype=np.float32)))
+    open_first(lambda: answer(np.zeros((IMAGE_SIZE, IMAGE_SIZE), dtype=np.float32)))
     cases = stack_cases()
     for depth, want in cases:
         got = answer(depth.copy())

@@ -20,7 +20,7 @@ from functools import cache
 
 import numpy as np
 
-from lgm_lite.exercises import close, verdict
+from lgm_lite.exercises import close, open_first, verdict
 from lgm_lite.spotq import rewards
 from lgm_lite.spotq.evaluate import IDEAL_ACTIONS, TrialOutcome
 from lgm_lite.spotq.network import DOWNSAMPLE, NUM_ROTATIONS
@@ -176,20 +176,9 @@ def _why_target(case: TargetCase, got: float) -> str:
     return text + "."
 
 
-def _open_first(call: Callable[[], object]) -> None:
-    """Call the answer once on a cheap input before the training runs, so that an unanswered exercise is
-    told at once; only ``NotImplementedError`` escapes (anything else is judged on the real cases)."""
-    try:
-        call()
-    except NotImplementedError:
-        raise
-    except Exception:  # a wrong answer is judged on the real cases, with a better message
-        pass
-
-
 def _try_one_step_target(answer: Callable[..., float]) -> tuple[bool, str]:
     cells = (NUM_ROTATIONS, 2, IMAGE_SIZE // DOWNSAMPLE, IMAGE_SIZE // DOWNSAMPLE)
-    _open_first(lambda: answer(1.0, np.ones(cells, dtype=np.float32), np.full((IMAGE_SIZE, IMAGE_SIZE), 0.05),
+    open_first(lambda: answer(1.0, np.ones(cells, dtype=np.float32), np.full((IMAGE_SIZE, IMAGE_SIZE), 0.05),
                                "grasp", "stack", False, rewards.GAMMA))  # fmt: skip
     cases = target_cases()  # some seconds of training, only once an answer is there
     for case in cases:

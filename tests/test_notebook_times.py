@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
 from lgm_lite.cli import main
-from lgm_lite.notebook_times import expected_time, expected_time_line, merge_times, notebook_paths
+from lgm_lite.notebook_times import NOTEBOOKS_DIR, expected_time, expected_time_line, merge_times, notebook_paths
 
 
 def test_notebook_paths_are_the_numbered_notebooks_in_order():
@@ -42,3 +43,31 @@ def test_expected_time_reads_the_measurement_or_says_it_is_missing(tmp_path, cap
 def test_notebooks_time_refuses_a_directory_for_results(tmp_path, capsys):
     assert main(["notebooks", "time", "--only", "01", "--results", str(tmp_path)]) == 2
     assert "is a directory; expected a JSON file path" in capsys.readouterr().err
+
+
+NOTEBOOKS = [pytest.param(p, id=p.name) for p in notebook_paths()]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS)
+def test_each_notebook_opens_with_its_measured_time(path):
+    notebook = json.loads(path.read_text(encoding="utf-8"))
+    first = next(c for c in notebook["cells"] if c["cell_type"] == "code")
+    assert f'expected_time("{path.stem}")' in "".join(first["source"]), (
+        f"{path.name}: the first code cell should print its measured time (expected_time({path.stem!r}))")
+
+
+HARD_THREADS = re.compile(r"(set_num_threads\(\s*\d|threads\s*=\s*\d|--threads\s+\d|LGM_THREADS\s*=\s*\d)")
+
+
+@pytest.mark.parametrize("path", [*NOTEBOOKS, *[pytest.param(p, id=p.name) for p in sorted(
+    (NOTEBOOKS_DIR / "solutions").glob("*.ipynb"))]])  # fmt: skip
+def test_no_notebook_hard_codes_a_thread_count(path):
+    notebook = json.loads(path.read_text(encoding="utf-8"))
+    code = "\n".join("".join(c["source"]) for c in notebook["cells"] if c["cell_type"] == "code")
+    found = HARD_THREADS.findall(code)
+    assert not found, f"{path.name} fixes a thread count ({found[0]!r}); expected provenance.idle_cores()"
+
+
+def test_the_thread_check_catches_a_fixed_count():
+    assert HARD_THREADS.search("torch.set_num_threads(2)") and HARD_THREADS.search("MaskerConfig(threads=2)")
+    assert not HARD_THREADS.search("torch.set_num_threads(idle_cores())")

@@ -203,37 +203,15 @@ def show_metric_example(image: np.ndarray, ids: np.ndarray, grasp: np.ndarray, p
     return fig
 
 
-@torch.no_grad()
 def example_metrics(masker: torch.nn.Module, dataset, batch: int = 32) -> list[dict]:
     """Per example of ``dataset``: whether the grasp argmax picks the named block, and its IES (§5.1).
 
-    The same computation as :func:`lgm_lite.masker.train.evaluate_masker` (whose means these are), one
-    number per example: ``index``, ``command``, ``correct``, ``chosen`` and ``named`` (block ids), ``ies``.
+    :func:`lgm_lite.masker.train.example_outcomes` as a list, whose means :func:`~lgm_lite.masker.train.evaluate_masker`
+    reports: ``index``, ``command``, ``correct``, ``chosen`` and ``named`` (block ids), ``ies``.
     """
-    from lgm_lite.masker.model import pool_targets
-    from lgm_lite.masker.train import TEMPLATE_BLOCK_PIXELS, collate
+    from lgm_lite.masker.train import example_outcomes
 
-    masker.eval()
-    size = masker.size
-    first = dataset[0]
-    factor = first["input"].shape[-1] // size
-    block_pixels = float(first.get("block_pixels", TEMPLATE_BLOCK_PIXELS))
-    rows = []
-    for start in range(0, len(dataset), batch):
-        b = collate([dataset[i] for i in range(start, min(start + batch, len(dataset)))])
-        out = masker(b["input"], b["command"])
-        grasp = torch.softmax(out["grasp_mask"], 1)[:, 1].numpy()
-        place = torch.softmax(out["place_mask"], 1)[:, 1].numpy()
-        targets = pool_targets(b, size)
-        for i in range(len(grasp)):
-            ids = targets["grasp_state"][i].numpy().astype(np.int64) - 1
-            named = ids[targets["grasp_mask"][i].numpy() > 0]
-            target = int(np.bincount(named[named >= 0]).argmax()) if (named >= 0).any() else -1
-            chosen = chosen_block(grasp[i], ids)
-            rows.append({"index": start + i, "command": b["command"][i], "correct": chosen == target,
-                         "chosen": chosen, "named": target,
-                         "ies": ies_at_input(place[i], b["place_pixel"][i].numpy(), factor, block_pixels)})  # fmt: skip
-    return rows
+    return list(example_outcomes(masker, dataset, batch))
 
 
 @torch.no_grad()

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -100,20 +100,18 @@ TEMPLATE_BLOCK_PIXELS = BLOCK_SIZE / PIXEL_SIZE
 
 
 @torch.no_grad()
-def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
-    """Block accuracy and IES (§5.1) over a split (no augmentation), the IES's 95% bootstrap interval
-    (:func:`~lgm_lite.masker.metrics.bootstrap_interval`), plus inference time at batch 1.
+def example_outcomes(masker: Masker, dataset, batch: int = 32) -> Iterator[dict]:
+    """Per example of ``dataset``, in order: the block the grasp argmax picks against the named one, and the IES (§5.1).
 
-    Works for any dataset whose samples hold ``input``, ``command``, the grasp targets and
-    ``place_pixel``; a sample's ``block_pixels`` (a block's side at the input's resolution) sets
-    the IES unit, by default the template data's 25 pixels.
+    Yields ``index``, ``command``, ``chosen`` and ``named`` (block ids, -1 for none), ``correct`` and ``ies``.
+    A sample's ``block_pixels`` (a block's side at the input's resolution) sets the IES unit, by default the
+    template data's 25 pixels.
     """
     masker.eval()
     size = masker.size
     first = dataset[0]
     factor = first["input"].shape[-1] // size
     block_pixels = float(first.get("block_pixels", TEMPLATE_BLOCK_PIXELS))
-    correct, errors = [], []
     for start in range(0, len(dataset), batch):
         b = collate([dataset[i] for i in range(start, min(start + batch, len(dataset)))])
         out = masker(b["input"], b["command"])
@@ -124,8 +122,24 @@ def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
             ids = targets["grasp_state"][i].numpy().astype(np.int64) - 1
             named = ids[targets["grasp_mask"][i].numpy() > 0]
             target = int(np.bincount(named[named >= 0]).argmax()) if (named >= 0).any() else -1
-            correct.append(chosen_block(grasp[i], ids) == target)
-            errors.append(ies_at_input(place[i], b["place_pixel"][i].numpy(), factor, block_pixels))
+            chosen = chosen_block(grasp[i], ids)
+            yield {"index": start + i, "command": b["command"][i], "chosen": chosen, "named": target,
+                   "correct": chosen == target,
+                   "ies": ies_at_input(place[i], b["place_pixel"][i].numpy(), factor, block_pixels)}  # fmt: skip
+
+
+@torch.no_grad()
+def evaluate_masker(masker: Masker, dataset, batch: int = 32) -> dict:
+    """Block accuracy and IES (§5.1) over a split (no augmentation), the IES's 95% bootstrap interval
+    (:func:`~lgm_lite.masker.metrics.bootstrap_interval`), plus inference time at batch 1.
+
+    Works for any dataset whose samples hold ``input``, ``command``, the grasp targets and
+    ``place_pixel``; the means are those of :func:`example_outcomes`.
+    """
+    outcomes = list(example_outcomes(masker, dataset, batch))
+    correct = [o["correct"] for o in outcomes]
+    errors = [o["ies"] for o in outcomes]
+    first = dataset[0]
     x, cmd = first["input"][None], [first["command"]]
     masker(x, cmd)
     start = time.perf_counter()

@@ -12,13 +12,8 @@ from lgm_lite.masker.experiments import dataset_folders, table1_cells, table3_ce
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    from lgm_lite.commands.build import build_dataset
-
-    root = tmp_path_factory.mktemp("commands")
-    for task in ("rows", "stacks"):
-        build_dataset(task, root / task, seed=0, pairs=16, source="oracle", progress=False)
-    return root
+def data(oracle_commands):
+    return oracle_commands
 
 
 def run(capsys, *argv) -> tuple[int, dict | None, str]:

@@ -15,13 +15,8 @@ from lgm_lite.masker.experiments import efficiency_cells, efficiency_runs
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    from lgm_lite.commands.build import build_dataset
-
-    root = tmp_path_factory.mktemp("commands")
-    for task in ("rows", "stacks"):
-        build_dataset(task, root / task, seed=0, pairs=16, source="oracle", progress=False)
-    return root
+def data(oracle_commands):
+    return oracle_commands
 
 
 def test_a_share_keeps_whole_examples_with_all_their_augmentation(data):
@@ -92,3 +87,46 @@ def test_masker_efficiency_refuses_a_share_out_of_range(capsys):
         main(["masker", "efficiency", "--fractions", "0"])
     assert exit_info.value.code == 2
     assert "0.0 is out of range; expected a share of the pairs in (0, 1]" in capsys.readouterr().err
+
+
+def efficiency(data, out, results, *extra) -> int:
+    return main(["masker", "efficiency", "--data", str(data), "--steps", "1", "--seeds", "0", "--jobs", "1",
+                 "--out", str(out), "--results", str(results), "--json", "--no-progress", *extra])  # fmt: skip
+
+
+def test_extend_reuses_finished_runs_of_the_same_config_and_runs_the_rest(data, tmp_path, capsys):
+    first = tmp_path / "first.json"
+    assert efficiency(data, tmp_path / "a", first, "--fractions", "0.25") == 0
+    both = tmp_path / "both.json"
+    assert efficiency(data, tmp_path / "b", both, "--fractions", "0.25", "1", "--extend", str(first)) == 0
+    old, new = json.loads(first.read_text()), json.loads(both.read_text())
+    kept = {r["name"]: r for r in old["metrics"]["runs"]}
+    runs = {r["name"]: r for r in new["metrics"]["runs"]}
+    assert all(runs[name] == result for name, result in kept.items())  # taken over as they were
+    assert sorted(p.stem for p in (tmp_path / "b").glob("*.json")) == sorted(set(runs) - set(kept))  # only the rest ran
+    assert new["metrics"]["extends"] == [{"command": old["command"], "git_commit": old["git_commit"],
+                                          "created": old["created"], "wall_seconds": old["wall_seconds"],
+                                          "runs": list(kept)}]  # fmt: skip
+    assert "reusing 2 of 4 runs from 1 earlier record(s)" in capsys.readouterr().err
+
+
+def test_extend_reruns_a_run_whose_config_differs(data, tmp_path, capsys):
+    first = tmp_path / "first.json"
+    assert efficiency(data, tmp_path / "a", first, "--fractions", "0.25") == 0
+    again = tmp_path / "again.json"
+    assert main(["masker", "efficiency", "--data", str(data), "--steps", "2", "--seeds", "0", "--jobs", "1",
+                 "--fractions", "0.25", "--out", str(tmp_path / "b"), "--results", str(again), "--json",
+                 "--no-progress", "--extend", str(first)]) == 0  # fmt: skip
+    record = json.loads(again.read_text())
+    assert "extends" not in record["metrics"] and all(r["config"]["max_steps"] == 2 for r in record["metrics"]["runs"])
+    assert "reusing 0 of 2 runs" in capsys.readouterr().err
+
+
+def test_extend_refuses_a_file_that_holds_no_table_runs(data, tmp_path, capsys):
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"metrics": [1, 2], "command": "x", "seed": 0, "git_commit": "x", "wall_seconds": 1,
+                                 "machine": "x", "created": "x"}))  # fmt: skip
+    assert efficiency(data, tmp_path / "a", tmp_path / "r.json", "--fractions", "1", "--extend", str(other)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: results file {other} holds no table runs; expected one that `masker efficiency` wrote"]
+    assert not (tmp_path / "r.json").exists()

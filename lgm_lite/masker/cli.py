@@ -169,22 +169,45 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         runs = ex.table3_runs(args.steps, args.minutes, args.seed, args.folds)
     if args.only:
         runs = [r for r in runs if r.name in args.only]
+    data = ex.describe_data(folders)
+    try:
+        reused, parts = ex.reuse_runs(runs, data, [_table_record(path, args.verb) for path in args.extend or ()])
+    except (ValueError, OSError) as exc:
+        return _fail(exc)
+    if args.extend:
+        print(f"reusing {len(reused)} of {len(runs)} runs from {len(parts)} earlier record(s)", file=sys.stderr)
     ship = None
     if args.verb == "table1" and args.ship:
         def ship(result: dict) -> None:
             _ship_both_task_checkpoint(result, CHECKPOINTS_DIR)
 
-    results = ex.run_table(runs, folders, Path(args.out), jobs=args.jobs, on_result=ship)
+    fresh = iter(ex.run_table([r for r in runs if r.name not in reused], folders, Path(args.out), jobs=args.jobs,
+                              on_result=ship))  # fmt: skip
+    results = [reused[r.name] if r.name in reused else next(fresh) for r in runs]
     tabulate = {"table1": ex.table1_cells, "table3": ex.table3_cells, "efficiency": ex.efficiency_cells}[args.verb]
     cells = tabulate(results)
     wall = time.perf_counter() - start
-    metrics = {"cells": cells, "runs": results, "jobs": args.jobs, "data": ex.describe_data(folders),
-               "table_minutes": round(wall / 60, 1)}  # fmt: skip
+    metrics = {"cells": cells, "runs": results, "jobs": args.jobs, "data": data, "table_minutes": round(wall / 60, 1)}
+    if parts:
+        metrics["extends"] = parts
+    if args.verb == "efficiency":
+        metrics["seeds"] = args.seeds
     results_path = Path(args.results) if args.results else RESULTS_DIR / f"masker_{args.verb}.json"
-    write_results(results_path, results_record(metrics, args.seed, wall))
+    write_results(results_path, results_record(metrics, getattr(args, "seed", None), wall))
     summary = {"cells": cells, "table_minutes": metrics["table_minutes"], "results": str(results_path)}
     _emit_json(summary) if args.json else print(json.dumps(summary, indent=1))
     return 0
+
+
+def _table_record(path: str, verb: str) -> dict:
+    """An earlier table's results record for ``--extend``, refused with one line unless it holds table runs."""
+    from lgm_lite.provenance import read_results
+
+    record = read_results(path)
+    metrics = record["metrics"]
+    if not isinstance(metrics, dict) or not isinstance(metrics.get("runs"), list):
+        raise ValueError(f"results file {path} holds no table runs; expected one that `masker {verb}` wrote")
+    return record
 
 
 def _ship_both_task_checkpoint(result: dict, folder: Path) -> None:
@@ -289,7 +312,11 @@ def add_parser(stages) -> None:
         table.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per run")
         table.add_argument("--jobs", type=_positive_int, default=2,
                            help="runs trained at once, 1 thread each; with 1, each run alone uses every core")
-        table.add_argument("--seed", type=_nonnegative_int, default=0)
+        if verb != "efficiency":  # the curve takes its seeds from --seeds
+            table.add_argument("--seed", type=_nonnegative_int, default=0)
+        table.add_argument("--extend", nargs="+", default=None, metavar="RESULTS",
+                           help="earlier results files of this verb: their finished runs with the same name, data "
+                           "and config are kept, not rerun; the new record lists each in `extends`")  # fmt: skip
         table.add_argument("--only", nargs="+", default=None, help="run only these runs (by name)")
         table.add_argument("--results", default=None, help=f"default: data/results/masker_{verb}.json")
         if verb == "efficiency":

@@ -195,6 +195,39 @@ def execute(run: Run, folders: dict[str, Path], out_dir: Path) -> dict:
     }  # fmt: skip
 
 
+REUSE_IGNORES = ("threads", "minutes")
+"""Config keys that do not decide a finished, uncapped run's result: how many cores it had, and its time cap."""
+
+
+def reuse_runs(runs: list[Run], data: dict[str, dict], sources: list[dict]) -> tuple[dict[str, dict], list[dict]]:
+    """The finished results among earlier tables' records (``sources``) that ``runs`` can take over unrun.
+
+    A stored run is reused for the planned run of its name when it trained on the same data (the build
+    command, source and seed of :func:`describe_data`), with the same config but for :data:`REUSE_IGNORES`,
+    and was not stopped by its time cap. Returns the reused results by run name, and the provenance of each
+    source that gave at least one, for the new record's ``extends``.
+    """
+    planned = {r.name: r for r in runs}
+    same_data = {t: {k: v for k, v in d.items() if k != "folder"} for t, d in data.items()}
+    reused, parts = {}, []
+    for record in sources:
+        metrics = record["metrics"]
+        stored_data = {t: {k: v for k, v in d.items() if k != "folder"} for t, d in metrics.get("data", {}).items()}
+        taken = []
+        for result in metrics.get("runs", []):
+            run = planned.get(result.get("name"))
+            if run is None or run.name in reused or result.get("capped") or stored_data != same_data:
+                continue
+            want = {k: v for k, v in asdict(run.config).items() if k not in REUSE_IGNORES}
+            have = {k: v for k, v in result.get("config", {}).items() if k not in REUSE_IGNORES}
+            if want == have:
+                reused[run.name] = result
+                taken.append(run.name)
+        if taken:
+            parts.append({k: record[k] for k in ("command", "git_commit", "created", "wall_seconds")} | {"runs": taken})
+    return reused, parts
+
+
 def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jobs: int = 2,
               on_result: Callable[[dict], None] | None = None) -> list[dict]:  # fmt: skip
     """Execute ``runs``, ``jobs`` at a time, in a fresh process and one thread each, or with ``jobs`` 1,

@@ -149,8 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
     verbs = notebooks.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     timing = verbs.add_parser("time", help="run the notebooks at the default level, one at a time, and time them")
     timing.add_argument("--only", nargs="+", default=None, metavar="NN", help="only these notebooks (e.g. 04 05)")
-    timing.add_argument("--empty-cache", action="store_true",
-                        help="each notebook from an empty cache folder (a fresh machine); default: the cache as is")
+    timing.add_argument("--empty-cache", nargs="?", const="series", choices=("series", "each"), default=None,
+                        help="from a new empty cache (a fresh machine): 'series' (default) shared by the notebooks "
+                        "in order, 'each' one per notebook; without it, the cache as it is")  # fmt: skip
     timing.add_argument("--results", default=None, help="default: data/results/notebook_times.json")
     timing.add_argument("--json", action="store_true")
     timing.add_argument("--no-progress", action="store_true")

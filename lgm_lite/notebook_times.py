@@ -3,8 +3,10 @@
 ``python -m lgm_lite notebooks time`` executes the notebooks one at a time, in order, at the default level
 (what a person in JupyterLab gets: neither ``LGM_QUICK`` nor ``LGM_FULL``), each in a fresh kernel, and writes
 ``data/results/notebook_times.json``: every notebook's wall time with the cache as it was (``warm``, the
-default ``$LGM_CACHE``), or with ``--empty-cache`` in a new empty cache folder (``empty``: the first run on a
-fresh machine, which builds the datasets and renders). The results file records the command, commit and
+default ``$LGM_CACHE``), or with ``--empty-cache`` from a new empty cache folder, the first run on a fresh
+machine, which builds the datasets and renders: ``series`` (the default) shares one folder across the notebooks
+in order, as a student stepping through them meets it (``empty``), and ``each`` gives every notebook its own
+(``empty_alone``: a notebook opened first). The results file records the command, commit and
 machine like every other.
 
 Each notebook's first code cell calls :func:`expected_time`, which prints its measured times from that file,
@@ -67,25 +69,40 @@ def run_notebook(path: Path, env: dict[str, str], timeout: int = CELL_TIMEOUT) -
             "error": error}  # fmt: skip
 
 
-def time_notebooks(only: list[str] | None = None, empty_cache: bool = False, progress: bool = True) -> dict:
-    """Run the notebooks one at a time at the default level; each one's wall time (``warm`` or ``empty``)."""
+EMPTY_CACHE_MODES = ("series", "each")
+"""``series``: one new empty cache that the notebooks share, run in order (a fresh machine, stepped through);
+``each``: every notebook alone from its own empty cache (one opened first on a fresh machine)."""
+CACHE_STATES = {"warm": "a warm cache", "empty": "an empty cache (fresh machine, notebooks in order)",
+                "empty_alone": "an empty cache (this notebook alone)"}  # fmt: skip
+"""The cache states that a times file records, and how the expected-time line names each."""
+
+
+def time_notebooks(only: list[str] | None = None, empty_cache: str | None = None, progress: bool = True) -> dict:
+    """Run the notebooks one at a time at the default level; each one's wall time.
+
+    ``empty_cache`` is ``None`` (the cache as it is: ``warm``), or one of :data:`EMPTY_CACHE_MODES`
+    (``empty`` for a shared series, ``empty_alone`` for each on its own).
+    """
     from tqdm import tqdm
 
+    if empty_cache not in (None, *EMPTY_CACHE_MODES):
+        raise ValueError(f"empty cache mode {empty_cache!r} is unknown; expected one of {', '.join(EMPTY_CACHE_MODES)}")
     paths = notebook_paths(only)
     env = {"MPLBACKEND": "Agg"}
     holder = tempfile.TemporaryDirectory(prefix="lgm_empty_cache_") if empty_cache else None
+    shared = tempfile.mkdtemp(dir=holder.name) if empty_cache == "series" else None
     runs = []
     for path in tqdm(paths, desc="notebooks", unit="notebook", disable=not progress, file=sys.stderr):
         run_env = dict(env)
-        if holder is not None:  # each notebook on its own from nothing, as on a fresh machine
-            run_env["LGM_CACHE"] = tempfile.mkdtemp(dir=holder.name)
+        if holder is not None:
+            run_env["LGM_CACHE"] = shared or tempfile.mkdtemp(dir=holder.name)
         runs.append(run_notebook(path, run_env))
         print(f"{path.name}: {runs[-1]['seconds']:.0f} s{'' if runs[-1]['passed'] else ' FAILED'}",
               file=sys.stderr, flush=True)  # fmt: skip
     if holder is not None:
         holder.cleanup()
-    return {"cache": "empty" if empty_cache else "warm", "notebooks": runs,
-            "total_seconds": round(sum(r["seconds"] for r in runs), 1)}  # fmt: skip
+    cache = {None: "warm", "series": "empty", "each": "empty_alone"}[empty_cache]
+    return {"cache": cache, "notebooks": runs, "total_seconds": round(sum(r["seconds"] for r in runs), 1)}
 
 
 def merge_times(old: dict | None, new: dict) -> dict:
@@ -108,8 +125,7 @@ def expected_time_line(notebook: str, times_file: Path = TIMES_FILE) -> str:
     if times_file.is_file():
         record = json.loads(times_file.read_text())
         entry = record["metrics"]["notebooks"].get(name, {})
-        article = {"warm": "a", "empty": "an"}
-        parts = [f"{entry[c]['seconds'] / 60:.1f} min from {article[c]} {c} cache" for c in article if c in entry]
+        parts = [f"{entry[c]['seconds'] / 60:.1f} min from {name}" for c, name in CACHE_STATES.items() if c in entry]
         if parts:
             line = (f"Expected time at the default level: {' and '.join(parts)} (measured one notebook at a time "
                     f"on {record.get('machine', 'a 2-core machine')}, commit {str(record.get('git_commit'))[:8]}; "

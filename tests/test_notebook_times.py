@@ -35,8 +35,8 @@ def test_expected_time_reads_the_measurement_or_says_it_is_missing(tmp_path, cap
               "metrics": {"notebooks": {"01_a.ipynb": {"warm": {"seconds": 90.0}, "empty": {"seconds": 300.0}}}}}
     times.write_text(json.dumps(record))
     line = expected_time_line("01_a", times)
-    assert "1.5 min from a warm cache and 5.0 min from a empty cache" not in line  # grammar is checked below
-    assert "1.5 min from a warm cache" in line and "5.0 min from an empty cache" in line and "abcdef12" in line
+    assert "1.5 min from a warm cache and 5.0 min from an empty cache (fresh machine, notebooks in order)" in line
+    assert "abcdef12" in line
     assert expected_time("01_a", times) is None and capsys.readouterr().out == line + "\n"
 
 
@@ -71,3 +71,34 @@ def test_no_notebook_hard_codes_a_thread_count(path):
 def test_the_thread_check_catches_a_fixed_count():
     assert HARD_THREADS.search("torch.set_num_threads(2)") and HARD_THREADS.search("MaskerConfig(threads=2)")
     assert not HARD_THREADS.search("torch.set_num_threads(idle_cores())")
+
+
+def _write_notebook(path, source: str) -> None:
+    import nbformat
+
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(source)]), path)
+
+
+@pytest.mark.parametrize("mode, sees_the_first", [("series", True), ("each", False)])
+def test_an_empty_cache_is_shared_in_series_and_fresh_for_each(tmp_path, monkeypatch, mode, sees_the_first):
+    from lgm_lite import notebook_times
+
+    folder = tmp_path / "notebooks"
+    folder.mkdir()
+    _write_notebook(folder / "01_make.ipynb", "import os, pathlib\n"
+                    "root = pathlib.Path(os.environ['LGM_CACHE'])\nassert not any(root.iterdir())\n"
+                    "(root / 'made').write_text('1')")  # fmt: skip
+    check = "assert (root / 'made').exists()" if sees_the_first else "assert not (root / 'made').exists()"
+    root = "import os, pathlib\nroot = pathlib.Path(os.environ['LGM_CACHE'])\n"
+    _write_notebook(folder / "02_use.ipynb", root + check)
+    monkeypatch.setattr(notebook_times, "NOTEBOOKS_DIR", folder)
+    run = notebook_times.time_notebooks(empty_cache=mode, progress=False)
+    assert run["cache"] == {"series": "empty", "each": "empty_alone"}[mode]
+    assert [(r["notebook"], r["passed"]) for r in run["notebooks"]] == [("01_make.ipynb", True), ("02_use.ipynb", True)]
+
+
+def test_an_unknown_empty_cache_mode_is_refused():
+    from lgm_lite.notebook_times import time_notebooks
+
+    with pytest.raises(ValueError, match="empty cache mode 'both' is unknown; expected one of series, each"):
+        time_notebooks(empty_cache="both", progress=False)

@@ -367,8 +367,24 @@ def masker_efficiency(results_dir: Path = RESULTS_DIR) -> str:
               f"* {len(runs)} runs of {runs[0]['steps']} steps each (seeds {', '.join(map(str, seeds))}; ± is the "
               f"standard deviation over them), trained on both tasks and tested on each task's test split; "
               f"{capped} stopped early at the time cap.",
-              f"* {_provenance(rec)}; {rec['metrics']['table_minutes']:.0f} min for the whole curve."]  # fmt: skip
+              *_efficiency_provenance(rec)]  # fmt: skip
     return "\n".join(lines)
+
+
+def _efficiency_provenance(rec: dict) -> list[str]:
+    """The curve's provenance: one line, or with ``--extend`` one line per earlier record whose runs it took over."""
+    parts = rec["metrics"].get("extends", [])
+    if not parts:
+        return [f"* {_provenance(rec)}; {rec['metrics']['table_minutes']:.0f} min for the whole curve."]
+    lines = [f"* Assembled by {_provenance(rec)} from the runs of {len(parts)} earlier records (`--extend`):"]
+    for part in parts:
+        lines.append(f"  * {len(part['runs'])} runs: `{part['command']}`, commit `{short_commit(part['git_commit'])}`, "
+                     f"{part['wall_seconds'] / 60:.0f} min")  # fmt: skip
+    fresh = len(rec["metrics"]["runs"]) - sum(len(p["runs"]) for p in parts)
+    if fresh:
+        lines.append(f"  * {fresh} runs trained by the assembling command itself, "
+                     f"{rec['metrics']['table_minutes']:.0f} min")  # fmt: skip
+    return lines
 
 
 EMBED_LABEL = {"static": "GloVe → MiniLM static", "contextual": "BERT → MiniLM contextual", "learned": "learned"}

@@ -108,6 +108,14 @@ def test_extend_reuses_finished_runs_of_the_same_config_and_runs_the_rest(data, 
                                           "created": old["created"], "wall_seconds": old["wall_seconds"],
                                           "runs": list(kept)}]  # fmt: skip
     assert "reusing 2 of 4 runs from 1 earlier record(s)" in capsys.readouterr().err
+    from lgm_lite.tables import masker_efficiency
+
+    rendered = tmp_path / "rendered"
+    rendered.mkdir()
+    (rendered / "masker_efficiency.json").write_text(both.read_text())
+    page = masker_efficiency(rendered)
+    assert "from the runs of 1 earlier records (`--extend`)" in page
+    assert f"  * 2 runs: `{old['command']}`" in page and "  * 2 runs trained by the assembling command itself" in page
 
 
 def test_extend_reruns_a_run_whose_config_differs(data, tmp_path, capsys):

@@ -105,8 +105,9 @@ def cmd_notebooks_time(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    old = json.loads(path.read_text())["metrics"] if path.is_file() else None
-    write_results(path, results_record(merge_times(old, run), None, time.perf_counter() - start))
+    old = json.loads(path.read_text()) if path.is_file() else None
+    merged = merge_times(old and old["metrics"], run, old and old["git_commit"])
+    write_results(path, results_record(merged, None, time.perf_counter() - start))
     _emit_metrics({"cache": run["cache"], "total_seconds": run["total_seconds"],
                    **{r["notebook"]: r["seconds"] if r["passed"] else f"FAILED: {r['error']}"
                       for r in run["notebooks"]}}, args.json)  # fmt: skip

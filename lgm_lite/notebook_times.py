@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from lgm_lite.provenance import REPO_ROOT, RESULTS_DIR
+from lgm_lite.provenance import REPO_ROOT, RESULTS_DIR, git_commit
 
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 TIMES_FILE = RESULTS_DIR / "notebook_times.json"
@@ -102,14 +102,23 @@ def time_notebooks(only: list[str] | None = None, empty_cache: str | None = None
     if holder is not None:
         holder.cleanup()
     cache = {None: "warm", "series": "empty", "each": "empty_alone"}[empty_cache]
+    commit = git_commit()
+    for run in runs:  # each entry keeps the code it timed, as later runs merge theirs into the same file
+        run["git_commit"] = commit
     return {"cache": cache, "notebooks": runs, "total_seconds": round(sum(r["seconds"] for r in runs), 1)}
 
 
-def merge_times(old: dict | None, new: dict) -> dict:
-    """The times file's metrics with ``new`` (one cache state) folded in: per notebook, per cache state."""
-    table = dict((old or {}).get("notebooks", {}))
+def merge_times(old: dict | None, new: dict, old_commit: str | None = None) -> dict:
+    """The times file's metrics with ``new`` (one cache state) folded in: per notebook, per cache state.
+
+    An older entry that does not name its commit gets ``old_commit``, the commit of the file it came from.
+    """
+    table = {name: {cache: {**entry, **({} if "git_commit" in entry or old_commit is None else
+                                       {"git_commit": old_commit})} for cache, entry in states.items()}
+             for name, states in (old or {}).get("notebooks", {}).items()}  # fmt: skip
     for run in new["notebooks"]:
-        table.setdefault(run["notebook"], {})[new["cache"]] = {k: run[k] for k in ("seconds", "passed", "error")}
+        keys = ("seconds", "passed", "error", "git_commit")
+        table.setdefault(run["notebook"], {})[new["cache"]] = {k: run[k] for k in keys if k in run}
     return {"notebooks": dict(sorted(table.items()))}
 
 
@@ -126,8 +135,9 @@ def expected_time_line(notebook: str, times_file: Path = TIMES_FILE) -> str:
         record = json.loads(times_file.read_text())
         entry = record["metrics"]["notebooks"].get(name, {})
         parts = [f"{entry[c]['seconds'] / 60:.1f} min from {name}" for c, name in CACHE_STATES.items() if c in entry]
+        commits = sorted({str(entry[c].get("git_commit", record.get("git_commit")))[:8] for c in entry})
         if parts:
             line = (f"Expected time at the default level: {' and '.join(parts)} (measured one notebook at a time "
-                    f"on {record.get('machine', 'a 2-core machine')}, commit {str(record.get('git_commit'))[:8]}; "
+                    f"on {record.get('machine', 'a 2-core machine')}, commit {', '.join(commits)}; "
                     "data/results/notebook_times.json).")  # fmt: skip
     return line

@@ -26,6 +26,9 @@ def test_times_merge_per_notebook_and_cache_state():
     merged = merge_times(merge_times(None, warm), empty)
     assert merged["notebooks"]["01_a.ipynb"] == {"warm": {"seconds": 20.0, "passed": True, "error": None},
                                                 "empty": {"seconds": 90.0, "passed": True, "error": None}}
+    stamped = merge_times(merge_times(None, warm), {**empty, "notebooks": [{**empty["notebooks"][0],
+                          "git_commit": "bbbb"}]}, old_commit="aaaa")["notebooks"]["01_a.ipynb"]  # fmt: skip
+    assert stamped["warm"]["git_commit"] == "aaaa" and stamped["empty"]["git_commit"] == "bbbb"
 
 
 def test_expected_time_reads_the_measurement_or_says_it_is_missing(tmp_path, capsys):
@@ -102,3 +105,13 @@ def test_an_unknown_empty_cache_mode_is_refused():
 
     with pytest.raises(ValueError, match="empty cache mode 'both' is unknown; expected one of series, each"):
         time_notebooks(empty_cache="both", progress=False)
+
+
+def test_expected_time_names_the_commit_of_each_entry(tmp_path):
+    times = tmp_path / "times.json"
+    entry = {"warm": {"seconds": 60.0, "git_commit": "11111111aaaa"},
+             "empty": {"seconds": 120.0, "git_commit": "22222222bbbb"}}
+    record = {"git_commit": "99999999ffff", "machine": "2 cores", "metrics": {"notebooks": {"01_a.ipynb": entry}}}
+    times.write_text(json.dumps(record))
+    line = expected_time_line("01_a", times)
+    assert "commit 11111111, 22222222;" in line and "99999999" not in line

@@ -310,6 +310,26 @@ def test_same_seed_gives_identical_bytes(built, tmp_path):
     assert set(manifest) >= {"metrics", "command", "seed", "git_commit", "wall_seconds", "files"}
 
 
+@pytest.mark.parametrize("task, source", [("stacks", "oracle"), ("rows", "spotq")])
+def test_recording_in_two_processes_gives_the_same_files(built, tmp_path, task, source):
+    """Episodes in worker processes, merged in episode order, are the episodes one process records."""
+    folders = {}
+    for jobs in (1, 2):
+        folders[jobs] = tmp_path / f"jobs{jobs}"
+        build_dataset(task, folders[jobs], seed=5, source=source, pairs=6, progress=False, jobs=jobs)
+    names = split_names(folders[1])
+    assert names == split_names(folders[2])
+    for name in names:
+        assert split_path(folders[2], name).read_bytes() == split_path(folders[1], name).read_bytes(), name
+    one, two = (json.loads((folders[j] / "build.json").read_text()) for j in (1, 2))
+    assert one["files"] == two["files"]
+
+
+def test_a_build_refuses_a_bad_process_count(tmp_path):
+    with pytest.raises(BuildError, match=r"jobs=0; expected a positive number of processes"):
+        build_dataset("rows", tmp_path / "r", seed=0, source="oracle", pairs=2, progress=False, jobs=0)
+
+
 def test_metadata_records_source_seed_schema_and_command(built):
     _, meta = read_split(split_path(built["stacks"], "train"))
     assert meta["source"]["source"] == "oracle" and meta["seed"] == 5 and meta["schema_version"] == 1

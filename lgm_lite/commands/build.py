@@ -34,7 +34,7 @@ from lgm_lite.commands.splits import MAIN_SPLITS, compositional_folds, fold_spli
 from lgm_lite.commands.storage import SCHEMA_VERSION, concatenate, pairs_to_arrays, read_split, take, write_split
 from lgm_lite.commands.targets import PLACE_SQUARE, STATE_CLASS_NAMES
 from lgm_lite.commands.templates import TEMPLATES, check_task, pair_key, vocabulary
-from lgm_lite.provenance import atomic_write_text, cache_dir, results_record
+from lgm_lite.provenance import atomic_write_text, cache_dir, idle_cores, results_record
 
 PAPER_PAIRS: dict[str, int] = {"rows": 460, "stacks": 748}
 """Base pairs per task, from the paper's split sizes (§4.1): 5520/46/46 and 8970/74/76."""
@@ -84,10 +84,13 @@ def build_dataset(
     force: bool = False,
     progress: bool = True,
     row_start: str = "policy",
+    jobs: int = 1,
 ) -> dict:
     """Record, split and write the dataset for ``task`` into ``out``; returns the build's summary.
 
-    ``row_start``: see :mod:`lgm_lite.commands.row_start` (rows recorded from SPOT-Q only).
+    ``row_start``: see :mod:`lgm_lite.commands.row_start` (rows recorded from SPOT-Q only). ``jobs``: the
+    processes that record episodes (:func:`~lgm_lite.commands.recording.record_pairs`); the files are the
+    same for any count.
     """
     check_task(task)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -100,7 +103,10 @@ def build_dataset(
     source = resolve_source(task, source)
     check_row_start(task, source, row_start)
     start = time.perf_counter()
-    recorded, description = record_pairs(task, pairs, seed, source, progress=progress, row_start=row_start)
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise BuildError(f"jobs={jobs!r}; expected a positive number of processes")
+    recorded, description = record_pairs(task, pairs, seed, source, progress=progress, row_start=row_start,
+                                         jobs=int(jobs))  # fmt: skip
     arrays = pairs_to_arrays(recorded, range(pairs))
     del recorded  # the arrays hold everything now; keep one copy of the images in memory
     base = {
@@ -165,12 +171,18 @@ def _colors_of(arrays: dict, row: int) -> tuple[str, str]:
 
 
 def ensure_dataset(
-    task: str, seed: int = 0, pairs: int | None = None, source: str | None = None, progress: bool = True
+    task: str, seed: int = 0, pairs: int | None = None, source: str | None = None, progress: bool = True,
+    jobs: int | None = None,
 ) -> Path:
-    """The cached dataset folder for these arguments, built first if it is not there yet."""
+    """The cached dataset folder for these arguments, built first if it is not there yet.
+
+    A first build records with ``jobs`` processes, by default one per idle core
+    (:func:`~lgm_lite.provenance.idle_cores`); the files do not depend on it.
+    """
     out = default_dataset_dir(task, seed, source, pairs)
     if not (out / MANIFEST).is_file() or not all(split_path(out, s).is_file() for s in MAIN_SPLITS):
-        build_dataset(task, out, seed, source, pairs, force=True, progress=progress)
+        jobs = idle_cores() if jobs is None else jobs
+        build_dataset(task, out, seed, source, pairs, force=True, progress=progress, jobs=jobs)
     return out
 
 

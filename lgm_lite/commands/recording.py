@@ -27,8 +27,13 @@ and what they define is re-exported here, so ``from lgm_lite.commands.recording 
 
 from __future__ import annotations
 
+import collections
+import itertools
 import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
+from multiprocessing import get_context
 
 import numpy as np
 from tqdm import tqdm
@@ -74,6 +79,8 @@ __all__ = [
     "SPOTQ_EPSILON",
     "SPOTQ_THREADS",
     "EnoughPairs",
+    "EpisodeRecord",
+    "EpisodeRunner",
     "ExplorationNoise",
     "ExploringWorld",
     "OutOfView",
@@ -190,6 +197,100 @@ def scene_seed(seed: int, task: str, episode: int) -> int:
     return int(state[0] & 0x7FFFFFFF)
 
 
+@dataclass
+class EpisodeRecord:
+    """What one episode gave: its successful pairs in order, and how many actions it had taken at each.
+
+    ``steps_at_pair[k]`` counts the actions before pair ``k``'s place, the count at which a recording that
+    needs only ``k + 1`` more pairs stops; ``steps`` counts the whole episode's actions.
+    """
+
+    episode: int
+    pairs: list[Pair]
+    steps_at_pair: list[int]
+    steps: int
+
+
+class EpisodeRunner:
+    """One process's world and agent, running the episodes of a build by their index.
+
+    An episode depends only on the build's seed and its index (its scene seed and its rng), never on the
+    episodes before it, so runners in several processes give the same episodes as one runner alone.
+    """
+
+    def __init__(self, task: str, seed: int, source: str, noise: ExplorationNoise, row_start: str = "policy"):
+        self.task, self.seed, self.source, self.noise, self.row_start = task, seed, source, noise, row_start
+        self.policy, self.info = (None, {}) if source == "oracle" else load_spotq(task)
+        if source == "oracle":
+            self.info = {"exploration": asdict(noise), "max_actions": ORACLE_MAX_ACTIONS}
+        self.threads = _set_threads(SPOTQ_THREADS) if self.policy is not None else None
+        self.world = BlockWorld(seed=scene_seed(seed, task, 0), num_blocks=SCENES[task].blocks)
+
+    def run(self, episode: int, needed: int | None = None) -> EpisodeRecord:
+        """Episode ``episode``; with ``needed``, it stops at the pair that makes that many."""
+        pairs: list[Pair] = []
+        steps_at_pair: list[int] = []
+        recorder = PairRecorder(self.task, self.world, lambda pair: (pairs.append(pair),
+                                steps_at_pair.append(recorder.steps)), needed=needed)  # fmt: skip
+        world_seed = scene_seed(self.seed, self.task, episode)
+        self.world.reset(world_seed, SCENES[self.task].blocks)
+        recorder.start_episode(episode, world_seed)
+        rng = np.random.default_rng([int(self.seed), episode])
+        try:
+            if self.policy is None:
+                oracle_episode(self.world, self.task, rng, recorder, self.noise)
+            else:
+                spotq_episode(self.world, self.task, self.policy, rng, recorder, self.row_start)
+        except EnoughPairs:
+            pass
+        return EpisodeRecord(episode, pairs, steps_at_pair, recorder.steps)
+
+    def close(self) -> None:
+        self.world.close()
+        if self.threads is not None:
+            _set_threads(self.threads)
+
+
+_WORKER: EpisodeRunner | None = None
+"""A worker process's runner (:func:`_start_worker`)."""
+
+
+def _start_worker(task: str, seed: int, source: str, noise: ExplorationNoise, row_start: str) -> None:
+    global _WORKER
+    _WORKER = EpisodeRunner(task, seed, source, noise, row_start)
+
+
+def _run_in_worker(episode: int) -> EpisodeRecord:
+    assert _WORKER is not None, "the worker was not started"
+    return _WORKER.run(episode)
+
+
+def _episodes_here(runner: EpisodeRunner, still_needed: Callable[[], int]) -> Iterator[EpisodeRecord]:
+    """Episodes 0, 1, 2, ... in this process, each stopping at the last pair still needed."""
+    for episode in itertools.count():
+        yield runner.run(episode, needed=still_needed())
+
+
+def _episodes_in_pool(jobs: int, args: tuple) -> Iterator[EpisodeRecord]:
+    """Episodes 0, 1, 2, ... run ``jobs`` at a time in worker processes, yielded in order.
+
+    Workers run whole episodes, as they cannot know where the count will be reached; the merge keeps the
+    pairs a single process would have recorded, and the episodes still running when it stops are dropped.
+    """
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=_start_worker,
+                               initargs=args)  # fmt: skip
+    try:
+        running = collections.deque(pool.submit(_run_in_worker, e) for e in range(jobs))
+        next_episode = jobs
+        while True:
+            record = running.popleft().result()
+            running.append(pool.submit(_run_in_worker, next_episode))
+            next_episode += 1
+            yield record
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def record_pairs(
     task: str,
     pairs: int,
@@ -198,60 +299,54 @@ def record_pairs(
     noise: ExplorationNoise | None = None,
     progress: bool = True,
     row_start: str = "policy",
+    jobs: int = 1,
 ) -> tuple[list[Pair], dict]:
     """Record ``pairs`` successful pairs for ``task``; returns them and a description of how.
 
     Episodes run in seeded scenes one after another until enough pairs are
     collected, and the last one stops at the last pair needed; so the same
     arguments always give the same pairs, and a smaller count gives a prefix of them.
+    With ``jobs`` above 1 the episodes run in that many processes (:class:`EpisodeRunner`) and are merged
+    in episode order: the same pairs and description as with one.
     """
     check_task(task)
     source = resolve_source(task, source)
     check_row_start(task, source, row_start)
     noise = noise or ExplorationNoise()
-    scene = SCENES[task]
     collected: list[Pair] = []
-    policy, info = (None, {}) if source == "oracle" else load_spotq(task)
-    if source == "oracle":
-        info = {"exploration": asdict(noise), "max_actions": ORACLE_MAX_ACTIONS}
-    threads = _set_threads(SPOTQ_THREADS) if policy is not None else None
-    world = BlockWorld(seed=scene_seed(seed, task, 0), num_blocks=scene.blocks)
+    runner = EpisodeRunner(task, seed, source, noise, row_start)  # also this process's description of the agent
+    if jobs > 1:
+        records = _episodes_in_pool(jobs, (task, seed, source, noise, row_start))
+    else:
+        records = _episodes_here(runner, lambda: pairs - len(collected))
     bar = tqdm(total=pairs, desc=f"commands {task} ({source})", unit="pair", disable=not progress, file=sys.stderr)
-    recorder = PairRecorder(task, world, collected.append, needed=pairs)
-    episode = 0
+    actions = episodes = 0
     try:
-        while len(collected) < pairs:
-            if recorder.actions >= ACTIONS_PER_PAIR * pairs + 300:
+        for record in records:
+            if actions >= ACTIONS_PER_PAIR * pairs + 300:
                 raise RecordingError(
-                    f"{source} gave only {len(collected)} successful {task} pairs in {recorder.actions} actions "
-                    f"({episode} episodes); expected {pairs}"
+                    f"{source} gave only {len(collected)} successful {task} pairs in {actions} actions "
+                    f"({episodes} episodes); expected {pairs}"
                 )
-            world_seed = scene_seed(seed, task, episode)
-            world.reset(world_seed, scene.blocks)
-            recorder.start_episode(episode, world_seed)
-            rng = np.random.default_rng([int(seed), episode])
-            before = len(collected)
-            try:
-                if policy is None:
-                    oracle_episode(world, task, rng, recorder, noise)
-                else:
-                    spotq_episode(world, task, policy, rng, recorder, row_start)
-            finally:
-                bar.update(len(collected) - before)
-                episode += 1
-    except EnoughPairs:
-        pass
+            wanted = pairs - len(collected)
+            collected += record.pairs[:wanted]
+            bar.update(min(wanted, len(record.pairs)))
+            episodes += 1
+            if len(record.pairs) >= wanted:
+                actions += record.steps_at_pair[wanted - 1]
+                break
+            actions += record.steps
     finally:
         bar.close()
-        world.close()
-        if threads is not None:
-            _set_threads(threads)
+        records.close()
+        runner.close()
+    scene = SCENES[task]
     description = {
         "source": source,
-        "episodes": episode,
-        "actions": recorder.actions,
+        "episodes": episodes,
+        "actions": actions,
         "scene": {"blocks": scene.blocks, "goal": scene.goal},
-        **info,
+        **runner.info,
         **({"row_start": row_start} if source == "spotq" and task == "rows" else {}),
     }
     return collected, description

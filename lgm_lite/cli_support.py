@@ -6,6 +6,9 @@
 * :func:`add_task_argument`: a task option that takes both spellings, ``stack``/``stacks`` and ``row``/``rows``,
   and hands the stage the one it records.
 * :func:`add_data_argument`: the data folder, ``--data`` everywhere (older spellings kept as aliases).
+* :func:`shorten` and :func:`error_line`: errors stay short (issue 27, point 6): a value longer than about
+  80 characters is shown by its start and end and its length, never whole.
+* :func:`progress_bars`: ``--no-progress`` silences every bar, the text encoder's included (issue 27, point 5).
 
 The stage modules (``lgm_lite/*/cli.py``) import from here; ``lgm_lite/cli.py`` imports them and
 registers their stages, so nothing below it imports the top of the command line.
@@ -15,15 +18,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse, but errors are one line on stderr and exit code 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {short_line(message)}\n")
 
 
 def _int_at_least(minimum: int):
@@ -32,9 +38,10 @@ def _int_at_least(minimum: int):
             value = int(text)
         except ValueError:
             expected = f"expected a whole number >= {minimum}"
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer; {expected}") from None
+            raise argparse.ArgumentTypeError(f"{shorten(text)} is not an integer; {expected}") from None
         if value < minimum:
-            raise argparse.ArgumentTypeError(f"{value} is too small; expected a whole number >= {minimum}")
+            shown = str(value) if len(str(value)) <= SHORT else shorten(text)
+            raise argparse.ArgumentTypeError(f"{shown} is too small; expected a whole number >= {minimum}")
         return value
 
     return parse
@@ -93,3 +100,123 @@ def add_task_argument(parser: argparse.ArgumentParser, flag: str = "--task", nam
 def add_data_argument(parser: argparse.ArgumentParser, *aliases: str, help: str, **kwargs) -> argparse.Action:
     """The option naming a stage's data folder: ``--data`` (``aliases`` are older spellings that still work)."""
     return parser.add_argument("--data", *aliases, dest="data", metavar="DIR", help=help, **kwargs)
+
+
+# -- short errors (issue 27, point 6) -----------------------------------------------------------------
+SHORT = 80
+"""The longest value an error message shows whole, in characters (its quotes included)."""
+LINE = 300
+"""The longest error line: past it, the middle of the line gives way (its start and its ``expected ...`` stay)."""
+
+
+def shorten(value: object, limit: int = SHORT) -> str:
+    """``repr(value)`` if it fits in ``limit`` characters; else its start and end around ``...``, and its length.
+
+    ``shorten("a" * 10_000)`` is ``'aaaaaaaaaaaaaaaaaaaaaaaaaa...aaaaaaaaaaaaaaaaaaa' (10000 characters)``: short
+    enough to read, and still the user's value, escapes and all. Text is quoted as ``repr`` quotes it;
+    anything else is shown by its ``repr``, shortened the same way.
+    """
+    text = value if isinstance(value, str) else repr(value)
+    whole = repr(text) if isinstance(value, str) else text
+    if len(whole) <= limit:
+        return whole
+    quote = repr if isinstance(value, str) else str
+    suffix = f" ({len(text)} characters)"
+    budget = max(limit - len(suffix) - 3, 8)  # 3 for the "..."
+    head, tail = budget * 3 // 5, budget - budget * 3 // 5
+    while head + tail > 2 and len(quote(text[:head])) + len(quote(text[-tail:])) > budget:  # escapes widen text
+        if len(quote(text[:head])) * 2 >= len(quote(text[-tail:])) * 3 and head > 1:
+            head -= 1
+        else:
+            tail = max(tail - 1, 1)
+    start, end = quote(text[:head]), quote(text[-tail:])
+    if isinstance(value, str):  # one pair of quotes, the start's, around both ends
+        return f"{start[:-1]}...{end[1:-1]}{start[0]}{suffix}"
+    return f"{start}...{end}{suffix}"
+
+
+_QUOTED = re.compile(r"(?<!\w)(?:'(?:[^'\\\n]|\\.)*'" + r'|"(?:[^"\\\n]|\\.)*")(?!\w)')
+"""A value as ``repr`` quotes it, in single or double quotes (an apostrophe inside a word opens or closes none)."""
+
+
+def short_line(message: str, limit: int = SHORT, line: int = LINE) -> str:
+    """``message`` with every quoted value longer than ``limit`` shortened, and at most ``line`` characters.
+
+    For messages built elsewhere (argparse's ``invalid choice: '...'``, a library's error): the quoted
+    values are shortened as :func:`shorten` would show them; a line still too long (a long unquoted value)
+    keeps its start and its end, where the ``expected ...`` is.
+    """
+
+    def cut(match: re.Match) -> str:
+        quoted = match.group(0)
+        if len(quoted) <= limit:
+            return quoted
+        inner, mark = quoted[1:-1], quoted[0]  # already as repr shows it: cut, not quoted again
+        suffix = f" ({len(inner)} characters)"
+        budget = max(limit - len(suffix) - 5, 8)
+        head = budget * 3 // 5
+        return f"{mark}{inner[:head]}...{inner[-(budget - head):]}{mark}{suffix}"
+
+    message = _QUOTED.sub(cut, message)
+    if len(message) <= line:
+        return message
+    keep = line - 40
+    return f"{message[:keep // 2]} ... [{len(message)} characters] ... {message[-(keep - keep // 2):]}"
+
+
+def error_line(exc: BaseException) -> str:
+    """The one line an exception gives on stderr: its first line (or its type), kept short (:func:`short_line`)."""
+    text = str(exc)
+    first = text.splitlines()[0] if text.strip() else type(exc).__name__
+    return short_line(first)
+
+
+# -- progress bars (issue 27, point 5) ----------------------------------------------------------------
+QUIET_ENV = {"HF_HUB_DISABLE_PROGRESS_BARS": "1", "TQDM_DISABLE": "1"}
+"""What turns the bars off in a process started from this one (its imports read them): Hugging Face's bars
+(MiniLM's ``Loading weights``) and any tqdm bar."""
+
+
+@contextmanager
+def progress_bars(enabled: bool) -> Iterator[None]:
+    """Leave the bars as they are (``enabled``), or turn every bar off for the block: ``--no-progress``.
+
+    lgm_lite's own bars take ``progress=False`` from each verb; this silences the rest, above all the
+    text encoder's ``Loading weights`` bar that transformers draws when MiniLM loads (the library's
+    ``disable_progress_bar``, or the environment it reads on import), here and in any worker process
+    started inside the block. Everything is put back as it was afterwards.
+    """
+    if enabled:
+        yield
+        return
+    saved = {name: os.environ.get(name) for name in QUIET_ENV}
+    hf_logging = sys.modules.get("transformers.utils.logging")
+    was_on = hf_logging.is_progress_bar_enabled() if hf_logging is not None else None
+    os.environ.update(QUIET_ENV)
+    if hf_logging is not None:
+        hf_logging.disable_progress_bar()
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+        _restore_hf_bars(was_on, saved["HF_HUB_DISABLE_PROGRESS_BARS"])
+
+
+def _restore_hf_bars(was_on: bool | None, env_value: str | None) -> None:
+    """Put transformers' bars back as they were before :func:`progress_bars` (imported during it: as the
+    environment had them)."""
+    hf_logging = sys.modules.get("transformers.utils.logging")
+    if hf_logging is None:
+        return
+    if was_on is None:
+        was_on = (env_value or "").strip().upper() not in ("1", "ON", "YES", "TRUE")
+    if was_on:
+        import warnings
+
+        with warnings.catch_warnings():  # Hugging Face's own (download) bars stay as it read the environment on import
+            warnings.simplefilter("ignore", UserWarning)
+            hf_logging.enable_progress_bar()

@@ -4,6 +4,12 @@ Every figure the project reports lives in ``data/results/NAME.json`` as
 ``{"metrics": ..., "command", "seed", "git_commit", "wall_seconds", "machine",
 "created"}``, written only by code. Files are written to a temporary name
 and renamed, so a killed run never leaves half a file that looks whole.
+
+Results paths are checked and claimed before the work (issue 27, point 2): :func:`claim_results`
+refuses, with one :class:`ResultsPathError` line, a path that cannot take a results file
+(:func:`check_results_path`) or one that another live run is writing, and holds an OS file lock
+(``filelock``) on ``.NAME.json.lock`` beside it until the run ends; :func:`write_results` writes under
+that lock. A crashed run's lock goes with its process, so a stale claim never blocks the next run.
 """
 
 from __future__ import annotations
@@ -16,8 +22,12 @@ import shlex
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from filelock import BaseFileLock
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DATA_DIR = Path(os.environ.get("LGM_DATA_DIR") or REPO_ROOT / "data")
@@ -145,8 +155,216 @@ def results_record(metrics: dict[str, Any], seed: int | None, wall_seconds: floa
 
 
 def write_results(path: str | os.PathLike, record: dict) -> Path:
-    """Write a results record (from :func:`results_record`) atomically as pretty JSON."""
-    return atomic_write_text(path, json.dumps(record, indent=2, sort_keys=False) + "\n")
+    """Write a results record (from :func:`results_record`) atomically as pretty JSON, under the file's lock.
+
+    A path this process has claimed (:func:`claim_results`) is written at once. Any other is claimed for
+    the write, waiting up to :data:`WRITE_WAIT` seconds for another writer's short write; a path another
+    live run has claimed for its whole run is refused with a :class:`ResultsPathError` naming that run,
+    so neither run's results are lost without a word.
+    """
+    path = Path(path)
+    if _claim_key(path) in _CLAIMS:  # claimed by this run before its work
+        return atomic_write_text(path, json.dumps(record, indent=2, sort_keys=False) + "\n")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = _results_lock(path)
+    _acquire(lock, path, WRITE_WAIT)
+    try:
+        return atomic_write_text(path, json.dumps(record, indent=2, sort_keys=False) + "\n")
+    finally:
+        lock.release()
+
+
+# -- results paths: checked and claimed before the work (issue 27, point 2) ---------------------------------------
+class ResultsPathError(ValueError):
+    """A results path that cannot take a results file, or that another live run is writing; one line that names
+    the path (shortened when long) and what was expected."""
+
+
+WRITE_WAIT = 10.0
+"""Seconds :func:`write_results` waits for another process's write of the same unclaimed file."""
+
+_CLAIMS: dict[str, BaseFileLock] = {}
+"""The results files this process has claimed, by :func:`_claim_key`, with the lock it holds on each."""
+
+
+def _shown(path: str | os.PathLike) -> str:
+    """A path as an error message shows it: quoted, and shortened when long (issue 27, point 6)."""
+    from lgm_lite.cli_support import shorten
+
+    return shorten(os.fspath(path))
+
+
+def lock_path(path: str | os.PathLike) -> Path:
+    """The lock file of a results file: ``.NAME.lock`` beside it, in the folder as the OS resolves it, so that
+    every spelling of one file (relative, absolute, through a symlinked folder) takes the same lock."""
+    path = Path(path)
+    return Path(os.path.realpath(path.parent)) / f".{path.name}.lock"
+
+
+def _claim_key(path: str | os.PathLike) -> str:
+    path = Path(path)
+    return os.path.join(os.path.realpath(path.parent), path.name)
+
+
+def _nearest_existing(folder: Path) -> Path:
+    """``folder`` or its nearest ancestor that exists (the one that must let the rest be made)."""
+    while not os.path.lexists(folder) and folder != folder.parent:
+        folder = folder.parent
+    return folder
+
+
+def _results_problem(path: Path) -> str | None:
+    """Why an existing file at ``path`` must not be replaced by a results record, or None if it may be."""
+    if not path.is_file():
+        return "it is not a regular file"
+    if path.stat().st_size == 0:
+        return None  # an empty file holds nothing to lose
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return "it is not JSON"
+    if not isinstance(record, dict) or any(k not in record for k in REQUIRED_KEYS):
+        return "it is JSON but not a results record"
+    return None
+
+
+def _check_writable(text: str, what: str) -> Path:
+    """``text`` as a path that a file can be written to (``what`` names it in the message), else one line."""
+    if not text.strip():
+        raise ResultsPathError(f"{what} '' is empty; expected a JSON file path such as results.json")
+    if "\0" in text:
+        raise ResultsPathError(f"{what} {_shown(text)} holds a NUL character; expected a JSON file path")
+    path = Path(text)
+    if path.is_dir():
+        raise ResultsPathError(f"{what} {_shown(text)} is a directory; expected a JSON file path such as "
+                               f"{_shown(path / 'results.json')}")  # fmt: skip
+    if text.endswith(("/", os.sep)):
+        raise ResultsPathError(f"{what} {_shown(text)} names a folder (it ends in a slash); expected a JSON file "
+                               "path such as DIR/results.json")  # fmt: skip
+    folder = _nearest_existing(path.parent)
+    if not folder.is_dir():
+        raise ResultsPathError(f"{what} {_shown(text)} cannot be made: {_shown(folder)} is a file, not a folder; "
+                               "expected a path inside a folder")  # fmt: skip
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ResultsPathError(f"{what} {_shown(text)} cannot be written: the folder {_shown(folder)} is not "
+                               "writable; expected a path in a folder this user can write")  # fmt: skip
+    return path
+
+
+def _checked(text: str, what: str, check: Callable[[Path], None]) -> Path:
+    """Run ``check`` on ``text`` as a path; an OS error (a name too long, a NUL byte) becomes one line too."""
+    try:
+        path = _check_writable(text, what)
+        check(path)
+    except ResultsPathError:
+        raise
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).splitlines()[0]
+        raise ResultsPathError(f"{what} {_shown(text)} cannot be used ({reason}); expected a JSON file path") from None
+    return path
+
+
+def _replaceable(path: Path) -> None:
+    """Refuse an existing file that a results record must not replace (see :func:`check_results_path`)."""
+    problem = _results_problem(path) if os.path.lexists(path) else None
+    if problem:
+        raise ResultsPathError(f"results file {_shown(path)} already exists and {problem}, so writing results "
+                               "there would lose it; expected a new path or a results file to replace")  # fmt: skip
+
+
+def check_results_path(path: str | os.PathLike) -> Path:
+    """``path`` as a :class:`~pathlib.Path` if a results file can be written there, else a :class:`ResultsPathError`.
+
+    Refused, before any work: an empty path or one ending in a slash; a directory; a path whose folder
+    cannot be made (an ancestor is a file) or cannot be written; an existing file that is not a regular
+    file, or that holds something other than a results record (replacing it would lose it). Allowed: a new
+    file, an empty one, and an existing results record (a re-run replaces it; a verb that merges into it
+    reads it with :func:`read_results` before its work). This only looks; :func:`claim_results` also locks.
+    """
+    return _checked(os.fspath(path), "results file", _replaceable)
+
+
+def _stamp_holder(fd: int) -> None:
+    """Write this process's id and command into a lock file it has just locked (read by :func:`_holder`)."""
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, json.dumps({"pid": os.getpid(), "command": command_line()}).encode() + b"\n", 0)
+
+
+def _holder(lock: Path) -> str:
+    """Who holds a results lock, as its stamp says: ``pid N: COMMAND`` (shortened), or ``pid unknown``."""
+    try:
+        stamp = json.loads(lock.read_text(encoding="utf-8"))
+        pid, command = int(stamp["pid"]), str(stamp.get("command", ""))
+    except (OSError, ValueError, KeyError, TypeError):
+        return "pid unknown"
+    if len(command) > 60:
+        command = command[:57] + "..."  # the start says which command it is; the rest would only lengthen the line
+    return f"pid {pid}: {command}" if command else f"pid {pid}"
+
+
+def _results_lock(path: Path) -> BaseFileLock:
+    from filelock import FileLock
+
+    return FileLock(lock_path(path), thread_local=False, on_acquired=_stamp_holder)
+
+
+def _acquire(lock: BaseFileLock, path: Path, wait: float, what: str = "results file",
+             instead: str = "a different --results path") -> None:  # fmt: skip
+    """Take ``lock`` within ``wait`` seconds (0: one try), or refuse with a line naming the run that holds it."""
+    from filelock import Timeout
+
+    try:
+        if wait > 0:
+            lock.acquire(timeout=wait)
+        else:
+            lock.acquire(blocking=False)
+    except Timeout:
+        raise ResultsPathError(f"{what} {_shown(path)} is being written by another run "
+                               f"({_holder(Path(lock.lock_file))}); expected {instead}, or wait for that run to "
+                               "finish") from None  # fmt: skip
+    except OSError as exc:
+        raise ResultsPathError(f"{what} {_shown(path)} cannot be locked ({exc.strerror or exc}); expected a path "
+                               "in a folder that takes file locks") from None  # fmt: skip
+
+
+def claim_file(path: str | os.PathLike, what: str = "file", instead: str = "a different path") -> Path:
+    """Claim ``path`` for this run, before the work: the lock of :func:`claim_results`, without its check that
+    an existing file is a results record (for a run's own record, such as ``reproduce``'s). ``what`` and
+    ``instead`` word the refusal: what the file is, and what was expected instead of it."""
+    path = _checked(os.fspath(path), what, lambda _: None)
+    if _claim_key(path) in _CLAIMS:
+        return path
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ResultsPathError(f"{what} {_shown(path)} cannot be made ({exc.strerror or exc}); expected a path in "
+                               "a folder this user can write") from None  # fmt: skip
+    lock = _results_lock(path)
+    _acquire(lock, path, 0, what, instead)
+    _CLAIMS[_claim_key(path)] = lock
+    return path
+
+
+def claim_results(path: str | os.PathLike) -> Path:
+    """Check ``path`` (:func:`check_results_path`) and claim it for this run, before the work; returns it.
+
+    The claim is an OS lock on :func:`lock_path`, held until :func:`release_results` or the end of the
+    process (a killed run's lock goes with it, so a stale claim never blocks). A file another live run has
+    claimed is refused at once with a :class:`ResultsPathError` that names that run's pid and command: of
+    two runs aimed at one results file, the second is told before it starts, and the first keeps its file.
+    Claiming a path this process already holds is a no-op.
+    """
+    check_results_path(path)
+    return claim_file(path, "results file", "a different --results path")
+
+
+def release_results(path: str | os.PathLike | None = None) -> None:
+    """Give up this process's claim on ``path`` (every claim when None); the lock files stay, unlocked."""
+    keys = list(_CLAIMS) if path is None else [_claim_key(path)]
+    for key in keys:
+        lock = _CLAIMS.pop(key, None)
+        if lock is not None:
+            lock.release(force=True)
 
 
 REQUIRED_KEYS = ("metrics", "command", "seed", "git_commit", "wall_seconds", "machine", "created")

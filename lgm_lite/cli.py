@@ -1,8 +1,12 @@
 """The command line: ``python -m lgm_lite STAGE VERB [options]`` (docs/design.md, "Command line").
 
-Progress bars and logs go to stderr. With ``--json`` the last stdout line is
-one JSON object holding the run's figures. A bad argument exits non-zero with
-one line naming the value and what was expected.
+Progress bars and logs go to stderr; ``--no-progress`` silences every bar, the
+text encoder's included (:func:`~lgm_lite.cli_support.progress_bars`). With
+``--json`` the last stdout line is one JSON object holding the run's figures. A
+bad argument exits with status 2 and one line naming the value (shortened when
+long) and what was expected. A ``--results`` path is checked and claimed by its
+verb before the work (:func:`lgm_lite.provenance.claim_results`); :func:`main`
+turns a refusal into that one line and gives the claims back when the verb ends.
 
 Each stage owns its verbs in its own ``cli.py`` (``lgm_lite/world/cli.py``, ``lgm_lite/spotq/cli.py``,
 ``lgm_lite/commands/cli.py``, ``lgm_lite/masker/cli.py``, ``lgm_lite/guide/cli.py`` and
@@ -25,10 +29,12 @@ from lgm_lite.cli_support import _int_at_least as _int_at_least
 from lgm_lite.cli_support import _nonnegative_int as _nonnegative_int
 from lgm_lite.cli_support import _Parser as _Parser
 from lgm_lite.cli_support import _positive_int as _positive_int
+from lgm_lite.cli_support import error_line, progress_bars
 from lgm_lite.commands.cli import add_parser as add_commands_parser
 from lgm_lite.guide.cli import add_parser as add_guide_parser
 from lgm_lite.guide.reader_cli import add_parser as add_reader_parser
 from lgm_lite.masker.cli import add_parser as add_masker_parser
+from lgm_lite.provenance import ResultsPathError, release_results
 from lgm_lite.spotq.cli import add_parser as add_spotq_parser
 from lgm_lite.world.cli import add_parser as add_world_parser
 from lgm_lite.world.errors import WorldError
@@ -47,7 +53,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json, model=args.model,
                  masker=args.masker, commands=args.command)  # fmt: skip
     except (MaskerError, CheckpointError, GuideError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
     return 0
 
@@ -70,7 +76,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     try:
         steps = select(plan(level, out), args.only)
     except ReproduceError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
     if args.dry_run:
         for step in steps:
@@ -81,7 +87,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                         "steps": [{"stage": s.stage, "name": s.name, "minutes": s.minutes, "command": s.command}
                                   for s in steps]})  # fmt: skip
         return 0
-    summary = run_plan(steps, out)
+    try:
+        summary = run_plan(steps, out)  # refuses a bad folder, a bad record or a second run into it before any step
+    except ReproduceError as exc:
+        print(f"error: {error_line(exc)}", file=sys.stderr)
+        return 2
     table = {s["name"]: s["wall_seconds"] for s in summary["steps"]}
     _emit_metrics({"ok": summary["ok"], "wall_seconds": summary["wall_seconds"], "steps": table}, args.json)
     return 0 if summary["ok"] else 1
@@ -89,23 +99,19 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def cmd_notebooks_time(args: argparse.Namespace) -> int:
     """``notebooks time``: run the notebooks at the default level, one at a time; write their times."""
-    import json
     import time
 
     from lgm_lite.notebook_times import TIMES_FILE, merge_times, time_notebooks
-    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.provenance import claim_results, read_results, results_record, write_results
 
+    path = claim_results(args.results or TIMES_FILE)  # checked and held before the notebooks run
     start = time.perf_counter()
-    path = Path(args.results) if args.results else TIMES_FILE
-    if path.is_dir():
-        print(f"error: --results {path} is a directory; expected a JSON file path", file=sys.stderr)
-        return 2
+    old = read_results(path) if path.is_file() and path.stat().st_size else None  # merged into
     try:
         run = time_notebooks(args.only, args.empty_cache, progress=not args.no_progress)
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
-    old = json.loads(path.read_text()) if path.is_file() else None
     merged = merge_times(old and old["metrics"], run, old and old["git_commit"])
     write_results(path, results_record(merged, None, time.perf_counter() - start))
     _emit_metrics({"cache": run["cache"], "total_seconds": run["total_seconds"],
@@ -132,6 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="where the masks come from (default: the shipped Transformer masker)")  # fmt: skip
     demo.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped one for --model)")
     demo.add_argument("--json", action="store_true")
+    demo.add_argument("--no-progress", action="store_true", help="no progress bars, MiniLM's loading bar included")
     demo.set_defaults(func=cmd_demo)
 
     add_world_parser(stages)
@@ -173,9 +180,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command line; the exit status (2 with one ``error: ...`` line on stderr for a bad input).
+
+    ``--no-progress`` silences every bar for the verb (:func:`~lgm_lite.cli_support.progress_bars`). A
+    results path the verb refuses (:class:`~lgm_lite.provenance.ResultsPathError`: checked before its
+    work) is that one line; the verb's claims on its results files are given back when it ends.
+    """
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
-    except WorldError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        with progress_bars(not getattr(args, "no_progress", False)):
+            return args.func(args)
+    except (WorldError, ResultsPathError) as exc:
+        print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
+    finally:
+        release_results()

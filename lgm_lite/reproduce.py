@@ -353,13 +353,31 @@ def run_plan(steps: Sequence[Step], out: str | Path, log: Callable[[str], None] 
     Returns ``{"steps": [...], "ok": bool, "wall_seconds": T}``, each step with its
     command, exit code and wall time, and appends it to the ``"runs"`` of
     ``out/reproduce.json``, so a later ``--only`` call keeps the record of the earlier ones.
+
+    Before any step runs (issue 27, point 2), ``out/reproduce.json`` is claimed for the whole run
+    (:func:`lgm_lite.provenance.claim_file`): a folder that cannot hold it, a record that is not one, or a
+    second reproduction into a folder another live one is writing is a :class:`ReproduceError`, one line.
     """
+    from lgm_lite.provenance import ResultsPathError, claim_file, release_results
+
+    out = Path(out)
+    record = out / "reproduce.json"
+    try:
+        claim_file(record, "reproduce record", "a different --out")
+    except ResultsPathError as exc:
+        raise ReproduceError(str(exc)) from None
+    try:
+        return _run_claimed(steps, out, record, log)
+    finally:
+        release_results(record)
+
+
+def _run_claimed(steps: Sequence[Step], out: Path, record: Path, log: Callable[[str], None] | None) -> dict:
+    """:func:`run_plan` once ``record`` is claimed: read the earlier runs, run the steps, append this run."""
     from lgm_lite.provenance import atomic_write_text, git_commit
 
     log = log or (lambda text: print(text, file=sys.stderr))
-    out = Path(out)
     env = {**os.environ, "LGM_DATA_DIR": str(out.resolve())}
-    record = out / "reproduce.json"
     earlier = _earlier_runs(record)  # before anything runs: a bad record must not cost a run
     done: list[dict] = []
     start = time.perf_counter()

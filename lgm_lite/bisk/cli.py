@@ -14,9 +14,11 @@
   blocks it names (:mod:`lgm_lite.bisk.role_probe`), into ``data/results/bisk_role_probe.json``.
 
 Every verb takes ``--data DIR`` (or ``--dir DIR``, its older spelling; default: ``LGM_BISK_DIR``, else the
-cache, downloading when online), ``--configs N`` (the first N configurations of each split) and ``--no-progress``.
-Progress bars go to stderr; with ``--json`` the last stdout line is one JSON object;
-a bad argument or missing data exits with status 2 and one line naming the value and what was expected.
+cache, downloading when online), ``--configs N`` (the first N configurations of each split) and ``--no-progress``
+(no bars at all, MiniLM's loading bar included). Progress bars go to stderr; with ``--json`` the last stdout
+line is one JSON object; a bad argument, missing data or a ``--results`` path that cannot be written exits
+with status 2 and one line naming the value and what was expected, before any model loads (issue 27, points 2
+and 5).
 """
 
 from __future__ import annotations
@@ -27,13 +29,28 @@ import os
 import sys
 import time
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, add_data_argument
+from lgm_lite.cli_support import (
+    _emit_json,
+    _nonnegative_int,
+    _Parser,
+    _positive_int,
+    add_data_argument,
+    error_line,
+    shorten,
+)
 
 
 def _fail(exc: Exception) -> int:
-    message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    print(f"error: {message}", file=sys.stderr)
+    print(f"error: {error_line(exc)}", file=sys.stderr)
     return 2
+
+
+def _claim(path) -> None:
+    """Check and hold a ``--results`` path before the work (issue 27, point 2); a refusal reaches ``main``."""
+    from lgm_lite.provenance import claim_results
+
+    if path:
+        claim_results(path)
 
 
 def _kept_lines(filtered: dict) -> str:
@@ -74,6 +91,8 @@ def cmd_bisk_filter(args: argparse.Namespace) -> int:
 
 
 def cmd_bisk_stats(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     from lgm_lite.bisk.loader import BiskError, bisk_dir, verify
     from lgm_lite.bisk.statistics import filter_all, table6_metrics
     from lgm_lite.provenance import results_record, write_results
@@ -137,6 +156,8 @@ def _bisk_run(args: argparse.Namespace):
 
 def cmd_bisk_train(args: argparse.Namespace) -> int:
     """``bisk train``: one cell of Tables 7/8, trained on train, best on dev kept, tested on test."""
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     from lgm_lite.bisk.loader import BiskError
     from lgm_lite.bisk.training import run_cell
     from lgm_lite.provenance import results_record, write_results
@@ -160,11 +181,17 @@ def cmd_bisk_train(args: argparse.Namespace) -> int:
 
 def cmd_bisk_eval(args: argparse.Namespace) -> int:
     """``bisk eval``: block accuracy and IES of a Bisk checkpoint on dev or test."""
-    from lgm_lite.bisk.loader import BiskError
+    from lgm_lite.bisk.loader import BiskError, load_split
     from lgm_lite.bisk.training import evaluate_checkpoint
+    from lgm_lite.masker.cli import read_card_first
     from lgm_lite.masker.model import MaskerError
 
-    try:
+    try:  # the card and the data first: MiniLM loads only for a checkpoint and data that can be used
+        card = read_card_first(args.checkpoint)
+        if "bisk_run" not in card:
+            raise MaskerError(f"masker checkpoint {shorten(args.checkpoint)} was not trained on the Bisk data; "
+                              "expected one from `bisk train`")  # fmt: skip
+        load_split(args.split, args.data)
         metrics = evaluate_checkpoint(args.checkpoint, args.split, True if args.feasible else None, args.configs,
                                       args.data)  # fmt: skip
     except (BiskError, MaskerError, ValueError, OSError) as exc:
@@ -175,8 +202,9 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
 
 def cmd_bisk_grid(args: argparse.Namespace) -> int:
     """``bisk grid``: cells of Table 7 (or 8 with ``--feasible``), merged into their results file."""
+    from lgm_lite.bisk.loader import BiskError
     from lgm_lite.bisk.training import grid_runs, merge_cells, run_grid
-    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, read_results, results_record, write_results
+    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, claim_results, results_record, write_results
 
     ship = "--ship" if args.ship else "--ship-cell" if args.ship_cell else None
     if ship and args.feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
@@ -190,18 +218,25 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     if args.only:
         unknown = [n for n in args.only if n not in names]
         if unknown:
-            return _fail(ValueError(f"unknown cell {unknown[0]!r}; expected one of {', '.join(names)}"))
+            return _fail(ValueError(f"unknown cell {shorten(unknown[0])}; expected one of {', '.join(names)}"))
         runs = [r for r in runs if r.name in args.only]
     if args.ship_cell:
         tfmrs = [r.name for r in runs if r.model == "transformer"]
         if args.ship_cell not in tfmrs:
-            return _fail(ValueError(f"--ship-cell {args.ship_cell!r} is not a TFMR cell this call runs; expected "
-                                    f"one of {', '.join(tfmrs) or 'none (add it to --only)'}"))  # fmt: skip
+            return _fail(ValueError(f"--ship-cell {shorten(args.ship_cell)} is not a TFMR cell this call runs; "
+                                    f"expected one of {', '.join(tfmrs) or 'none (add it to --only)'}"))  # fmt: skip
+    # the arguments checked, the results file is claimed and read before any cell trains (issue 27, point 2)
+    path = str(claim_results(args.results or RESULTS_DIR / f"bisk_table{8 if args.feasible else 7}.json"))
+    try:  # the record the new cells merge into (each cell reads its data before its model)
+        old = _grid_cells(path)
+    except (ValueError, OSError) as exc:
+        return _fail(exc)
     start = time.perf_counter()
-    new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
-                   args.threads)  # fmt: skip
-    path = args.results or str(RESULTS_DIR / f"bisk_table{8 if args.feasible else 7}.json")
-    old = read_results(path)["metrics"]["cells"] if os.path.isfile(path) else []
+    try:
+        new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
+                       args.threads)  # fmt: skip
+    except (BiskError, OSError) as exc:
+        return _fail(exc)
     cells = merge_cells(old, new)
     record = results_record({"cells": cells, "steps": args.steps, "jobs": args.jobs}, args.seed,
                             time.perf_counter() - start)  # fmt: skip
@@ -213,6 +248,20 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     summary = {c["name"]: [round(c["test"]["block_accuracy"], 3), round(c["test"]["ies"], 2)] for c in new}
     _emit_json({"cells": summary, "results": path}) if args.json else print(json.dumps(summary, indent=1))
     return 0
+
+
+def _grid_cells(path: str) -> list[dict]:
+    """The cells already in a grid's results file, which the new ones merge into: none for a new or empty
+    file, and a one-line ``ValueError`` for a record that holds no cells (read before any cell trains)."""
+    from lgm_lite.provenance import read_results
+
+    if not os.path.isfile(path) or not os.path.getsize(path):
+        return []
+    metrics = read_results(path)["metrics"]
+    cells = metrics.get("cells") if isinstance(metrics, dict) else None
+    if not isinstance(cells, list):
+        raise ValueError(f"results file {shorten(path)} holds no grid cells; expected one that `bisk grid` wrote")
+    return cells
 
 
 def _ship(cell: dict, folder) -> None:
@@ -249,10 +298,13 @@ def _ship_best(cells: list[dict], folder) -> None:
 
 def cmd_bisk_probe(args: argparse.Namespace) -> int:
     """``bisk probe``: which MiniLM layer tells the moved block from the others a command names."""
+    from lgm_lite.provenance import RESULTS_DIR, claim_results, results_record, write_results
+
+    path = str(claim_results(args.results or RESULTS_DIR / "bisk_role_probe.json"))  # before the data and MiniLM
+
     from lgm_lite.bisk.examples import examples_of, usable_moves
     from lgm_lite.bisk.loader import BiskError, load_split
     from lgm_lite.bisk.role_probe import run_probe
-    from lgm_lite.provenance import RESULTS_DIR, results_record, write_results
 
     start = time.perf_counter()
     try:
@@ -267,7 +319,6 @@ def cmd_bisk_probe(args: argparse.Namespace) -> int:
         metrics = run_probe(examples["train"], examples["dev"], args.train, args.seed, progress=not args.no_progress)
     except ValueError as exc:
         return _fail(exc)
-    path = args.results or str(RESULTS_DIR / "bisk_role_probe.json")
     write_results(path, results_record(metrics, args.seed, time.perf_counter() - start))
     for layer, acc in enumerate(metrics["dev_accuracy_by_layer"]):
         print(f"layer {layer}: {acc:.3f} of {metrics['dev_commands']} dev commands name the moved block highest")

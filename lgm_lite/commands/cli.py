@@ -24,6 +24,8 @@ from lgm_lite.cli_support import (
     _positive_int,
     add_data_argument,
     add_task_argument,
+    error_line,
+    shorten,
 )
 from lgm_lite.commands.recording import SOURCES, RecordingError
 from lgm_lite.commands.row_start import ROW_STARTS
@@ -34,8 +36,7 @@ ERRORS = (RecordingError, DatasetError, CommandError, OSError)
 
 
 def _fail(exc: Exception) -> int:
-    message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    print(f"error: {message}", file=sys.stderr)
+    print(f"error: {error_line(exc)}", file=sys.stderr)
     return 2
 
 
@@ -77,7 +78,8 @@ def cmd_commands_stats(args: argparse.Namespace) -> int:
     from lgm_lite.commands.build import BuildError, dataset_stats
 
     if args.directory and args.data and args.directory != args.data:
-        return _fail(ValueError(f"two dataset folders, {args.directory} and --data {args.data}; expected one"))
+        return _fail(ValueError(f"two dataset folders, {shorten(args.directory)} and --data {shorten(args.data)}; "
+                                "expected one"))  # fmt: skip
     folder = args.data or args.directory
     if not folder:
         return _fail(ValueError("no dataset folder; expected --data DIR (or DIR), a folder written by "

@@ -7,17 +7,19 @@
   command drawn (seeded) from that language split (:mod:`lgm_lite.commands.paraphrase`); ``refused``
   is the share of commands the agent refused.
 * ``guide --command "put the red one on top of the blue block" [--command ...] [--colors red,blue,...]
-  --seed S --json`` builds one seeded scene (the colours given, or those the commands name plus
-  seeded others) and carries out each command, in any words, in order: it prints what it understood
-  (task, block, target), then every action.
+  --seed S --json [--results PATH]`` builds one seeded scene (the colours given, or those the commands
+  name plus seeded others) and carries out each command, in any words, in order: it prints what it
+  understood (task, block, target), then every action. With ``--results``, the run's record (the scene,
+  each command's reading, actions and outcome, the checkpoints used) is written with its provenance.
 
 The verbs say the same: ``guide trials --task T ...`` is ``guide --task T ...``, and
 ``guide run "COMMAND" ["COMMAND" ...] ...`` (or ``guide run --command C ...``) is ``guide --command C ...``,
 with the same options and the same output. ``--task`` takes ``stack`` or ``stacks``, ``row`` or ``rows``
 and records ``stacks``/``rows``.
 
-A bad command, an unknown colour or a missing checkpoint exits with code 2 and one line naming
-the value and what was expected. Building the parser imports no torch.
+A bad command, an unknown colour, a missing checkpoint or a ``--results`` path that cannot be written
+(checked before the models load) exits with code 2 and one line naming the value (shortened when long)
+and what was expected. ``--no-progress`` silences every bar. Building the parser imports no torch.
 """
 
 from __future__ import annotations
@@ -26,7 +28,16 @@ import argparse
 import sys
 import time
 
-from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _Parser, _positive_int, add_task_argument
+from lgm_lite.cli_support import (
+    _emit_json,
+    _emit_metrics,
+    _nonnegative_int,
+    _Parser,
+    _positive_int,
+    add_task_argument,
+    error_line,
+    shorten,
+)
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
 
 RULES = ("revisit-memory", "inner-face", "row-room")
@@ -36,8 +47,16 @@ LANGUAGES = ("template", "seen", "heldout")
 Spelt out, so building the parser imports no numpy."""
 
 def _fail(exc: Exception) -> int:
-    print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
+    print(f"error: {error_line(exc)}", file=sys.stderr)
     return 2
+
+
+def _claim(path: str | None) -> None:
+    """Check and hold a ``--results`` path before any model loads (issue 27, point 2); a refusal reaches ``main``."""
+    from lgm_lite.provenance import claim_results
+
+    if path:
+        claim_results(path)
 
 
 def _colors(text: str) -> list[str]:
@@ -46,11 +65,11 @@ def _colors(text: str) -> list[str]:
 
     names = [c.strip() for c in text.split(",") if c.strip()]
     if not names:
-        raise argparse.ArgumentTypeError(f"{text!r} names no colour; expected e.g. red,blue,green")
+        raise argparse.ArgumentTypeError(f"{shorten(text)} names no colour; expected e.g. red,blue,green")
     try:
         return check_colors(names)
     except WorldError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+        raise argparse.ArgumentTypeError(error_line(exc)) from None
 
 
 def _errors() -> tuple[type[Exception], ...]:
@@ -72,6 +91,8 @@ def _build_agent(args: argparse.Namespace, world, tasks_needed: tuple[str, ...])
 
 
 def cmd_guide_trials(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     import torch
 
     from lgm_lite.guide.trials import TASK_BLOCKS, evaluate_guided
@@ -89,7 +110,8 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
     metrics = evaluate_guided(agent, args.task, args.trials, args.seed, progress=not args.no_progress,
                               label=f"{args.model} {args.language}", language=args.language)  # fmt: skip
     world.close()
-    metrics = {"model": args.model, "without": sorted(args.without or []), **metrics, "checkpoints": _checkpoints(args)}
+    metrics = {"model": args.model, "without": sorted(args.without or []), **metrics,
+               "checkpoints": _checkpoints(args, args.task)}  # fmt: skip
     if args.results:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
         print(f"wrote {args.results}", file=sys.stderr)
@@ -99,25 +121,30 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
     return 0
 
 
-def _checkpoints(args: argparse.Namespace) -> dict:
-    """The checkpoints a run used, as given or the shipped defaults."""
+def _checkpoints(args: argparse.Namespace, *tasks: str) -> dict:
+    """The checkpoints a run used, as given or the shipped defaults: the SPOT-Q policy of each task in
+    ``tasks`` (one task: under ``spotq``; several: under ``spotq_stacks``, ``spotq_rows``) and the masker."""
     from lgm_lite.guide.agent import DEFAULT_SPOTQ
     from lgm_lite.guide.maskers import DEFAULT_MASKERS
     from lgm_lite.provenance import CHECKPOINTS_DIR, display_path
 
-    spotq = args.spotq_stack if args.task == "stacks" else args.spotq_row
-    used = {"spotq": display_path(spotq or CHECKPOINTS_DIR / DEFAULT_SPOTQ[args.task])}
+    given = {"stacks": args.spotq_stack, "rows": args.spotq_row}
+    spotq = {task: display_path(given[task] or CHECKPOINTS_DIR / DEFAULT_SPOTQ[task]) for task in tasks}
+    used = {"spotq": spotq[tasks[0]]} if len(tasks) == 1 else {f"spotq_{task}": path for task, path in spotq.items()}
     if args.model in DEFAULT_MASKERS:
         used["masker"] = display_path(args.masker or CHECKPOINTS_DIR / DEFAULT_MASKERS[args.model])
     return used
 
 
 def cmd_guide_commands(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     import torch
 
     from lgm_lite.guide.agent import run_commands, scene_colors_for
     from lgm_lite.guide.commands import check_in_scene, parse_guide_command
     from lgm_lite.guide.trials import TASK_BLOCKS
+    from lgm_lite.provenance import results_record, write_results
     from lgm_lite.world.scene import BlockWorld
 
     torch.set_num_threads(args.threads)
@@ -155,8 +182,15 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
             print(f"{command}\n  understood: {default_reader().read(command).describe()}")
         report += run_commands(agent, [command], on_step=show)
     world.close()
+    wall = time.perf_counter() - start
     summary = {"seed": args.seed, "colors": colors, "model": args.model, "commands": report,
-               "wall_seconds": round(time.perf_counter() - start, 2)}  # fmt: skip
+               "wall_seconds": round(wall, 2)}  # fmt: skip
+    if args.results:
+        metrics = {"model": args.model, "without": sorted(getattr(args, "without", None) or []), "seed": args.seed,
+                   "colors": colors, "commands": report, "commands_done": sum(r["done"] for r in report),
+                   "checkpoints": _checkpoints(args, *needed)}  # fmt: skip
+        write_results(args.results, results_record(metrics, args.seed, wall))
+        print(f"wrote {args.results}", file=sys.stderr)
     if args.json:
         _emit_json(summary)
     else:
@@ -190,7 +224,8 @@ def _defaults(verb: bool):
 
 
 def _agent_options(parser: argparse.ArgumentParser, default) -> None:
-    """The mask source, checkpoints, seed, threads and ``--json``, as every form of ``guide`` takes them."""
+    """The mask source, checkpoints, seed, threads, ``--json``, ``--results`` and ``--no-progress``, as every form
+    of ``guide`` takes them."""
     parser.add_argument("--model", choices=GUIDE_MODELS, default=default("transformer"),
                         help="the mask source (default: transformer)")  # fmt: skip
     parser.add_argument("--seed", type=_nonnegative_int, default=default(0), help="default: 0")
@@ -203,17 +238,19 @@ def _agent_options(parser: argparse.ArgumentParser, default) -> None:
     parser.add_argument("--threads", type=_positive_int, default=default(1),
                         help="torch threads (default 1, which keeps runs identical)")  # fmt: skip
     parser.add_argument("--json", action="store_true", default=default(False))
+    parser.add_argument("--results", default=default(None),
+                        help="also write a results file with provenance here (checked before the models load)")
+    parser.add_argument("--no-progress", action="store_true", default=default(False),
+                        help="no progress bars, the text encoder's included")
 
 
 def _trial_options(parser: argparse.ArgumentParser, default) -> None:
     parser.add_argument("--trials", type=_positive_int, default=default(100), help="default: 100")
     parser.add_argument("--language", choices=LANGUAGES, default=default("template"),
                         help="trials: the words of each command (lgm_lite/commands/paraphrase.py; default: template)")
-    parser.add_argument("--results", default=default(None), help="also write a results file with provenance here")
     parser.add_argument("--without", action="append", choices=RULES, default=default(None), metavar="RULE",
                         help="turn off one of lgm_lite's fusion rules (an ablation; repeat for several): "
                              + ", ".join(RULES))  # fmt: skip
-    parser.add_argument("--no-progress", action="store_true", default=default(False))
 
 
 def _command_options(parser: argparse.ArgumentParser, default) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from lgm_lite.cli_support import shorten
 from lgm_lite.commands.templates import make_command
 
 
@@ -35,7 +36,7 @@ def read_in_scene(command: str, scene_colors: Sequence[str]):
     for name in (reading.a, reading.b):
         if name not in scene_colors:
             raise GuideError(
-                f"the command {command!r} names the {name} block, which is not in the scene; "
+                f"the command {shorten(command)} names the {name} block, which is not in the scene; "
                 f"expected one of the colours present: {', '.join(scene_colors)}"
             )
     return reading

@@ -40,6 +40,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from lgm_lite.cli_support import shorten
 from lgm_lite.commands.paraphrase import (
     CASES,
     GRAMMAR,
@@ -75,6 +76,8 @@ ROLE_CONFIDENCE = 0.75
 ROLE_LAYER = 3
 """MiniLM layer whose word states both heads read."""
 EXAMPLE = TEMPLATES["stacks"].format(a="red", b="blue")
+MAX_PIECES = 512
+"""The longest command MiniLM can read, in word pieces with its two markers: its ``max_position_embeddings``."""
 
 OTHER_FRAMES: tuple[str, ...] = (
     "paint the {a} block {b}", "colour the {a} {noun} {b}", "swap the {a} and the {b} blocks",
@@ -375,7 +378,11 @@ class CommandReader:
     def read(self, command: str) -> Reading:
         """The task, the block to move and the block it goes onto / next to; :class:`CommandRefused` if unclear."""
         if not isinstance(command, str) or not words_of(command):
-            raise CommandRefused(f"the command {command!r} is empty; expected e.g. {EXAMPLE!r}")
+            raise CommandRefused(f"the command {shorten(command)} is empty; expected e.g. {EXAMPLE!r}")
+        pieces = len(self.features.minilm.tokenizer(_text(command))["input_ids"])
+        if pieces > MAX_PIECES:  # MiniLM has no position past them: refused, not a traceback (issue 27, point 6)
+            raise CommandRefused(f"the command {shorten(command)} is too long ({pieces} word pieces); expected at "
+                                 f"most {MAX_PIECES}, e.g. {EXAMPLE!r}")  # fmt: skip
         info = self.analyse(command)
         self.last = info
         mentions, colours, role_p, task_p = info["mentions"], info["colours"], info["role_p"], info["task_p"]
@@ -383,24 +390,24 @@ class CommandReader:
         task = "stacks" if stack_p >= row_p else "rows"
         task_conf = max(stack_p, row_p) / max(stack_p + row_p, 1e-12)
         if other_p >= OTHER_CONFIDENCE or task_conf < TASK_CONFIDENCE:
-            raise CommandRefused(f"cannot carry out {command!r}: cannot tell which task it asks for (stack "
+            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell which task it asks for (stack "
                                  f"{stack_p:.2f}, row {row_p:.2f}, something else {other_p:.2f}); "
                                  f"expected e.g. {EXAMPLE!r}")  # fmt: skip
         if not colours:
-            raise CommandRefused(f"cannot carry out {command!r}: cannot tell which block to move (it names no "
+            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell which block to move (it names no "
                                  f"colour; expected two of {', '.join(COLOR_NAMES)})")  # fmt: skip
         if len(colours) == 1 and len(mentions) > 1:
-            raise CommandRefused(f"cannot carry out {command!r}: it names the {colours[0]} block twice; "
+            raise CommandRefused(f"cannot carry out {shorten(command)}: it names the {colours[0]} block twice; "
                                  "expected two different colours")  # fmt: skip
         if len(colours) == 1:
-            raise CommandRefused(f"cannot carry out {command!r}: cannot tell where to put the {colours[0]} block "
-                                 "(it names no second block)")  # fmt: skip
+            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell where to put the {colours[0]} "
+                                 "block (it names no second block)")  # fmt: skip
         if len(colours) > 2:
-            raise CommandRefused(f"cannot carry out {command!r}: it names {len(colours)} blocks "
+            raise CommandRefused(f"cannot carry out {shorten(command)}: it names {len(colours)} blocks "
                                  f"({', '.join(colours)}); cannot tell which one moves where (expected two)")
         first = int(np.argmax(role_p))
         if role_p[first] < ROLE_CONFIDENCE:
-            raise CommandRefused(f"cannot carry out {command!r}: cannot tell which block moves, the "
+            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell which block moves, the "
                                  f"{colours[0]} or the {colours[1]} ({role_p[0]:.2f} against {role_p[1]:.2f})")
         return Reading(command, task, colours[first], colours[1 - first], task_conf, float(role_p[first]), mentions)
 

@@ -20,17 +20,28 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, error_line
 
 REFUSALS_FILE = Path(__file__).resolve().parents[2] / "tests" / "data" / "unexecutable_commands.json"
+NO_PROGRESS = "no progress bars, MiniLM's loading bar included"
 
 
 def _fail(exc: Exception) -> int:
-    print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
+    print(f"error: {error_line(exc)}", file=sys.stderr)
     return 2
 
 
+def _claim(path: str | None) -> None:
+    """Check and hold a ``--results`` path before the work (issue 27, point 2); a refusal reaches ``main``."""
+    from lgm_lite.provenance import claim_results
+
+    if path:
+        claim_results(path)
+
+
 def cmd_reader_train(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     import torch
 
     from lgm_lite.commands.templates import TASKS, TEMPLATES
@@ -75,6 +86,8 @@ def cmd_reader_read(args: argparse.Namespace) -> int:
 
 
 def cmd_reader_bench(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     from lgm_lite.guide.bench import understanding_benchmark
     from lgm_lite.guide.commands import GuideError
     from lgm_lite.masker.model import MaskerError
@@ -92,6 +105,8 @@ def cmd_reader_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_reader_refusals(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     from lgm_lite.guide.bench import refusal_benchmark
     from lgm_lite.guide.commands import GuideError
     from lgm_lite.masker.model import MaskerError
@@ -133,6 +148,7 @@ def add_parser(stages) -> None:
     read.add_argument("--colors", type=_colors, default=None, help="the scene's blocks, e.g. red,blue,green")
     read.add_argument("--reader", default=None, help="reader checkpoint (default: the shipped one)")
     read.add_argument("--json", action="store_true")
+    read.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     read.set_defaults(func=cmd_reader_read)
     bench = verbs.add_parser("bench", help="ms to understand a new command and predict its masks, one core")
     bench.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped Transformer)")
@@ -140,6 +156,7 @@ def add_parser(stages) -> None:
     bench.add_argument("--seed", type=_nonnegative_int, default=0)
     bench.add_argument("--results", default=None)
     bench.add_argument("--json", action="store_true")
+    bench.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     bench.set_defaults(func=cmd_reader_bench)
     refusals = verbs.add_parser("refusals", help="commands that cannot be carried out: refused, and nothing moved")
     refusals.add_argument("--file", default=str(REFUSALS_FILE), help="JSON list of {command, colors, why}")
@@ -147,4 +164,5 @@ def add_parser(stages) -> None:
     refusals.add_argument("--seed", type=_nonnegative_int, default=0)
     refusals.add_argument("--results", default=None)
     refusals.add_argument("--json", action="store_true")
+    refusals.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     refusals.set_defaults(func=cmd_reader_refusals)

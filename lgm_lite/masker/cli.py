@@ -24,6 +24,8 @@ from lgm_lite.cli_support import (
     _positive_int,
     add_data_argument,
     add_task_argument,
+    error_line,
+    shorten,
 )
 from lgm_lite.masker import EMBEDDINGS, MODELS
 
@@ -44,11 +46,39 @@ DATA_HELP = ("a folder holding one `commands build` per task (DIR/rows, DIR/stac
 
 
 def _fail(exc: Exception) -> int:
-    print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
+    print(f"error: {error_line(exc)}", file=sys.stderr)
     return 2
 
 
+def _claim(path: str | None) -> None:
+    """Check and hold a ``--results`` path before the work (issue 27, point 2); a refusal reaches ``main``."""
+    from lgm_lite.provenance import claim_results
+
+    if path:
+        claim_results(path)
+
+
+def read_card_first(checkpoint: str) -> dict:
+    """A masker checkpoint's card, read before its data and its model (issue 27, point 5).
+
+    The card alone (JSON) says which tasks to load; a missing or unreadable checkpoint is refused by
+    :func:`~lgm_lite.masker.model.load_masker` here, before any data is read or built. Building the
+    model (MiniLM, for MiniLM embeddings) waits until the data has been read.
+    """
+    try:
+        card = json.loads(Path(checkpoint).with_suffix(".json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        card = None
+    if isinstance(card, dict) and Path(checkpoint).with_suffix(".safetensors").is_file():
+        return card
+    from lgm_lite.masker.model import load_masker
+
+    return load_masker(checkpoint)[1]  # names what is wrong with the checkpoint (or, if nothing is, loads it)
+
+
 def cmd_masker_train(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.experiments import dataset_folders, tasks_of
     from lgm_lite.masker.train import MaskerConfig, train_masker
@@ -90,7 +120,7 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
     from lgm_lite.masker.model import load_masker
     from lgm_lite.masker.train import evaluate_masker
 
-    masker, card = load_masker(checkpoint)
+    card = read_card_first(checkpoint)  # the data first, the model (MiniLM) once the data has been read
     tasks = [task] if task else list(card.get("tasks") or ["rows", "stacks"])
     single = dataset_task(data) if data is not None and task is None else None
     if single is not None:
@@ -103,6 +133,7 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
     splits = {t: load_split(f, split, augment=False) for t, f in folders.items()}
     if language != "template":
         splits = {t: LanguageDataset(d, language, seed) for t, d in splits.items()}
+    masker, _ = load_masker(checkpoint)
     per_task = {t: evaluate_masker(masker, d) for t, d in splits.items()}
     if len(per_task) == 1:
         return {"task": tasks[0], "language": language, **next(iter(per_task.values()))}
@@ -111,6 +142,8 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
 
 
 def cmd_masker_eval(args: argparse.Namespace) -> int:
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.model import MaskerError
     from lgm_lite.provenance import results_record, write_results
@@ -128,6 +161,8 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
 
 def cmd_masker_row_sides(args: argparse.Namespace) -> int:
     """``masker row-sides``: the rows IES by *b*'s row context, and the sides the policy chose."""
+    _claim(args.results)  # first: before the imports of torch, the data and the models
+
     from lgm_lite.commands.dataset import load_split
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.experiments import dataset_folders
@@ -137,10 +172,11 @@ def cmd_masker_row_sides(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     try:
-        masker, _ = load_masker(args.checkpoint)
+        read_card_first(args.checkpoint)  # the data first, the model (MiniLM) once the data has been read
         folder = dataset_folders(args.data, ["rows"])["rows"]
-        report = row_sides_report(masker, load_split(folder, "train", augment=False),
-                                  load_split(folder, args.split, augment=False))  # fmt: skip
+        train, test = load_split(folder, "train", augment=False), load_split(folder, args.split, augment=False)
+        masker, _ = load_masker(args.checkpoint)
+        report = row_sides_report(masker, train, test)
     except (MaskerError, DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
     metrics = {"checkpoint": args.checkpoint, "split": args.split, **report}
@@ -152,9 +188,12 @@ def cmd_masker_row_sides(args: argparse.Namespace) -> int:
 
 def cmd_masker_table(args: argparse.Namespace) -> int:
     """``masker table1`` / ``masker table3``: every run of the table, then one results file."""
+    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, claim_results, results_record, write_results
+
+    results_path = claim_results(args.results or RESULTS_DIR / f"masker_{args.verb}.json")  # before the runs
+
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker import experiments as ex
-    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, results_record, write_results
 
     start = time.perf_counter()
     try:
@@ -192,7 +231,6 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         metrics["extends"] = parts
     if args.verb == "efficiency":
         metrics["seeds"] = args.seeds
-    results_path = Path(args.results) if args.results else RESULTS_DIR / f"masker_{args.verb}.json"
     write_results(results_path, results_record(metrics, getattr(args, "seed", None), wall))
     summary = {"cells": cells, "table_minutes": metrics["table_minutes"], "results": str(results_path)}
     _emit_json(summary) if args.json else print(json.dumps(summary, indent=1))
@@ -228,7 +266,8 @@ def _fraction(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number; expected a share of the pairs in (0, 1]") from None
+        expected = "expected a share of the pairs in (0, 1]"
+        raise argparse.ArgumentTypeError(f"{shorten(text)} is not a number; {expected}") from None
     if not 0.0 < value <= 1.0:
         raise argparse.ArgumentTypeError(f"{value} is out of range; expected a share of the pairs in (0, 1]")
     return value
@@ -238,7 +277,8 @@ def _dropout_rate(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number; expected a dropout rate in [0, 1)") from None
+        expected = "expected a dropout rate in [0, 1)"
+        raise argparse.ArgumentTypeError(f"{shorten(text)} is not a number; {expected}") from None
     if not 0.0 <= value < 1.0:
         raise argparse.ArgumentTypeError(f"{value} is out of range; expected a dropout rate in [0, 1)")
     return value
@@ -246,7 +286,7 @@ def _dropout_rate(text: str) -> float:
 
 def _minilm_layer(text: str) -> int:
     if not text.strip().isdigit() or not 0 <= int(text) <= MINILM_LAYERS:
-        raise argparse.ArgumentTypeError(f"MiniLM layer {text!r} does not exist; expected an integer from 0 to "
+        raise argparse.ArgumentTypeError(f"MiniLM layer {shorten(text)} does not exist; expected an integer from 0 to "
                                          f"{MINILM_LAYERS}")  # fmt: skip
     return int(text)
 
@@ -294,6 +334,7 @@ def add_parser(stages) -> None:
     ev.add_argument("--seed", type=_nonnegative_int, default=0, help="seeds the paraphrases")
     ev.add_argument("--results", default=None)
     ev.add_argument("--json", action="store_true")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bars, MiniLM's loading bar included")
     ev.set_defaults(func=cmd_masker_eval)
     sides = verbs.add_parser("row-sides", help="rows IES by how much of a row the named block already has")
     sides.add_argument("--checkpoint", required=True)
@@ -301,6 +342,7 @@ def add_parser(stages) -> None:
     sides.add_argument("--split", default="test")
     sides.add_argument("--results", default=None)
     sides.add_argument("--json", action="store_true")
+    sides.add_argument("--no-progress", action="store_true", help="no progress bars, MiniLM's loading bar included")
     sides.set_defaults(func=cmd_masker_row_sides)
     for verb, steps, what in (("table1", 2000, "Table 1: UNet and TFMR trained on rows, stacks and both"),
                               ("table3", 800, "Table 3: TFMR on unseen colour pairs vs random splits"),

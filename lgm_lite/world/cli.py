@@ -18,7 +18,10 @@ from lgm_lite.cli_support import _emit_metrics, _nonnegative_int, _Parser, _posi
 
 
 def cmd_world_bench(args: argparse.Namespace) -> int:
-    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.provenance import claim_results, results_record, write_results
+
+    if args.results:
+        claim_results(args.results)  # checked and held before the trials (issue 27, point 2)
     from lgm_lite.world.bench import run_bench
 
     start = time.perf_counter()

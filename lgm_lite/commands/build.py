@@ -34,7 +34,7 @@ from lgm_lite.commands.splits import MAIN_SPLITS, compositional_folds, fold_spli
 from lgm_lite.commands.storage import SCHEMA_VERSION, concatenate, pairs_to_arrays, read_split, take, write_split
 from lgm_lite.commands.targets import PLACE_SQUARE, STATE_CLASS_NAMES
 from lgm_lite.commands.templates import TEMPLATES, check_task, pair_key, vocabulary
-from lgm_lite.provenance import atomic_write_text, cache_dir, idle_cores, results_record
+from lgm_lite.provenance import atomic_write_text, cache_dir, results_record, usable_cores
 
 PAPER_PAIRS: dict[str, int] = {"rows": 460, "stacks": 748}
 """Base pairs per task, from the paper's split sizes (§4.1): 5520/46/46 and 8970/74/76."""
@@ -176,12 +176,13 @@ def ensure_dataset(
 ) -> Path:
     """The cached dataset folder for these arguments, built first if it is not there yet.
 
-    A first build records with ``jobs`` processes, by default one per idle core
-    (:func:`~lgm_lite.provenance.idle_cores`); the files do not depend on it.
+    A first build records with ``jobs`` processes, by default one per usable core
+    (:func:`~lgm_lite.provenance.usable_cores`: this process waits on them, so its own load does not count);
+    the files do not depend on it.
     """
     out = default_dataset_dir(task, seed, source, pairs)
     if not (out / MANIFEST).is_file() or not all(split_path(out, s).is_file() for s in MAIN_SPLITS):
-        jobs = idle_cores() if jobs is None else jobs
+        jobs = usable_cores() if jobs is None else jobs
         build_dataset(task, out, seed, source, pairs, force=True, progress=progress, jobs=jobs)
     return out
 

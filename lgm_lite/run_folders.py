@@ -1,0 +1,105 @@
+"""Run folders that are safe to start, stop and resume (issue 27, point 1).
+
+A *run folder* is where a training verb keeps what it writes while it runs: logs, checkpoints, replay.
+:func:`prepare_run_folder` is the one check every such verb makes before any work, so that a run is never
+wiped or mixed with another without a word:
+
+* a folder that does not exist yet, or is empty, starts a new run;
+* an existing non-empty folder is refused unless ``--resume`` (continue the run it holds) or ``--force``
+  (start afresh) is given;
+* ``--resume`` needs the run's *marker*, the file a verb writes last when it commits a checkpoint
+  (``spotq train``: ``checkpoint/state.json``); a folder without one holds nothing to continue;
+* ``--force`` first removes the marker, so that a fresh run killed early can never be resumed as the old
+  one, then the entries the verb names as its own (``owned``); anything else in the folder is left alone;
+* ``--resume`` and ``--force`` together, or a path that is a file, are refused.
+
+Each refusal is a :class:`RunFolderError` whose message is one line naming the folder and what was
+expected (docs/design.md, "Errors"); the command line prints it and exits with status 2. Usage::
+
+    try:
+        prepare_run_folder(Path(args.out), args.resume, args.force, marker="checkpoint/state.json",
+                           owned=("checkpoint", "actions.csv"))
+    except RunFolderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+
+MAX_SHOWN = 80
+"""Paths longer than this are shortened in messages (issue 27, point 6)."""
+
+
+class RunFolderError(ValueError):
+    """A run folder that cannot be used as asked: one line naming the folder and what was expected."""
+
+
+def shown(value: object, limit: int = MAX_SHOWN) -> str:
+    """``value`` as text for a message, its middle cut out when it is longer than ``limit`` characters."""
+    text = str(value)
+    if len(text) <= limit:
+        return text
+    keep = (limit - 3) // 2
+    return f"{text[:keep]}...{text[-keep:]}"
+
+
+def prepare_run_folder(out: str | Path, resume: bool, force: bool, marker: str,
+                       owned: Sequence[str] = ()) -> Path:  # fmt: skip
+    """Check ``out`` for a run started (``resume=False``) or continued (``resume=True``); returns it as a Path.
+
+    ``marker`` is the path, relative to ``out``, of the file whose presence means the folder holds a
+    checkpoint to resume. ``owned`` are the entries (files or folders, relative to ``out``) the verb
+    writes; ``force`` removes the marker and those, so a fresh run starts from an empty slate. A new run's
+    folder is created. Raises :class:`RunFolderError` (see the module's docstring for the rules).
+    """
+    out = Path(out)
+    try:
+        return _prepare(out, resume, force, marker, owned)
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte, a folder that cannot be read
+        if isinstance(exc, RunFolderError):
+            raise
+        reason = getattr(exc, "strerror", None) or str(exc).splitlines()[0]
+        raise RunFolderError(
+            f"cannot use run folder {shown(out)} ({shown(reason, 60)}); expected a folder path that can be written"
+        ) from None
+
+
+def _prepare(out: Path, resume: bool, force: bool, marker: str, owned: Sequence[str]) -> Path:
+    if resume and force:
+        raise RunFolderError(
+            f"--resume and --force were both given for {shown(out)}; expected one: --resume to continue the run, "
+            "--force to start afresh"
+        )
+    if out.exists() and not out.is_dir():
+        raise RunFolderError(f"run folder {shown(out)} is a file; expected a folder (new, empty or holding a run)")
+    if resume:
+        if not (out / marker).is_file():
+            what = "does not exist" if not out.exists() else f"holds no checkpoint ({marker})"
+            raise RunFolderError(
+                f"run folder {shown(out)} {what}, so there is nothing to resume; expected a run folder with a "
+                "checkpoint, or no --resume to start a new run"
+            )
+        return out
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise RunFolderError(
+                f"run folder {shown(out)} already holds a run; expected --resume to continue it or --force to "
+                "start afresh"
+            )
+        _remove(out, [marker, *owned])
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _remove(out: Path, entries: Sequence[str]) -> None:
+    """Delete ``entries`` of ``out`` (files or folders), the marker first; absent ones are skipped."""
+    for name in entries:
+        path = out / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)

@@ -276,12 +276,14 @@ def _episodes_in_pool(jobs: int, args: tuple) -> Iterator[EpisodeRecord]:
 
     Workers run whole episodes, as they cannot know where the count will be reached; the merge keeps the
     pairs a single process would have recorded, and the episodes still running when it stops are dropped.
+    Twice ``jobs`` episodes are queued at a time, so a worker that finishes ahead of the episode the merge
+    waits for starts the next one rather than idling.
     """
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=_start_worker,
                                initargs=args)  # fmt: skip
     try:
-        running = collections.deque(pool.submit(_run_in_worker, e) for e in range(jobs))
-        next_episode = jobs
+        running = collections.deque(pool.submit(_run_in_worker, e) for e in range(2 * jobs))
+        next_episode = 2 * jobs
         while True:
             record = running.popleft().result()
             running.append(pool.submit(_run_in_worker, next_episode))

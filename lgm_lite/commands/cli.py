@@ -56,13 +56,14 @@ def _print_splits(stats: dict) -> None:
 
 def cmd_commands_build(args: argparse.Namespace) -> int:
     from lgm_lite.commands.build import BuildError, build_dataset
+    from lgm_lite.provenance import usable_cores
     from lgm_lite.spotq.checkpoint import CheckpointError
     from lgm_lite.world.errors import WorldError
 
     try:
         summary = build_dataset(
             args.task, args.out, args.seed, args.source, args.pairs, force=args.force,
-            progress=not args.no_progress, row_start=args.row_start,
+            progress=not args.no_progress, row_start=args.row_start, jobs=args.jobs or usable_cores(),
         )  # fmt: skip
     except (BuildError, CheckpointError, WorldError, *ERRORS) as exc:
         return _fail(exc)
@@ -124,6 +125,9 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "block's face towards the workspace centre (lgm_lite/commands/row_start.py)",
     )  # fmt: skip
     build.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    build.add_argument("--jobs", type=_positive_int, default=None,
+                       help="processes recording episodes (default: one per usable core); the files do not depend "
+                       "on it")  # fmt: skip
     build.add_argument("--json", action="store_true")
     build.add_argument("--no-progress", action="store_true")
     build.set_defaults(func=cmd_commands_build)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from lgm_lite.checkpoints import write_checkpoint
 from lgm_lite.spotq import rewards
 from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint, load_policy, save_checkpoint
 from lgm_lite.spotq.masks import action_mask, grasp_mask, place_mask
@@ -112,14 +113,13 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     with pytest.raises(CheckpointError, match="corrupt or truncated"):
         load_checkpoint(path)
     other = save_checkpoint(QNet(width=8), tmp_path / "o.safetensors", {"task": "stack"})
-    card_path = other.with_suffix(".json")
-    card = json.loads(card_path.read_text())
-    card["config"]["width"] = 12
-    card_path.write_text(json.dumps(card))
+    card = json.loads(other.with_suffix(".json").read_text())
+    card["config"]["width"] = 12  # the card lives in the file: a lying one is written there (tests/test_cards.py)
+    write_checkpoint(QNet(width=8).state_dict(), other, card)
     with pytest.raises(CheckpointError, match="has shape"):
         load_checkpoint(other)
     card["kind"] = "masker"
-    card_path.write_text(json.dumps(card))
+    write_checkpoint(QNet(width=8).state_dict(), other, card)
     with pytest.raises(CheckpointError, match="expected a 'spotq' one"):
         load_checkpoint(other)
 

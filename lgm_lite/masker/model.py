@@ -1,4 +1,4 @@
-"""A masker: command embeddings + a VGP network (Transformer or UNet), saved as safetensors + a JSON card.
+"""A masker: command embeddings + a VGP network (Transformer or UNet), saved as safetensors with its card inside.
 
 The dataset's 224 x 224 inputs are average-pooled to the network's resolution
 (112 x 112 for the CPU Transformer, 56 x 56 for the UNet); targets are pooled to match (a pixel is
@@ -13,8 +13,20 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lgm_lite.checkpoints import read_checkpoint, write_checkpoint
-from lgm_lite.masker import MODELS
+from lgm_lite.checkpoints import (
+    CardError,
+    Field,
+    check_card,
+    check_fit,
+    check_value,
+    clip,
+    read_card,
+    read_checkpoint,
+    shorten,
+    show_path,
+    write_checkpoint,
+)
+from lgm_lite.masker import EMBEDDINGS, MODELS
 from lgm_lite.masker.embeddings import MINILM_LAYERS, CommandEncoder, Vocabulary, check_kind
 from lgm_lite.masker.transformer import CPU_CONFIG, PAPER_CONFIG, TransformerConfig, TransformerMasker, to_pixels
 from lgm_lite.masker.unet import UNetConfig, UNetMasker
@@ -115,24 +127,113 @@ def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:
     return out
 
 
+CARD_SIZE_LIMIT = 4096
+"""The largest network size (``shape`` field) a card may give: far above any trained masker, low enough that
+a corrupt card cannot ask for a network that fills the memory before its tensors are compared."""
+CARD: dict[str, Field] = {
+    "model": Field("string", required=True, choices=MODELS),
+    "embed": Field("string", required=True, choices=EMBEDDINGS),
+    "config": Field("string", choices=("cpu", "paper")),
+    "shape": Field("object"),
+    "vocabulary": Field("list", nullable=True, items=Field("string")),
+    "minilm_layer": Field("integer", low=0, high=MINILM_LAYERS),
+    "train_config": Field("object"), "tasks": Field("list", items=Field("string")),
+    "epoch": Field("integer", low=0), "step": Field("integer", low=0), "git_commit": Field("string"),
+    "command": Field("string"), "data": Field("list", items=Field("string")), "bisk_run": Field("object"),
+    "init": Field("object"), "test": Field("object"), "language": Field("string"),
+    "mix": Field("list", items=Field("string")), "train_results": Field("string"),
+}  # fmt: skip
+"""A masker card (:meth:`Masker.card` plus what training adds); :func:`check_masker_card` also checks
+``shape`` against the model's config and ``vocabulary`` against the embedding. Other top-level fields
+are allowed and kept."""
+
+
+def check_masker_card(card: dict) -> None:
+    """The checks of a masker card that depend on other fields; raises :class:`CardError` naming the field."""
+    if card["embed"] == "learned":
+        vocab = card.get("vocabulary")
+        if not vocab:
+            raise CardError(f"field 'vocabulary' is {shorten(vocab)}; expected the word list of learned embeddings")
+        if Vocabulary(vocab).itos != vocab:
+            raise CardError(f"field 'vocabulary' is {shorten(vocab)}; expected <pad>, <unk>, then distinct "
+                            "words in sorted order")  # fmt: skip
+    base = base_config(card["model"], card.get("config", "cpu"))
+    check_value(card.get("shape", {}), Field("object", closed=True, fields=shape_fields(base)), "shape")
+
+
+def shape_fields(base: TransformerConfig | UNetConfig) -> dict[str, Field]:
+    """The fields a card's ``shape`` may give for a network of ``base``'s kind, typed as its defaults are."""
+    fields = {}
+    for name, default in base.__dict__.items():
+        if isinstance(default, bool):
+            fields[name] = Field("boolean")
+        elif isinstance(default, int):
+            fields[name] = Field("integer", low=0 if name.endswith("_layers") else 1, high=CARD_SIZE_LIMIT)
+        elif isinstance(default, float):
+            fields[name] = Field("number", low=0, high=0.999) if "dropout" in name else Field("number")
+        else:
+            fields[name] = Field("string")
+    if isinstance(base, UNetConfig):
+        fields["patch"] = Field("integer", low=1, high=CARD_SIZE_LIMIT)  # build_network ignores it for the UNet
+    return fields
+
+
 def save_masker(masker: Masker, path: str | Path, extra: dict) -> Path:
-    return write_checkpoint(masker.state_dict(), path, {**masker.card(), **extra})
+    """Write ``path`` (.safetensors, the card inside) in one rename, and its ``.json`` copy.
+
+    The card is checked first (:data:`CARD`), so that no checkpoint is written that would not load.
+    """
+    return write_checkpoint(masker.state_dict(), path, _card_to_write({**masker.card(), **extra}, path))
+
+
+def copy_masker(source: str | Path, target: str | Path, updates: dict) -> Path:
+    """Copy the checkpoint ``source`` to ``target`` with ``updates`` merged into its card (e.g. test metrics
+    when shipping), weights and card together in one rename (:func:`lgm_lite.checkpoints.write_checkpoint`).
+
+    Copying the file's bytes and editing only the ``.json`` beside it would leave the embedded card, which
+    loading reads, without the updates.
+    """
+    state, card = read_checkpoint(source, KIND, MaskerError, "masker train", CARD, check_masker_card)
+    return write_checkpoint(state, target, _card_to_write({**card, **updates}, target))
+
+
+def _card_to_write(card: dict, path: str | Path) -> dict:
+    """``card`` if it would load again; else a one-line :class:`MaskerError`, before anything is written."""
+    try:
+        check_card(card, KIND, CARD)
+        check_masker_card(card)
+    except CardError as exc:
+        raise MaskerError(f"checkpoint card for {show_path(path)}: {exc}") from None
+    return card
+
+
+def read_masker_card(path: str | Path) -> dict:
+    """A masker checkpoint's checked card without its weights or its network (cheap: no MiniLM, no tensors).
+
+    The card embedded in the file, or for a legacy file the ``.json`` beside it: never read that copy
+    directly, as it can lag the file (:mod:`lgm_lite.checkpoints`).
+    """
+    return read_card(path, KIND, MaskerError, "masker train", CARD, check_masker_card)
 
 
 def load_masker(path: str | Path) -> tuple[Masker, dict]:
-    """Load a masker and its card; a clear :class:`MaskerError` names what is wrong."""
-    state, card = read_checkpoint(path, KIND, MaskerError, "masker train")
+    """Load a masker and its card; a clear one-line :class:`MaskerError` names what is wrong.
+
+    The card is checked against :data:`CARD` before any network is built, the weights for NaN and inf, and
+    the tensors against the network the card describes (the first missing, unexpected or mis-shaped one).
+    """
+    state, card = read_checkpoint(path, KIND, MaskerError, "masker train", CARD, check_masker_card)
+    path = Path(path).with_suffix(".safetensors")
     # the stored word list is <pad>, <unk>, then sorted words: rebuilding from it gives the same indices
     vocab = Vocabulary(card["vocabulary"]) if card.get("vocabulary") else None
     try:
         masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"), card.get("shape"),
                         card.get("minilm_layer", MINILM_LAYERS))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise MaskerError(f"masker checkpoint {path} has a card that names no valid model ({exc})") from None
-    try:
-        masker.load_state_dict(state)
-    except RuntimeError as exc:
-        reason = str(exc).splitlines()[0]
-        raise MaskerError(f"masker checkpoint {path} does not fit its card ({reason})") from None
+    except (TypeError, ValueError, AssertionError, RuntimeError) as exc:
+        reason = clip(str(exc) or type(exc).__name__)
+        raise MaskerError(f"masker checkpoint {show_path(path)} has a card that names no valid model "
+                          f"({reason})") from None  # fmt: skip
+    check_fit(state, masker.state_dict(), path, MaskerError, f"{card['model']} masker")
+    masker.load_state_dict(state)
     masker.eval()
     return masker, card

@@ -387,6 +387,35 @@ def _efficiency_provenance(rec: dict) -> list[str]:
     return lines
 
 
+def notebook_times_table(results_dir: Path = RESULTS_DIR) -> str:
+    """Each notebook's measured time at the default level (``notebooks time``), from a warm and an empty cache,
+    against issue 26's bars (5 min warm, 12 min empty, each; 25 min warm for 01-08 together)."""
+    path = results_dir / "notebook_times.json"
+    if not path.is_file():
+        return "Not measured yet (`python -m lgm_lite notebooks time`, then `--empty-cache`)."
+    rec = read_results(path)
+    lines = ["| notebook | warm cache | empty cache (in order) | within 5 / 12 min | commits |",
+             "|---|---|---|---|---|"]
+    warm_total = 0.0
+    for name, entry in rec["metrics"]["notebooks"].items():
+        warm, empty = entry.get("warm"), entry.get("empty")
+        within = [("yes" if e["passed"] and e["seconds"] <= bar * 60 else "**no**") if e else "—"
+                  for e, bar in ((warm, 5), (empty, 12))]  # fmt: skip
+        commits = sorted({short_commit(e.get("git_commit", rec["git_commit"]))[:7] for e in (warm, empty) if e})
+        lines.append(f"| `{name}` | {_minutes(warm)} | {_minutes(empty)} | {' / '.join(within)} "
+                     f"| {', '.join(commits)} |")  # fmt: skip
+        if warm and name[:2] <= "08":
+            warm_total += warm["seconds"]
+    lines += ["", f"Notebooks 01-08 from a warm cache: {warm_total / 60:.1f} min together (bar 25). Measured one "
+              f"notebook at a time in a fresh kernel on {rec['machine']}; the empty cache is one new folder shared by "
+              "the notebooks in order, as on a fresh machine (`data/results/notebook_times.json`)."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def _minutes(entry: dict | None) -> str:
+    return "—" if entry is None else f"{entry['seconds'] / 60:.1f} min" + ("" if entry["passed"] else " FAILED")
+
+
 EMBED_LABEL = {"static": "GloVe → MiniLM static", "contextual": "BERT → MiniLM contextual", "learned": "learned"}
 
 
@@ -797,6 +826,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "masker_row_start": masker_row_start,
     "masker_table3": masker_table3,
     "masker_efficiency": masker_efficiency,
+    "notebook_times": notebook_times_table,
     "guide_table2": lambda: _guide("table2_markdown"),
     "guide_b3": lambda: _guide("b3_markdown"),
     "guide_ablation": guide_ablation,

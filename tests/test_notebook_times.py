@@ -115,3 +115,16 @@ def test_expected_time_names_the_commit_of_each_entry(tmp_path):
     times.write_text(json.dumps(record))
     line = expected_time_line("01_a", times)
     assert "commit 11111111, 22222222;" in line and "99999999" not in line
+
+
+def test_the_times_table_marks_a_notebook_over_its_bar(tmp_path):
+    from lgm_lite.tables import notebook_times_table
+
+    entry = {"warm": {"seconds": 240.0, "passed": True, "git_commit": "aaaaaaa1"},
+             "empty": {"seconds": 727.0, "passed": True, "git_commit": "bbbbbbb2"}}  # fmt: skip
+    record = {"metrics": {"notebooks": {"03_x.ipynb": entry}}, "command": "c", "seed": None, "git_commit": "ccc",
+              "wall_seconds": 1.0, "machine": "2 cores", "created": "now"}  # fmt: skip
+    (tmp_path / "notebook_times.json").write_text(json.dumps(record))
+    table = notebook_times_table(tmp_path)
+    assert "| `03_x.ipynb` | 4.0 min | 12.1 min | yes / **no** | aaaaaaa, bbbbbbb |" in table
+    assert "4.0 min together (bar 25)" in table

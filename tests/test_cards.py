@@ -292,12 +292,12 @@ def run_main(capsys, *argv) -> tuple[int, list[str]]:
     return status, [line for line in err.splitlines() if line.strip() and "pybullet" not in line]
 
 
-def test_masker_eval_with_a_bad_card_exits_2_with_one_line(tmp_path, masker, capsys):
+def test_masker_eval_with_a_bad_card_exits_2_with_one_line(tmp_path, masker, capsys, oracle_commands):
     path = write_masker(tmp_path, masker, edited(masker.card(), "model", "lstm"))
     status, err = run_main(capsys, "masker", "eval", "--checkpoint", str(path), "--data", str(tmp_path))
     assert status == 2 and len(err) == 1 and err[0].startswith("error: ") and "field 'model'" in err[0]
-    path = write_masker(tmp_path, masker, edited(masker.card(), "shape.width", 8))
-    status, err = run_main(capsys, "masker", "eval", "--checkpoint", str(path), "--data", str(tmp_path))
+    path = write_masker(tmp_path, masker, edited(masker.card(), "shape.width", 8))  # a card that passes its schema
+    status, err = run_main(capsys, "masker", "eval", "--checkpoint", str(path), "--data", str(oracle_commands))
     assert status == 2 and len(err) == 1 and "has shape" in err[0]
 
 

@@ -59,21 +59,14 @@ def _claim(path: str | None) -> None:
 
 
 def read_card_first(checkpoint: str) -> dict:
-    """A masker checkpoint's card, read before its data and its model (issue 27, point 5).
+    """A masker checkpoint's checked card, read before its data and its model (issue 27, point 5).
 
-    The card alone (JSON) says which tasks to load; a missing or unreadable checkpoint is refused by
-    :func:`~lgm_lite.masker.model.load_masker` here, before any data is read or built. Building the
-    model (MiniLM, for MiniLM embeddings) waits until the data has been read.
+    The card alone says which tasks to load; a missing or unreadable checkpoint is refused here, before any
+    data is read or built, and the model (MiniLM, for MiniLM embeddings) waits until the data has been read.
     """
-    try:
-        card = json.loads(Path(checkpoint).with_suffix(".json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        card = None
-    if isinstance(card, dict) and Path(checkpoint).with_suffix(".safetensors").is_file():
-        return card
-    from lgm_lite.masker.model import load_masker
+    from lgm_lite.masker.model import read_masker_card
 
-    return load_masker(checkpoint)[1]  # names what is wrong with the checkpoint (or, if nothing is, loads it)
+    return read_masker_card(checkpoint)
 
 
 def cmd_masker_train(args: argparse.Namespace) -> int:
@@ -249,17 +242,15 @@ def _table_record(path: str, verb: str) -> dict:
 
 
 def _ship_both_task_checkpoint(result: dict, folder: Path) -> None:
-    """Copy a both-task UNet or TFMR checkpoint to ``data/checkpoints/masker_{model}``, its test metrics in the card."""
-    from lgm_lite.provenance import atomic_write_bytes, atomic_write_text
+    """Copy a both-task UNet or TFMR checkpoint to ``data/checkpoints/masker_{model}``, its test metrics in the card
+    (one file, one rename: :func:`~lgm_lite.masker.model.copy_masker`)."""
+    from lgm_lite.masker.model import copy_masker
 
     if result["name"] not in ("unet_both", "transformer_both"):
         return
-    src = Path(result["checkpoint"])
-    atomic_write_bytes(folder / f"masker_{result['model']}.safetensors", src.with_suffix(".safetensors").read_bytes())
-    card = json.loads(src.with_suffix(".json").read_text())
-    card["test"] = {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in result["test"].items()}
-    card["command"] = "python -m lgm_lite masker table1 --ship (run " + result["name"] + ")"
-    atomic_write_text(folder / f"masker_{result['model']}.json", json.dumps(card, indent=1))
+    test = {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in result["test"].items()}
+    copy_masker(result["checkpoint"], folder / f"masker_{result['model']}",
+                {"test": test, "command": "python -m lgm_lite masker table1 --ship (run " + result["name"] + ")"})
 
 
 def _fraction(text: str) -> float:

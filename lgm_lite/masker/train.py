@@ -207,10 +207,10 @@ def init_from(masker: Masker, path: str | Path) -> dict:
     embeddings re-learns only what reads the words. Returns what was copied and what was not.
     """
     from lgm_lite.checkpoints import read_checkpoint
-    from lgm_lite.masker.model import KIND, MaskerError
+    from lgm_lite.masker.model import CARD, KIND, MaskerError, check_masker_card
     from lgm_lite.provenance import display_path
 
-    state, card = read_checkpoint(path, KIND, MaskerError, "masker train")
+    state, card = read_checkpoint(path, KIND, MaskerError, "masker train", CARD, check_masker_card)
     if card.get("model") != masker.model_name:
         raise MaskerError(f"{path} holds a {card.get('model')!r} masker; expected a {masker.model_name!r} one to "
                           "start from")  # fmt: skip

@@ -24,6 +24,7 @@ from lgm_lite.guide.fusion import (
 from lgm_lite.guide.trials import Standing, row_built, row_success, stack_reversal, stack_standing
 from lgm_lite.spotq.segments import segment_blocks
 from lgm_lite.world.scene import BlockState
+from tests.cli_helpers import run_main
 
 RED, BLUE, TABLE = (205, 35, 35), (35, 83, 202), (196, 191, 181)
 ANGLES = np.arange(8) * np.pi / 8
@@ -403,17 +404,6 @@ def test_widget_callbacks_step_run_and_reset(stack_agent):
     panel.reset()
     assert panel.seed == 1002 and len(stack_agent.world.colors) == 4 and not panel.history
     assert list(panel.first.options) == stack_agent.world.colors
-
-
-def run_main(args, capsys):
-    from lgm_lite.cli import main
-
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, [line for line in out.err.splitlines() if line.strip()]
 
 
 @pytest.mark.parametrize(

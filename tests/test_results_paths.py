@@ -33,22 +33,12 @@ from lgm_lite.provenance import (
     results_record,
     write_results,
 )
+from tests.cli_helpers import run_main
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
 CELL = "bisk_full_unet_static_state_k1_recon"
 """A cell of Table 7, for ``bisk grid --only``."""
-
-
-def run_main(args, capsys):
-    from lgm_lite.cli import main
-
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, [line for line in out.err.splitlines() if line.strip()]
 
 
 def a_record(tmp_path, name="old.json", seed=0) -> Path:

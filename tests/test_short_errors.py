@@ -18,22 +18,12 @@ from pathlib import Path
 import pytest
 
 from lgm_lite.cli_support import error_line, progress_bars, short_line, shorten
+from tests.cli_helpers import run_main
 
 REPO = Path(__file__).resolve().parents[1]
 LONG = "put the red block on the blue block " * 278  # 10,008 characters, more than MiniLM can read
 FAR = "please fly me to the moon and back, and then " * 8  # 360 characters the reader reads and refuses
 LINE = 300
-
-
-def run_main(args, capsys):
-    from lgm_lite.cli import main
-
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, [line for line in out.err.splitlines() if line.strip()]
 
 
 # -- shorten ------------------------------------------------------------------------------------------------------
@@ -145,9 +135,13 @@ def test_no_progress_prints_no_bar_not_even_minilms(tmp_path):
 
 # -- bisk eval: the card and the data before MiniLM --------------------------------------------------------------
 def fake_checkpoint(folder: Path, card: dict) -> Path:
-    """A checkpoint whose card is ``card``; its weights are never read when the data is refused first."""
-    (folder / "ck.json").write_text(json.dumps(card))
-    (folder / "ck.safetensors").write_bytes(b"")
+    """A checkpoint whose card is ``card`` (inside the file, as every checkpoint is written); its one tensor is
+    never read when the data is refused first."""
+    import torch
+
+    from lgm_lite.checkpoints import write_checkpoint
+
+    write_checkpoint({"unused": torch.zeros(1)}, folder / "ck", card)
     return folder / "ck"
 
 
@@ -176,7 +170,8 @@ def test_bisk_eval_checks_its_data_before_it_loads_minilm(tmp_path, capsys, no_m
 
 
 def test_bisk_eval_refuses_a_checkpoint_not_trained_on_bisk_before_the_data(tmp_path, capsys, no_model):
-    checkpoint = fake_checkpoint(tmp_path, {"kind": "masker", "model": "unet", "embed": "learned"})
+    checkpoint = fake_checkpoint(tmp_path, {"kind": "masker", "model": "unet", "embed": "learned",
+                                            "vocabulary": ["<pad>", "<unk>", "block"]})  # fmt: skip
     code, _, err = run_main(["bisk", "eval", "--checkpoint", str(checkpoint), "--data", str(tmp_path / "none")],
                             capsys)  # fmt: skip
     assert code == 2 and len(err) == 1 and "was not trained on the Bisk data" in err[0], err

@@ -1,9 +1,14 @@
 """``python -m lgm_lite spotq train|eval``: SPOT-Q from the command line (§3, App. A.3).
 
-* ``spotq train --task {stack,row} --actions N --out DIR [--resume] [--export PATH] [--json]`` trains a
-  policy with checkpoints and CSV logs in ``DIR`` (:mod:`lgm_lite.spotq.train`); ``--resume`` continues
-  from the folder's last checkpoint. It prints one JSON line of the run's figures; with ``--json`` that
-  line also names the task, seed, run folder and exported checkpoint.
+* ``spotq train --task {stack,row} --actions N --out DIR [--resume | --force] [--export PATH] [--json]`` trains
+  a policy with checkpoints and CSV logs in ``DIR`` (:mod:`lgm_lite.spotq.train`). It prints one JSON line of
+  the run's figures; with ``--json`` that line also names the task, seed, run folder and exported checkpoint.
+  Runs are safe to start, stop and resume (issue 27, point 1; :mod:`lgm_lite.run_folders`): an existing
+  non-empty ``DIR`` is refused unless ``--resume`` continues the run it holds (exactly, even after ``kill -9``)
+  or ``--force`` starts afresh. ``--resume`` takes the run's own config: an option left out keeps the run's
+  value, one given must match it, except ``--actions`` and ``--checkpoint-every``
+  (:data:`~lgm_lite.spotq.train.RESUMABLE_FIELDS`). Every argument is checked before any work, and the card
+  ``--export`` writes records the command that started the run, each resume's, and their provenance.
 * ``spotq eval --task {stack,row} --checkpoint PATH [--trials N] [--blocks B] [--plain-greedy] --json``:
   Good Robot's test protocol (:mod:`lgm_lite.spotq.evaluate`).
 
@@ -17,54 +22,164 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
+from pathlib import Path
 
 from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _Parser, _positive_int, add_task_argument
 
 SPOTQ_TASKS = ("stack", "row")
 """SPOT-Q's names of the tasks, as its checkpoints and results record them."""
+MAX_SEED = 2**63 - 1
+"""The largest ``--seed`` (as :data:`lgm_lite.spotq.train.MAX_SEED`, not imported: parsing loads no torch):
+``torch.manual_seed`` takes less than 2**64, numpy any size, and a signed 64-bit integer holds it."""
+SHOWN = 40
+"""Argument text longer than this is shortened in messages."""
+OPTION_FIELDS = {"task": "--task", "seed": "--seed", "blocks": "--blocks", "lr": "--lr",
+                 "replay_batch": "--replay-batch", "place_anchor": "--place-anchor"}  # fmt: skip
+"""The TrainConfig fields ``spotq train`` sets from an option that ``--resume`` checks against the run's."""
+
+
+def _shown(text: str) -> str:
+    return repr(text) if len(text) <= SHOWN else f"{text[: SHOWN - 3]!r}... ({len(text)} characters)"
 
 
 def _block_counts(text: str) -> list[int]:
+    """``--blocks``: comma-separated counts of blocks per scene, each from 1 to 8 (``4`` or ``4,8``)."""
     try:
-        counts = [int(v) for v in text.split(",") if v.strip()]
+        counts = [int(v) for v in text.split(",") if v.strip()] if len(text) <= 100 else []
     except ValueError:
         counts = []
     if not counts or any(not 1 <= c <= 8 for c in counts):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a list of block counts; expected e.g. 4 or 4,8 (1 to 8)")
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a list of block counts; expected e.g. 4 or 4,8 "
+                                         "(1 to 8)")  # fmt: skip
     return counts
 
 
-def cmd_spotq_train(args: argparse.Namespace) -> int:
-    from lgm_lite.spotq.train import TrainConfig, Trainer, training_summary
+def _seed(text: str) -> int:
+    """``--seed``: a whole number from 0 to :data:`MAX_SEED`."""
+    expected = f"expected a whole number from 0 to {MAX_SEED} (2**63 - 1)"
+    try:
+        value = int(text) if len(text) <= 30 else None
+    except ValueError:
+        value = None
+    if value is None or not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a usable seed; {expected}")
+    return value
 
+
+def _learning_rate(text: str) -> float:
+    """``--lr``: a finite number above 0 (``nan``, ``inf`` and negatives are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a learning rate; expected a finite number > 0, "
+                                         "e.g. 3e-4")  # fmt: skip
+    return value
+
+
+def _error(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return 2
+
+
+def _fresh_config(args: argparse.Namespace):
+    """The TrainConfig of a new run: the options given, TrainConfig's defaults for the rest."""
+    from lgm_lite.spotq.train import TrainConfig
+
+    options = {name: getattr(args, name) for name in ("seed", "lr", "replay_batch", "place_anchor",
+                                                         "checkpoint_every") if getattr(args, name) is not None}
     blocks = args.blocks or ([4, 8] if args.task == "stack" else [4])
-    tuned = ("lr", "replay_batch", "place_anchor")
-    options = {name: getattr(args, name) for name in tuned if getattr(args, name) is not None}
-    config = TrainConfig(
-        task=args.task,
-        actions=args.actions,
-        seed=args.seed,
-        blocks=blocks,
-        checkpoint_every=args.checkpoint_every,
-        **options,
-    )
-    trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress)
-    trainer.run()
-    summary = training_summary(args.out)
-    exported = None
-    if args.export:
-        from lgm_lite.provenance import RESULTS_DIR, results_record, write_results
-        from lgm_lite.spotq.checkpoint import save_checkpoint
+    return TrainConfig(task=args.task, actions=args.actions, blocks=blocks, **options)
 
-        record = results_record(summary, args.seed, trainer.wall_seconds)
-        record["git_commit"] = trainer.git_commit  # the code that trained it, not the code at export time
-        card = {"task": args.task, "train_config": asdict(config), **{k: record[k] for k in record if k != "metrics"}}
-        exported = save_checkpoint(trainer.net, args.export, card)
-        write_results(RESULTS_DIR / f"{exported.stem}_train.json", record)
-        print(f"exported {exported}", file=sys.stderr)
+
+def _resumed_config(args: argparse.Namespace, out: Path):
+    """The run's own TrainConfig, with ``--actions`` and ``--checkpoint-every`` as given; a TrainError names
+    the first option given that differs from the run's value."""
+    from lgm_lite.spotq.train import TrainError, config_mismatch, read_run_state, run_config
+
+    state = read_run_state(out)
+    run = run_config(state, out)
+    given = {name: getattr(args, name) for name in OPTION_FIELDS if getattr(args, name) is not None}
+    mismatch = config_mismatch(asdict(run), given)
+    if mismatch is not None:
+        name, ours, value = mismatch
+        flag = OPTION_FIELDS[name]
+
+        def text(v):
+            return ",".join(map(str, v)) if isinstance(v, list) else str(v)
+
+        raise TrainError(f"{flag} {text(value)} does not match the run's {name} {text(ours)} in {out}; expected "
+                         f"the same {name} to resume it (or leave {flag} out), or --force to start afresh")  # fmt: skip
+    config = replace(run, actions=args.actions)
+    if args.checkpoint_every is not None:
+        config = replace(config, checkpoint_every=args.checkpoint_every)
+    if config.actions < state["actions"]:
+        raise TrainError(f"--actions {config.actions} is fewer than the {state['actions']} actions the run in {out} "
+                         f"has taken; expected at least {state['actions']}")  # fmt: skip
+    return config
+
+
+def _check_export(path: str) -> None:
+    """``--export``: a checkpoint path whose files can be written (checked before the run, not after it)."""
+    from lgm_lite.run_folders import RunFolderError, shown
+
+    if Path(path).is_dir():
+        raise RunFolderError(f"--export {shown(path)} is a folder; expected a checkpoint path in it, such as "
+                             f"{shown(Path(path) / 'spotq_stack')}")  # fmt: skip
+    target = Path(path).with_suffix(".safetensors")
+    for p in (target, target.with_suffix(".json")):
+        if p.is_dir():
+            raise RunFolderError(f"--export {shown(path)}: {shown(p)} is a folder; expected a checkpoint path such "
+                                 "as DIR/spotq_stack")  # fmt: skip
+    folder = target.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise RunFolderError(f"--export {shown(path)}: {shown(folder)} is a file; expected a path inside a folder")
+
+
+def _export(args: argparse.Namespace, trainer, summary: dict):
+    """Write the final policy with a card that records how the run was trained, and its training record."""
+    from lgm_lite.provenance import RESULTS_DIR, results_record, write_results
+    from lgm_lite.spotq.checkpoint import save_checkpoint
+
+    first, *later = trainer.sessions
+    record = results_record(summary, trainer.config.seed, trainer.wall_seconds, command=first["command"])
+    record["git_commit"] = first["git_commit"]  # the code that trained it, not the code at export time
+    if later:
+        record["resumed"] = later  # each resume's command, commit and start time
+    card = {"task": args.task, "train_config": asdict(trainer.config),
+            **{k: record[k] for k in record if k != "metrics"}}  # fmt: skip
+    exported = save_checkpoint(trainer.net, args.export, card)
+    write_results(RESULTS_DIR / f"{exported.stem}_train.json", record)
+    print(f"exported {exported}", file=sys.stderr)
+    return exported
+
+
+def cmd_spotq_train(args: argparse.Namespace) -> int:
+    from lgm_lite.run_folders import RunFolderError, prepare_run_folder
+    from lgm_lite.spotq.train import RUN_FILES, RUN_MARKER, Trainer, TrainError, check_config, training_summary
+
+    try:  # every check before any work (issue 27, point 1)
+        if args.export:
+            _check_export(args.export)
+        if args.resume:
+            out = prepare_run_folder(args.out, True, args.force, RUN_MARKER, RUN_FILES)
+            config = _resumed_config(args, out)
+        else:
+            config = check_config(_fresh_config(args))
+            out = prepare_run_folder(args.out, False, args.force, RUN_MARKER, RUN_FILES)
+        trainer = Trainer(config, out, resume=args.resume, progress=not args.no_progress)
+    except (RunFolderError, TrainError) as exc:
+        return _error(str(exc))
+    trainer.run()
+    summary = training_summary(out)
+    exported = _export(args, trainer, summary) if args.export else None
     recent = summary["trial_success"][-50:]
     metrics = {
         "actions": summary["actions"],
@@ -73,7 +188,7 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
         "wall_seconds": round(trainer.wall_seconds, 1),
     }
     if args.json:  # the same figures first, then what the run was and where it went
-        _emit_json({**metrics, "task": args.task, "seed": args.seed, "out": str(args.out),
+        _emit_json({**metrics, "task": args.task, "seed": config.seed, "out": str(args.out),
                     "checkpoint": None if exported is None else str(exported)})  # fmt: skip
     else:
         print(json.dumps(metrics))
@@ -107,11 +222,17 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     add_task_argument(train, names=SPOTQ_TASKS, required=True, help="the task to learn")
     train.add_argument("--actions", type=_positive_int, required=True)
     train.add_argument("--out", required=True, help="run folder: logs, checkpoint and replay")
-    train.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
-    train.add_argument("--seed", type=_nonnegative_int, default=0)
-    train.add_argument("--blocks", type=_block_counts, default=None, help="blocks per scene, e.g. 4,8")
-    train.add_argument("--checkpoint-every", type=_positive_int, default=250)
-    train.add_argument("--lr", type=float, default=None, help="Adam learning rate (default: TrainConfig's, 3e-4)")
+    train.add_argument("--resume", action="store_true",
+                       help="continue the run in --out from its last checkpoint, with its own config")
+    train.add_argument("--force", action="store_true",
+                       help="start afresh in an --out that holds a run, removing that run's files")
+    train.add_argument("--seed", type=_seed, default=None, help="0 to 2**63 - 1 (default 0)")
+    train.add_argument("--blocks", type=_block_counts, default=None,
+                       help="blocks per scene, e.g. 4,8 (default: 4,8 for stack, 4 for row)")
+    train.add_argument("--checkpoint-every", type=_positive_int, default=None,
+                       help="actions between checkpoints (default: TrainConfig's, 250)")
+    train.add_argument("--lr", type=_learning_rate, default=None,
+                       help="Adam learning rate (default: TrainConfig's, 3e-4)")
     train.add_argument("--replay-batch", type=_positive_int, default=None,
                        help="replayed examples per gradient step (default: TrainConfig's, 2)")
     train.add_argument("--place-anchor", choices=("gripper", "block"), default=None,

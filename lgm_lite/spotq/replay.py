@@ -7,7 +7,11 @@ reward. Sampling is proportional to ``priority ** alpha``, the priority being
 the last absolute error seen on the transition.
 
 On disk the buffer is a folder of immutable chunk files, one per checkpoint,
-plus the per-transition table, so a checkpoint writes only what is new.
+plus the per-transition table, so a checkpoint writes only what is new. The
+table changes between checkpoints (priorities, trial rewards), so each
+checkpoint writes its own, ``table_TAG.npz``: a table written for a checkpoint
+that was never committed (the run killed before its ``state.json``) cannot
+replace the one the committed checkpoint reads (issue 27, point 1).
 """
 
 from __future__ import annotations
@@ -126,23 +130,28 @@ class ReplayBuffer:
         self.meta["priority"][index] = np.abs(errors) + 1e-3
 
     # -- storage -------------------------------------------------------------------
-    def save(self, folder: Path) -> None:
-        """Write the transitions not yet on disk as a new chunk, then the table of all transitions."""
+    def save(self, folder: Path, tag: str | None = None) -> None:
+        """Write the transitions not yet on disk as a new chunk, then the table of all transitions.
+
+        The table goes to ``table_TAG.npz`` (``table.npz`` without a tag); :meth:`remove_stale` removes the
+        other tags' once the checkpoint that names ``tag`` is committed.
+        """
         folder.mkdir(parents=True, exist_ok=True)
         if len(self) > self.saved:
             chunk = folder / f"chunk_{self.saved:07d}_{len(self):07d}.npz"
             _write_npz(chunk, rgb=np.stack(self.rgb[self.saved :]), height=np.stack(self.height[self.saved :]))
             self.saved = len(self)
-        _write_npz(folder / "table.npz", **self.meta)
+        _write_npz(folder / _table_name(tag), **self.meta)
 
     @classmethod
-    def load(cls, folder: Path, size: int, alpha: float = 0.6, beta: float = 0.4) -> ReplayBuffer:
-        """Read the first ``size`` transitions of a buffer written by :meth:`save`.
+    def load(cls, folder: Path, size: int, alpha: float = 0.6, beta: float = 0.4,
+             tag: str | None = None) -> ReplayBuffer:  # fmt: skip
+        """Read the first ``size`` transitions of a buffer written by :meth:`save` with ``tag``.
 
         Anything beyond ``size`` (a save that was cut short before its checkpoint committed) is dropped.
         """
         buf = cls(alpha, beta)
-        with np.load(folder / "table.npz") as table:
+        with np.load(folder / _table_name(tag)) as table:
             buf.meta = {k: table[k][:size].astype(t) for k, t in FIELDS.items()}
         n = size
         if len(buf.meta["priority"]) != n:
@@ -162,6 +171,18 @@ class ReplayBuffer:
             raise ValueError(f"replay in {folder} has {len(buf.rgb)} observations for {n} transitions")
         buf.saved = n
         return buf
+
+    @staticmethod
+    def remove_stale(folder: Path, tag: str) -> None:
+        """Remove the tables of checkpoints other than ``tag`` and temporary files of killed writes."""
+        keep = _table_name(tag)
+        for path in [*folder.glob("table*.npz"), *folder.glob(".*.tmp")]:
+            if path.name != keep:
+                path.unlink(missing_ok=True)
+
+
+def _table_name(tag: str | None) -> str:
+    return "table.npz" if tag is None else f"table_{tag}.npz"
 
 
 def _write_npz(path: Path, **arrays: np.ndarray) -> None:

@@ -11,6 +11,8 @@ from lgm_lite.bisk.loader import FILES
 from tests.bisk_data import BISK_NOTEBOOKS, bisk_data_gate
 
 pytest_plugins = ["pytester"]
+NOTEBOOK = sorted(BISK_NOTEBOOKS)[0]
+"""One of the gated notebooks, the same in every process (a set's order of strings changes with the hash seed)."""
 
 
 @pytest.fixture
@@ -69,14 +71,14 @@ def write_items(pytester: pytest.Pytester) -> None:
     """
     )
     notebook = {"cells": [], "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
-    pytester.path.joinpath(next(iter(BISK_NOTEBOOKS))).write_text(json.dumps(notebook))
+    pytester.path.joinpath(NOTEBOOK).write_text(json.dumps(notebook))
 
 
 def test_marked_tests_and_the_bisk_notebook_skip_with_the_reason(no_data, pytester):
     write_items(pytester)
     result = pytester.runpytest_inprocess("-p", "tests.bisk_data", "--nbmake", "-rs", "-p", "no:cacheprovider")
     result.assert_outcomes(passed=1, skipped=2)
-    for item in ("test_items.py:*", "07_bisk_blocks.ipynb"):  # each skip names its item and how to get the data
+    for item in ("test_items.py:*", NOTEBOOK):  # each skip names its item and how to get the data
         result.stdout.fnmatch_lines([f"SKIPPED [[]1[]] {item}: no Bisk data *set LGM_BISK_DIR to it*"])
 
 

@@ -15,7 +15,7 @@ import pytest
 os.environ.setdefault("LGM_QUICK", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-pytest_plugins = ["tests.bisk_data"]
+pytest_plugins = ["tests.bisk_data", "tests.fuzz"]
 
 
 @pytest.fixture(scope="session")

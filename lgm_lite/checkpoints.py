@@ -15,6 +15,9 @@ these functions, so all share one convention (docs/design.md, "Files"; issue 27,
   left stale by a crash or by two writers racing cannot mislead a load.
 * **Legacy files** (the shipped checkpoints under ``data/checkpoints/`` and runs that predate the
   embedded card) have only ``{"kind": ...}`` in their metadata; their card is read from ``NAME.json``.
+* **A digest seals the pair.** The metadata's ``sha256`` (:func:`digest`) covers the card's text and every
+  tensor's name, dtype, shape and bytes; a load recomputes it, so a flipped byte anywhere in the file (a
+  weight, a card value, the digest itself) is refused instead of loading a silently different network.
 * **Nothing is trusted.** Nothing is unpickled; the card is checked against its kind's schema
   (:class:`Field`: types, required fields, allowed values); tensors holding NaN or inf are refused,
   naming the first; :func:`check_fit` names the first missing, unexpected or mis-shaped tensor. Every
@@ -23,6 +26,7 @@ these functions, so all share one convention (docs/design.md, "Files"; issue 27,
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from collections.abc import Callable, Mapping
@@ -167,10 +171,24 @@ def check_card(card: object, kind: str, fields: Mapping[str, Field] | None = Non
 
 
 # -- writing ---------------------------------------------------------------------------------------------------
+def digest(card_text: str, tensors: Mapping[str, torch.Tensor]) -> str:
+    """The sha256 that seals a checkpoint: over the card's JSON text, then each tensor in name order (its
+    name, dtype, shape and raw bytes). Any change to either gives another digest."""
+    sha = hashlib.sha256(card_text.encode("utf-8"))
+    for name in sorted(tensors):
+        tensor = tensors[name].detach().contiguous().cpu()
+        sha.update(f"\0{name}\0{tensor.dtype}\0{tuple(tensor.shape)}\0".encode())
+        sha.update(tensor.view(torch.uint8).numpy().tobytes() if tensor.numel() else b"")
+    return sha.hexdigest()
+
+
 def encode(tensors: Mapping[str, torch.Tensor], card: dict) -> bytes:
-    """The safetensors bytes of ``tensors`` with ``card`` in the metadata (what :func:`write_checkpoint` writes)."""
-    metadata = {"kind": str(card.get("kind")), "card": json.dumps(card)}
-    return save({k: v.detach().contiguous() for k, v in tensors.items()}, metadata=metadata)
+    """The safetensors bytes of ``tensors`` with ``card`` and its :func:`digest` in the metadata (what
+    :func:`write_checkpoint` writes)."""
+    tensors = {k: v.detach().contiguous() for k, v in tensors.items()}
+    text = json.dumps(card)
+    metadata = {"kind": str(card.get("kind")), "card": text, "sha256": digest(text, tensors)}
+    return save(tensors, metadata=metadata)
 
 
 def write_checkpoint(tensors: Mapping[str, torch.Tensor], path: str | Path, card: dict) -> Path:
@@ -221,7 +239,8 @@ def _read(
         raise error(f"checkpoint {show_path(path)} does not exist; expected a .safetensors file from `{hint}`")
     try:
         data = _file_bytes(path, whole=with_tensors)  # one read: the card and tensors of one write
-        card, source = _card(path, _metadata(data), kind, error)
+        metadata = _metadata(data)
+        card, source = _card(path, metadata, kind, error)
         try:
             check_card(card, kind, schema)
             if check is not None:
@@ -229,6 +248,8 @@ def _read(
         except CardError as exc:
             raise error(f"checkpoint card {source}: {exc}") from None
         tensors = load(data) if with_tensors else {}
+        if with_tensors:
+            _check_digest(path, metadata, tensors, error)
     except (SafetensorError, OSError, ValueError) as exc:
         if isinstance(exc, error):
             raise
@@ -289,6 +310,19 @@ def _card(path: Path, metadata: dict[str, str], kind: str, error: type[Exception
         return json.loads(text), source
     except json.JSONDecodeError as exc:
         raise error(f"checkpoint card {source} is not valid JSON ({exc.msg}); expected a JSON object") from None
+
+
+def _check_digest(path: Path, metadata: dict[str, str], tensors: Mapping[str, torch.Tensor],
+                  error: type[Exception]) -> None:  # fmt: skip
+    """Refuse a file whose card and tensors are not the ones its ``sha256`` sealed. A legacy file (its card in
+    the ``.json`` beside it) predates the digest and has none."""
+    if "card" not in metadata:
+        return
+    sealed = metadata.get("sha256")
+    if sealed != digest(metadata["card"], tensors):
+        problem = "has no sha256" if sealed is None else "does not match the sha256 it was written with"
+        raise error(f"checkpoint {show_path(path)} is corrupt: its card and tensors {problem}; expected the "
+                    "file as `write_checkpoint` wrote it")  # fmt: skip
 
 
 def check_finite(tensors: Mapping[str, torch.Tensor], path: str | Path, error: type[Exception]) -> None:

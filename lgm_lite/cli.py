@@ -29,12 +29,13 @@ from lgm_lite.cli_support import _int_at_least as _int_at_least
 from lgm_lite.cli_support import _nonnegative_int as _nonnegative_int
 from lgm_lite.cli_support import _Parser as _Parser
 from lgm_lite.cli_support import _positive_int as _positive_int
-from lgm_lite.cli_support import error_line, progress_bars
+from lgm_lite.cli_support import error_line, progress_bars, seed_number
 from lgm_lite.commands.cli import add_parser as add_commands_parser
 from lgm_lite.guide.cli import add_parser as add_guide_parser
 from lgm_lite.guide.reader_cli import add_parser as add_reader_parser
 from lgm_lite.masker.cli import add_parser as add_masker_parser
 from lgm_lite.provenance import ResultsPathError, release_results
+from lgm_lite.run_folders import RunFolderError
 from lgm_lite.spotq.cli import add_parser as add_spotq_parser
 from lgm_lite.world.cli import add_parser as add_world_parser
 from lgm_lite.world.errors import WorldError
@@ -44,11 +45,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from lgm_lite.demo import run_demo
     from lgm_lite.guide.commands import GuideError
     from lgm_lite.masker.model import MaskerError
+    from lgm_lite.run_folders import check_output_path
     from lgm_lite.spotq.checkpoint import CheckpointError
 
     if args.command and args.order:
         print("error: --order and --command both give the goal; expected one of them", file=sys.stderr)
         return 2
+    check_output_path(args.out, folder=True)  # before the models load
     try:
         run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json, model=args.model,
                  masker=args.masker, commands=args.command)  # fmt: skip
@@ -125,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     stages = parser.add_subparsers(dest="stage", required=True, parser_class=_Parser)
 
     demo = stages.add_parser("demo", help="language-guided demo: the shipped models build a stack from commands")
-    demo.add_argument("--seed", type=_nonnegative_int, default=7)
+    demo.add_argument("--seed", type=seed_number, default=7)
     demo.add_argument(
         "--order", type=lambda s: [c.strip() for c in s.split(",") if c.strip()], default=None,
         help="colours bottom to top, comma-separated, e.g. green,yellow,blue,red (default: a seeded order of 4)",
@@ -183,14 +186,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command line; the exit status (2 with one ``error: ...`` line on stderr for a bad input).
 
     ``--no-progress`` silences every bar for the verb (:func:`~lgm_lite.cli_support.progress_bars`). A
-    results path the verb refuses (:class:`~lgm_lite.provenance.ResultsPathError`: checked before its
-    work) is that one line; the verb's claims on its results files are given back when it ends.
+    results path or run folder the verb refuses (:class:`~lgm_lite.provenance.ResultsPathError`,
+    :class:`~lgm_lite.run_folders.RunFolderError`: checked before its work) is that one line; the verb's
+    claims on its results files are given back when it ends.
     """
     args = build_parser().parse_args(argv)
     try:
         with progress_bars(not getattr(args, "no_progress", False)):
             return args.func(args)
-    except (WorldError, ResultsPathError) as exc:
+    except (WorldError, ResultsPathError, RunFolderError) as exc:
         print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
     finally:

@@ -1,7 +1,8 @@
 """What every stage's command line shares (docs/design.md, "Command line"); it imports no stage.
 
 * :class:`_Parser`: argparse whose errors are one line on stderr and exit code 2.
-* :func:`_int_at_least` and the validators :data:`_nonnegative_int` and :data:`_positive_int`.
+* :func:`_int_at_least` and the validators :data:`_nonnegative_int` and :data:`_positive_int`; :func:`seed_number`
+  (every ``--seed``); :func:`number_in`, a finite number in an interval (a learning rate, a share, ``--minutes``).
 * :func:`_emit_json` and :func:`_emit_metrics`: with ``--json`` the last stdout line is one JSON object.
 * :func:`add_task_argument`: a task option that takes both spellings, ``stack``/``stacks`` and ``row``/``rows``,
   and hands the stage the one it records.
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import sys
@@ -26,10 +28,16 @@ from contextlib import contextmanager
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but errors are one line on stderr and exit code 2."""
+    """argparse, but errors are one line on stderr and exit code 2, and an option given an empty value
+    (``--out ""``, ``--results=``) is refused rather than taken for "not given" by the verb's defaults."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {short_line(message)}\n")
+
+    def _get_value(self, action: argparse.Action, arg_string: str):
+        if action.option_strings and not arg_string.strip():
+            raise argparse.ArgumentError(action, f"{arg_string!r} is empty; expected a value")
+        return super()._get_value(action, arg_string)
 
 
 def _int_at_least(minimum: int):
@@ -49,6 +57,59 @@ def _int_at_least(minimum: int):
 
 _nonnegative_int = _int_at_least(0)
 _positive_int = _int_at_least(1)
+
+MAX_SEED = 2**63 - 1
+"""The largest ``--seed``: numpy's generators take any size, ``torch.manual_seed`` less than 2**64, and a signed
+64-bit integer (a card's JSON, a tensor) holds it."""
+
+
+def seed_number(text: str) -> int:
+    """``--seed``: a whole number from 0 to :data:`MAX_SEED`; anything else is one line naming the text."""
+    expected = f"expected a whole number from 0 to {MAX_SEED} (2**63 - 1)"
+    try:
+        value = int(text) if len(text) <= 30 else None
+    except ValueError:
+        value = None
+    if value is None or not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{shorten(text)} is not a usable seed; {expected}")
+    return value
+
+
+def _interval(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    """How :func:`number_in` names its interval: ``> 0``, ``<= 1``, ``in (0, 1]``."""
+    if high is None:
+        return f"{'>' if low_open else '>='} {low:g}"
+    if low is None:
+        return f"{'<' if high_open else '<='} {high:g}"
+    return f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+
+
+def number_in(what: str, low: float | None = None, high: float | None = None, *, low_open: bool = False,
+              high_open: bool = False, example: str | None = None):  # fmt: skip
+    """An argparse ``type``: a finite number between ``low`` and ``high`` (either may be None: no bound; an open
+    end excludes the bound itself). ``nan``, ``inf`` and text are refused with one line that names the text
+    and the interval, e.g. ``'nan' is not a finite number; expected a learning rate > 0, e.g. 3e-4``."""
+    expected = f"expected {what} {_interval(low, high, low_open, high_open)}" + (f", e.g. {example}" if example else "")
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{shorten(text)} is not a finite number; {expected}")
+        below = low is not None and (value <= low if low_open else value < low)
+        above = high is not None and (value >= high if high_open else value > high)
+        if below or above:
+            raise argparse.ArgumentTypeError(f"{shorten(text)} is out of range; {expected}")
+        return value
+
+    parse.__name__ = what.split()[-1]  # argparse names the type in its own messages
+    return parse
+
+
+minutes_number = number_in("a number of minutes", 0, low_open=True, example="10")
+"""``--minutes``: a wall-clock budget, a finite number of minutes above 0."""
 
 
 def _emit_json(payload: dict) -> None:

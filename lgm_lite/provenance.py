@@ -51,10 +51,14 @@ def display_path(path: str | os.PathLike) -> str:
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    The temporary name starts with at most the first 100 characters of the file's, so that a name near the
+    file system's limit (255 bytes) still has a temporary one.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:100]}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -356,6 +360,13 @@ def claim_results(path: str | os.PathLike) -> Path:
     """
     check_results_path(path)
     return claim_file(path, "results file", "a different --results path")
+
+
+def claim_results_option(path: str | os.PathLike | None) -> None:
+    """A verb's ``--results`` path, claimed (:func:`claim_results`) before its work when one was given; an
+    empty one is refused, not skipped. A refusal reaches ``lgm_lite.cli.main``, which prints its one line."""
+    if path is not None:
+        claim_results(path)
 
 
 def release_results(path: str | os.PathLike | None = None) -> None:

@@ -151,7 +151,8 @@ def _masker_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
               ("table3", s["table3_steps"], 40.0, ("--folds", str(s["folds"]))))  # fmt: skip
     steps = [Step("masker", f"masker_{verb}",
                   ("masker", verb, "--data", str(at.data), "--steps", str(steps), "--jobs", "2",
-                   "--out", str(at.runs / f"masker_{verb}"), *extra, "--results", at.results(f"masker_{verb}"),
+                   "--out", str(at.runs / f"masker_{verb}"), "--force", *extra,
+                   "--results", at.results(f"masker_{verb}"),
                    "--json", "--no-progress"), minutes if full else 0.5)
              for verb, steps, minutes, extra in tables]  # fmt: skip
     return steps + _row_sides_steps(s, at, full)
@@ -308,8 +309,9 @@ def _bisk_grid_step(grid: BiskGrid, s: dict, at: _Layout, full: bool) -> Step:
     argv = ("bisk", "grid", *(("--feasible",) if grid.table == 8 else ()), "--recipe", grid.recipe,
             "--seed", str(grid.seed), "--only", *(grid.cell_name(c) for c in cells), *configs,
             "--steps", str(steps), "--minutes", f"{minutes:g}", "--jobs", str(grid.jobs), "--threads",
-            str(grid.threads), "--out", str(at.runs / f"bisk_table{grid.table}"), *ship,
+            str(grid.threads), "--out", str(at.runs / f"bisk_table{grid.table}"), "--force", *ship,
             "--results", at.results(f"bisk_table{grid.table}"), "--json", "--no-progress")  # fmt: skip
+    # --force: the grid's calls share one folder, and a cell run again in a later call replaces its checkpoint
     # a cell's wall time is its cap plus loading and the test: 25.4-27.5 minutes at the 25-minute cap
     return Step("bisk", grid.name, argv, grid.rounds * (grid.minutes + 2.0) if full else 1.5)
 

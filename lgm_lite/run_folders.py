@@ -56,6 +56,8 @@ def prepare_run_folder(out: str | Path, resume: bool, force: bool, marker: str,
     writes; ``force`` removes the marker and those, so a fresh run starts from an empty slate. A new run's
     folder is created. Raises :class:`RunFolderError` (see the module's docstring for the rules).
     """
+    if not str(out).strip():
+        raise RunFolderError("run folder '' is empty; expected a folder path (new, empty or holding a run)")
     out = Path(out)
     try:
         return _prepare(out, resume, force, marker, owned)
@@ -103,3 +105,68 @@ def _remove(out: Path, entries: Sequence[str]) -> None:
             shutil.rmtree(path)
         else:
             path.unlink(missing_ok=True)
+
+
+def check_outputs(folder: str | Path, names: Sequence[str], force: bool, option: str = "--out") -> Path:
+    """Check the folder a verb writes one named file per run into (``masker table1``/``table3``/``efficiency``,
+    ``bisk train``/``grid``: ``NAME.safetensors`` per run or cell), before any run starts.
+
+    Refused with one line: a path that is a file, or a folder that already holds one of ``names`` (an
+    earlier run's checkpoint, which this one would replace) unless ``force``. Files the runs do not
+    write are left alone, so several ``--only`` selections may share a folder. Nothing is created here.
+    """
+    if not str(folder).strip():
+        raise RunFolderError(f"{option} {str(folder)!r} is empty; expected a folder path for the runs' checkpoints")
+    if "\0" in str(folder):
+        raise RunFolderError(f"cannot use {option} {shown(repr(str(folder)))} (it holds a NUL character); expected a "
+                             "folder path that can be written")  # fmt: skip
+    folder = Path(folder)
+    try:
+        if folder.exists() and not folder.is_dir():
+            raise RunFolderError(f"{option} {shown(folder)} is a file; expected a folder for the runs' checkpoints")
+        parent = folder
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            raise RunFolderError(f"{option} {shown(folder)} cannot be made: {shown(parent)} is a file; expected a "
+                                 "folder path")  # fmt: skip
+        taken = [name for name in names if (folder / name).exists()] if folder.is_dir() else []
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+        if isinstance(exc, RunFolderError):
+            raise
+        reason = getattr(exc, "strerror", None) or str(exc).splitlines()[0]
+        raise RunFolderError(f"cannot use {option} {shown(folder)} ({shown(reason, 60)}); expected a folder path "
+                             "that can be written") from None  # fmt: skip
+    if taken and not force:
+        more = f" and {len(taken) - 1} more of this run's files" if len(taken) > 1 else ""
+        raise RunFolderError(f"{option} {shown(folder)} already holds {shown(taken[0], 60)}{more} from an earlier "
+                             "run; expected a new folder, or --force to replace them")  # fmt: skip
+    return folder
+
+
+def check_output_path(path: str | Path, option: str = "--out", folder: bool = False) -> Path:
+    """Check, before any work, that an output (a file, or with ``folder`` a folder) can be made at ``path``.
+
+    Refused with one line: an empty path, a NUL character, a path under a regular file, and with ``folder``
+    a path that is a file. Nothing is created here.
+    """
+    text = str(path)
+    what = "folder" if folder else "file"
+    if not text.strip():
+        raise RunFolderError(f"{option} {text!r} is empty; expected a {what} path")
+    if "\0" in text:
+        raise RunFolderError(f"{option} {shown(repr(text))} holds a NUL character; expected a {what} path")
+    path = Path(text)
+    try:
+        if folder and path.exists() and not path.is_dir():
+            raise RunFolderError(f"{option} {shown(path)} is a file; expected a folder path")
+        parent = path.parent
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            raise RunFolderError(f"{option} {shown(path)} cannot be made: {shown(parent)} is a file; expected a "
+                                 f"{what} path inside a folder")  # fmt: skip
+    except OSError as exc:  # a name too long
+        raise RunFolderError(f"cannot use {option} {shown(path)} ({shown(exc.strerror or exc, 60)}); expected a "
+                             f"{what} path that can be written") from None  # fmt: skip
+    return path

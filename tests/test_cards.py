@@ -47,13 +47,21 @@ def masker() -> Masker:
     return Masker("unet", "learned", Vocabulary(WORDS))
 
 
+def sealed(kind: str, card: object, state: dict) -> dict:
+    """The metadata ``write_checkpoint`` gives a file: the kind, the card (any JSON here) and their sha256."""
+    from lgm_lite.checkpoints import digest
+
+    text = json.dumps(card)
+    return {"kind": kind, "card": text, "sha256": digest(text, state)}
+
+
 def write_spotq(tmp_path: Path, state: dict, card: object, legacy: bool = False) -> Path:
     path = tmp_path / "p.safetensors"
     if legacy:
         save_file(state, str(path), metadata={"kind": "spotq"})
         path.with_suffix(".json").write_text(json.dumps(card))
     else:
-        save_file(state, str(path), metadata={"kind": "spotq", "card": json.dumps(card)})
+        save_file(state, str(path), metadata=sealed("spotq", card, state))
     return path
 
 
@@ -161,7 +169,7 @@ def write_masker(tmp_path: Path, masker: Masker, card: object, legacy: bool = Fa
         save_file(state, str(path), metadata={"kind": "masker"})
         path.with_suffix(".json").write_text(json.dumps(card))
     else:
-        save_file(state, str(path), metadata={"kind": "masker", "card": json.dumps(card)})
+        save_file(state, str(path), metadata=sealed("masker", card, state))
     return path
 
 

@@ -57,7 +57,7 @@ def test_build_then_stats_json(tmp_path, capsys):
     [
         (["--task", "towers", "--seed", "0"], "invalid choice: 'towers'"),
         (["--task", "rows", "--seed", "0", "--source", "magic"], "invalid choice: 'magic'"),
-        (["--task", "rows", "--seed", "-3"], "expected a whole number >= 0"),
+        (["--task", "rows", "--seed", "-3"], "is not a usable seed; expected a whole number from 0 to"),
         (["--task", "rows", "--seed", "0", "--pairs", "0"], "expected a whole number >= 1"),
     ],
 )

@@ -86,7 +86,7 @@ def test_masker_efficiency_refuses_a_share_out_of_range(capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["masker", "efficiency", "--fractions", "0"])
     assert exit_info.value.code == 2
-    assert "0.0 is out of range; expected a share of the pairs in (0, 1]" in capsys.readouterr().err
+    assert "'0' is out of range; expected a share of the pairs in (0, 1]" in capsys.readouterr().err
 
 
 def efficiency(data, out, results, *extra) -> int:
@@ -138,3 +138,16 @@ def test_extend_refuses_a_file_that_holds_no_table_runs(data, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"error: results file {other} holds no table runs; expected one that `masker efficiency` wrote"]
     assert not (tmp_path / "r.json").exists()
+
+
+def test_an_out_folder_holding_the_runs_is_refused_before_any_run_unless_force(data, tmp_path, capsys):
+    out = tmp_path / "a"
+    assert efficiency(data, out, tmp_path / "first.json", "--fractions", "0.25") == 0
+    capsys.readouterr()
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    assert efficiency(data, out, tmp_path / "again.json", "--fractions", "0.25") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already holds" in err[0] and "--force" in err[0], err
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before  # no run replaced, none started
+    assert not (tmp_path / "again.json").exists()
+    assert efficiency(data, out, tmp_path / "again.json", "--fractions", "0.25", "--force") == 0

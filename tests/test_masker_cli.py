@@ -61,8 +61,8 @@ def test_bad_arguments_get_one_line_errors(data, tmp_path, capsys):
     status, _, err = run(capsys, "masker", "train", "--model", "unet", "--train-on", "stacks",
                          "--data", str(data / "rows"), "--out", str(tmp_path / "x"))  # fmt: skip
     assert status == 2 and "is a rows dataset" in err
-    for option, value, message in (("--dropout", "1.5", "1.5 is out of range; expected a dropout rate in [0, 1)"),
-                                   ("--dropout", "lots", "'lots' is not a number"),
+    for option, value, message in (("--dropout", "1.5", "'1.5' is out of range; expected a dropout rate in [0, 1)"),
+                                   ("--dropout", "lots", "'lots' is not a finite number"),
                                    ("--batch", "0", "0 is too small; expected a whole number >= 1")):  # fmt: skip
         with pytest.raises(SystemExit):
             main(["masker", "train", "--model", "unet", "--train-on", "stacks", "--out", "x", option, value])

@@ -2,7 +2,7 @@
 
 import pytest
 
-from lgm_lite.run_folders import RunFolderError, prepare_run_folder, shown
+from lgm_lite.run_folders import RunFolderError, check_outputs, prepare_run_folder, shown
 
 MARKER = "checkpoint/state.json"
 OWNED = ("checkpoint", "log.csv")
@@ -93,6 +93,9 @@ def test_a_folder_that_cannot_be_made_is_one_line(tmp_path):
     with pytest.raises(RunFolderError) as excinfo:
         prepare_run_folder(tmp_path / "a\0b", resume=False, force=False, marker=MARKER)
     _refused(excinfo, "cannot use run folder")
+    with pytest.raises(RunFolderError) as excinfo:  # not the current folder
+        prepare_run_folder("", resume=False, force=True, marker=MARKER)
+    _refused(excinfo, "run folder '' is empty")
 
 
 def test_long_paths_are_shortened_in_messages(tmp_path):
@@ -103,3 +106,32 @@ def test_long_paths_are_shortened_in_messages(tmp_path):
         prepare_run_folder(path, resume=False, force=False, marker=MARKER)
     assert len(str(excinfo.value)) < 200 and "..." in str(excinfo.value)
     assert shown("short") == "short" and len(shown("y" * 500)) <= 80
+
+
+# -- folders of named checkpoints: masker table1/table3/efficiency, bisk train/grid ----------------------------------
+def test_check_outputs_refuses_a_checkpoint_an_earlier_run_left_unless_force(tmp_path):
+    (tmp_path / "unet_rows.safetensors").write_bytes(b"x")
+    (tmp_path / "other.safetensors").write_bytes(b"y")
+    names = ["unet_rows.safetensors", "transformer_rows.safetensors"]
+    with pytest.raises(RunFolderError) as excinfo:
+        check_outputs(tmp_path, names, force=False)
+    _refused(excinfo, "--out", "unet_rows.safetensors", "--force")
+    assert check_outputs(tmp_path, names, force=True) == tmp_path  # --force: the runs replace it
+    assert check_outputs(tmp_path, ["transformer_rows.safetensors"], force=False) == tmp_path  # other names: fine
+    assert (tmp_path / "unet_rows.safetensors").read_bytes() == b"x"  # nothing removed or made by the check
+    new = tmp_path / "new" / "folder"
+    assert check_outputs(new, names, force=False) == new and not new.exists()
+
+
+def test_check_outputs_refuses_a_file_and_a_path_under_one(tmp_path):
+    (tmp_path / "f").write_text("a file")
+    for path, needle in ((tmp_path / "f", "is a file"), (tmp_path / "f" / "sub", "cannot be made")):
+        with pytest.raises(RunFolderError) as excinfo:
+            check_outputs(path, [], force=True)
+        _refused(excinfo, needle)
+    with pytest.raises(RunFolderError) as excinfo:
+        check_outputs("a\0b", [], force=False)
+    _refused(excinfo, "cannot use --out")
+    with pytest.raises(RunFolderError) as excinfo:
+        check_outputs(" ", [], force=True)
+    _refused(excinfo, "--out ' ' is empty")

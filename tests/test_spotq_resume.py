@@ -17,6 +17,7 @@ import pytest
 from lgm_lite.spotq import train as train_module
 from lgm_lite.spotq.resume_check import check, compare_runs
 from lgm_lite.spotq.train import RESUMABLE_FIELDS, TrainConfig, Trainer, TrainError, check_config
+from tests import cli_helpers
 
 TINY = TrainConfig(task="row", actions=24, seed=1, checkpoint_every=7, width=8, max_trial_actions=4)
 """Trials of at most 4 actions, so that the replay has finished trials to sample and priorities to update."""
@@ -150,15 +151,8 @@ def test_check_config_refuses_values_no_run_can_use(field, value):
 
 # -- the command line --------------------------------------------------------------------------------------------
 def run_main(capsys, *argv):
-    """``main(argv)`` in this process: (exit status, stdout, stderr lines without pybullet's banner)."""
-    from lgm_lite.cli import main
-
-    try:
-        status = main(list(argv))
-    except SystemExit as exc:
-        status = exc.code
-    out, err = capsys.readouterr()
-    return status, out, [line for line in err.splitlines() if line.strip() and "pybullet" not in line]
+    """``main(argv)`` in this process (:func:`tests.cli_helpers.run_main`): status, stdout, stderr lines."""
+    return cli_helpers.run_main(list(argv), capsys)
 
 
 BASE = ("spotq", "train", "--task", "row", "--no-progress")
@@ -204,9 +198,9 @@ def test_force_starts_afresh_and_leaves_other_files(capsys, run):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (("--lr", "nan"), "argument --lr: 'nan' is not a learning rate; expected a finite number > 0"),
-    (("--lr", "-1"), "argument --lr: '-1' is not a learning rate"),
-    (("--lr", "inf"), "argument --lr: 'inf' is not a learning rate"),
+    (("--lr", "nan"), "argument --lr: 'nan' is not a finite number; expected a learning rate > 0, e.g. 3e-4"),
+    (("--lr", "-1"), "argument --lr: '-1' is out of range; expected a learning rate > 0"),
+    (("--lr", "inf"), "argument --lr: 'inf' is not a finite number"),
     (("--lr", "x" * 500), "characters)"),
     (("--seed", "99999999999999999999999"), "argument --seed: '99999999999999999999999' is not a usable seed; "
                                             "expected a whole number from 0 to 9223372036854775807"),

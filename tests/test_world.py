@@ -422,6 +422,8 @@ def test_grasp_while_holding_raises_and_keeps_the_block(world):
         ({"num_blocks": 0}, ["num_blocks=0", "1 to 8"]),
         ({"num_blocks": 9}, ["num_blocks=9", "1 to 8"]),
         ({"colors": ["red", "green", "pink"]}, ["'pink'", *COLOR_NAMES]),
+        ({"colors": []}, ["colors=[]", "1 to 8"]),  # an empty world (issue 27)
+        ({"colors": "red"}, ["'red'", "one string"]),
     ],
 )
 def test_bad_constructor_arguments_raise_world_error(kwargs, words):

@@ -28,29 +28,26 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
 from lgm_lite.cli_support import (
     _emit_json,
-    _nonnegative_int,
     _Parser,
     _positive_int,
     add_data_argument,
     error_line,
+    minutes_number,
+    seed_number,
     shorten,
 )
+from lgm_lite.provenance import claim_results_option
+from lgm_lite.run_folders import check_outputs
 
 
 def _fail(exc: Exception) -> int:
     print(f"error: {error_line(exc)}", file=sys.stderr)
     return 2
 
-
-def _claim(path) -> None:
-    """Check and hold a ``--results`` path before the work (issue 27, point 2); a refusal reaches ``main``."""
-    from lgm_lite.provenance import claim_results
-
-    if path:
-        claim_results(path)
 
 
 def _kept_lines(filtered: dict) -> str:
@@ -66,7 +63,9 @@ def cmd_bisk_filter(args: argparse.Namespace) -> int:
     from lgm_lite.bisk.loader import BiskError
     from lgm_lite.bisk.statistics import filter_all
     from lgm_lite.provenance import atomic_write_text
+    from lgm_lite.run_folders import check_output_path
 
+    check_output_path(args.out)  # before the filter's simulation
     start = time.perf_counter()
     try:
         filtered = filter_all(args.data, args.configs, progress=not args.no_progress)
@@ -91,7 +90,7 @@ def cmd_bisk_filter(args: argparse.Namespace) -> int:
 
 
 def cmd_bisk_stats(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     from lgm_lite.bisk.loader import BiskError, bisk_dir, verify
     from lgm_lite.bisk.statistics import filter_all, table6_metrics
@@ -105,7 +104,7 @@ def cmd_bisk_stats(args: argparse.Namespace) -> int:
         return _fail(exc)
     metrics["published_files"] = all(verify(folder).values())
     wall = time.perf_counter() - start
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, None, wall))
         print(f"wrote {args.results}", file=sys.stderr)
     if args.json:
@@ -154,9 +153,16 @@ def _bisk_run(args: argparse.Namespace):
     return BiskRun(args.model, args.embed, args.input, args.k, not args.no_recon, args.feasible, args.recipe)
 
 
+def _cell_file(name: str, seed: int) -> str:
+    """The checkpoint name a cell's run writes (:func:`lgm_lite.bisk.training.cell_path`), without the folder."""
+    from lgm_lite.bisk.training import cell_path
+
+    return Path(cell_path(".", name, seed)).name
+
+
 def cmd_bisk_train(args: argparse.Namespace) -> int:
     """``bisk train``: one cell of Tables 7/8, trained on train, best on dev kept, tested on test."""
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     from lgm_lite.bisk.loader import BiskError
     from lgm_lite.bisk.training import run_cell
@@ -165,10 +171,11 @@ def cmd_bisk_train(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         run = _bisk_run(args)
+        check_outputs(args.out, [f"{_cell_file(run.name, args.seed)}.safetensors"], args.force)
         result = run_cell(run, args.out, args.steps, args.minutes, args.seed, args.threads, args.configs, args.data)
     except (BiskError, ValueError, OSError) as exc:
         return _fail(exc)
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(result, args.seed, time.perf_counter() - start))
     metrics = {"name": result["name"], "seed": result["seed"], "checkpoint": result["checkpoint"],
                "steps": result["steps"], "dev_block_accuracy": result["dev_block_accuracy"],
@@ -231,6 +238,7 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
         old = _grid_cells(path)
     except (ValueError, OSError) as exc:
         return _fail(exc)
+    check_outputs(args.out, [f"{_cell_file(r.name, args.seed)}.safetensors" for r in runs], args.force)
     start = time.perf_counter()
     try:
         new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
@@ -266,7 +274,6 @@ def _grid_cells(path: str) -> list[dict]:
 
 def _ship(cell: dict, folder) -> None:
     """Copy a TFMR cell's checkpoint (``.safetensors`` and its card) to ``folder/bisk_tfmr_{input}``."""
-    from pathlib import Path
 
     from lgm_lite.provenance import atomic_write_bytes
 
@@ -282,7 +289,6 @@ def _ship_best(cells: list[dict], folder) -> None:
     The best is taken over every cell of the results file; when its checkpoint is no longer on disk
     (an earlier run's folder), the shipped one is left as it is rather than replaced by a lesser cell.
     """
-    from pathlib import Path
 
     for inp in ("state", "image"):
         pool = [c for c in cells if c["model"] == "transformer" and c["input"] == inp]
@@ -339,8 +345,8 @@ def _cell_options(parser: argparse.ArgumentParser) -> None:
                         "and the lgm cooldown; layer3_dropout: layer3 with dropout 0.3; layer3_dropout_cooldown: "
                         "both")
     parser.add_argument("--steps", type=_positive_int, default=1000, help="training steps (batch 16)")
-    parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per training run")
-    parser.add_argument("--seed", type=_nonnegative_int, default=0,
+    parser.add_argument("--minutes", type=minutes_number, default=10.0, help="wall-clock cap per training run")
+    parser.add_argument("--seed", type=seed_number, default=0,
                         help="another seed of a cell keeps its own checkpoint (NAME_seedN) and sits beside the "
                         "others in the results file; the tables average over them")  # fmt: skip
 
@@ -382,6 +388,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     train.add_argument("--no-recon", action="store_true", help="train without the reconstruction loss")
     train.add_argument("--feasible", action="store_true", help="only the physically feasible moves")
     train.add_argument("--out", required=True, help="folder for the checkpoint (named after the cell)")
+    train.add_argument("--force", action="store_true", help="replace the cell's checkpoint if --out holds one")
     train.add_argument("--threads", type=_positive_int, default=2)
     train.add_argument("--results", default=None)
     _cell_options(train)
@@ -402,6 +409,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
                       help="cells trained at once, one thread each (1: one cell with every core, which gives a "
                       "TFMR cell about twice the steps)")
     grid.add_argument("--out", default="runs/bisk", help="folder for the cells' checkpoints")
+    grid.add_argument("--force", action="store_true", help="replace cells' checkpoints that --out already holds")
     grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json (8 with --feasible)")
     grid.add_argument("--threads", type=_positive_int, default=None,
                       help="CPU threads per cell (default: 1 with --jobs 2 or more, every core with --jobs 1)")
@@ -416,7 +424,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
     probe = verbs.add_parser("probe", help="which MiniLM layer tells the moved block from the others a command names")
     probe.add_argument("--train", type=_positive_int, default=4000, help="train commands to fit the probe on")
-    probe.add_argument("--seed", type=_nonnegative_int, default=0)
+    probe.add_argument("--seed", type=seed_number, default=0)
     probe.add_argument("--results", default=None, help="default: data/results/bisk_role_probe.json")
     _common(probe)
     probe.set_defaults(func=cmd_bisk_probe)

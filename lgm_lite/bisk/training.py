@@ -135,6 +135,11 @@ def train_bisk(run: BiskRun, out: str, config: MaskerConfig, configs: int | None
     return fit_masker(masker, data, {"bisk": dev}, config, out, card, progress)
 
 
+def cell_path(out_dir: str, name: str, seed: int) -> str:
+    """Where a cell's checkpoint goes (no suffix): ``OUT/NAME``; another seed keeps its own, ``OUT/NAME_seedS``."""
+    return f"{out_dir}/{name}" + (f"_seed{seed}" if seed else "")
+
+
 def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int = 0, threads: int = 1,
              configs: int | None = None, directory: str | None = None) -> dict:  # fmt: skip
     """Train one cell, then test its best checkpoint; the result row of Tables 7/8."""
@@ -144,7 +149,7 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
     config = MaskerConfig(model=run.model, embed=run.embed, seed=seed, minutes=minutes, max_steps=steps, epochs=1000,
                           threads=threads, reconstruction_weight=weight, **RECIPES[run.recipe])  # fmt: skip
     start = time.perf_counter()
-    path = f"{out_dir}/{run.name}" + (f"_seed{seed}" if seed else "")  # another seed keeps its own checkpoint
+    path = cell_path(out_dir, run.name, seed)
     summary = train_bisk(run, path, config, configs, progress=False, directory=directory)
     masker, card = load_masker(path)
     test = evaluate_masker(masker, load_run_data(run, "test", configs, directory=directory))

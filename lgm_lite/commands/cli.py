@@ -19,12 +19,12 @@ import sys
 
 from lgm_lite.cli_support import (
     _emit_json,
-    _nonnegative_int,
     _Parser,
     _positive_int,
     add_data_argument,
     add_task_argument,
     error_line,
+    seed_number,
     shorten,
 )
 from lgm_lite.commands.recording import SOURCES, RecordingError
@@ -110,7 +110,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     build = verbs.add_parser("build", help="record grasp/place pairs, annotate them and write the splits")
     add_task_argument(build, names=TASKS, required=True, help="the task whose pairs to record")
     build.add_argument("--out", required=True, help="output folder (new or empty, or use --force)")
-    build.add_argument("--seed", type=_nonnegative_int, required=True)
+    build.add_argument("--seed", type=seed_number, required=True)
     build.add_argument(
         "--source", choices=SOURCES, default=None,
         help="whose trajectories (default: spotq when data/checkpoints/spotq_{stack,row}.safetensors exists, "

@@ -31,14 +31,15 @@ import time
 from lgm_lite.cli_support import (
     _emit_json,
     _emit_metrics,
-    _nonnegative_int,
     _Parser,
     _positive_int,
     add_task_argument,
     error_line,
+    seed_number,
     shorten,
 )
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
+from lgm_lite.provenance import claim_results_option
 
 RULES = ("revisit-memory", "inner-face", "row-room")
 """lgm_lite's fusion rules (:data:`lgm_lite.guide.fusion.RULES`), spelt out so building the parser imports no numpy."""
@@ -50,13 +51,6 @@ def _fail(exc: Exception) -> int:
     print(f"error: {error_line(exc)}", file=sys.stderr)
     return 2
 
-
-def _claim(path: str | None) -> None:
-    """Check and hold a ``--results`` path before any model loads (issue 27, point 2); a refusal reaches ``main``."""
-    from lgm_lite.provenance import claim_results
-
-    if path:
-        claim_results(path)
 
 
 def _colors(text: str) -> list[str]:
@@ -91,7 +85,7 @@ def _build_agent(args: argparse.Namespace, world, tasks_needed: tuple[str, ...])
 
 
 def cmd_guide_trials(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     import torch
 
@@ -112,7 +106,7 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
     world.close()
     metrics = {"model": args.model, "without": sorted(args.without or []), **metrics,
                "checkpoints": _checkpoints(args, args.task)}  # fmt: skip
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
         print(f"wrote {args.results}", file=sys.stderr)
     shown = {k: metrics[k] for k in ("model", "without", "task", "language", "trials", "task_success", "color_success",
@@ -137,7 +131,7 @@ def _checkpoints(args: argparse.Namespace, *tasks: str) -> dict:
 
 
 def cmd_guide_commands(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     import torch
 
@@ -185,7 +179,7 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - start
     summary = {"seed": args.seed, "colors": colors, "model": args.model, "commands": report,
                "wall_seconds": round(wall, 2)}  # fmt: skip
-    if args.results:
+    if args.results is not None:
         metrics = {"model": args.model, "without": sorted(getattr(args, "without", None) or []), "seed": args.seed,
                    "colors": colors, "commands": report, "commands_done": sum(r["done"] for r in report),
                    "checkpoints": _checkpoints(args, *needed)}  # fmt: skip
@@ -228,7 +222,7 @@ def _agent_options(parser: argparse.ArgumentParser, default) -> None:
     of ``guide`` takes them."""
     parser.add_argument("--model", choices=GUIDE_MODELS, default=default("transformer"),
                         help="the mask source (default: transformer)")  # fmt: skip
-    parser.add_argument("--seed", type=_nonnegative_int, default=default(0), help="default: 0")
+    parser.add_argument("--seed", type=seed_number, default=default(0), help="default: 0")
     parser.add_argument("--masker", default=default(None),
                         help="masker checkpoint (default: the shipped one for --model)")  # fmt: skip
     parser.add_argument("--spotq-stack", default=default(None),

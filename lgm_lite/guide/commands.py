@@ -27,12 +27,12 @@ def parse_guide_command(command: str) -> tuple[str, str, str]:
     return reading.task, reading.a, reading.b
 
 
-def read_in_scene(command: str, scene_colors: Sequence[str]):
-    """The :class:`~lgm_lite.guide.reader.Reading` of ``command``, whose two colours must be blocks of the scene
-    (else a :class:`GuideError` lists the colours present)."""
+def read_in_scene(command: str, scene_colors: Sequence[str], reader=None):
+    """The :class:`~lgm_lite.guide.reader.Reading` of ``command`` by ``reader`` (default: the shipped one), whose
+    two colours must be blocks of the scene (else a :class:`GuideError` lists the colours present)."""
     from lgm_lite.guide.reader import default_reader
 
-    reading = default_reader().read(command)
+    reading = (reader or default_reader()).read(command)
     for name in (reading.a, reading.b):
         if name not in scene_colors:
             raise GuideError(

@@ -338,6 +338,13 @@ def _phrase_vectors(means: torch.Tensor) -> torch.Tensor:
     return nn.functional.normalize(means, dim=1) * 10.0
 
 
+def check_not_empty(command: object) -> str:
+    """``command`` if it is text with a word in it; else :class:`CommandRefused` (before any model loads)."""
+    if not isinstance(command, str) or not words_of(command):
+        raise CommandRefused(f"the command {shorten(command)} is empty; expected e.g. {EXAMPLE!r}")
+    return command
+
+
 class CommandReader:
     """Free-form command to ``(task, a, b)`` (:meth:`read`), or a one-line :class:`CommandRefused`."""
 
@@ -377,8 +384,7 @@ class CommandReader:
 
     def read(self, command: str) -> Reading:
         """The task, the block to move and the block it goes onto / next to; :class:`CommandRefused` if unclear."""
-        if not isinstance(command, str) or not words_of(command):
-            raise CommandRefused(f"the command {shorten(command)} is empty; expected e.g. {EXAMPLE!r}")
+        check_not_empty(command)
         pieces = len(self.features.minilm.tokenizer(_text(command))["input_ids"])
         if pieces > MAX_PIECES:  # MiniLM has no position past them: refused, not a traceback (issue 27, point 6)
             raise CommandRefused(f"the command {shorten(command)} is too long ({pieces} word pieces); expected at "
@@ -527,20 +533,39 @@ def save_reader(heads: ReaderHeads, path: str | Path, extra: dict) -> Path:
     return write_checkpoint(heads.state_dict(), path, card)
 
 
+def reader_card_schema() -> dict:
+    """A command reader's card schema (:class:`lgm_lite.checkpoints.Field`): what :func:`save_reader` writes."""
+    from lgm_lite.checkpoints import Field
+
+    layer = Field("integer", required=True, low=0, high=MINILM_LAYERS)
+    return {"tasks": Field("list", required=True, items=Field("string")), "layer": layer, "phrase_layer": layer,
+            "colour_cutoff": Field("number", low=0, high=100), "train": Field("object"),
+            "seed": Field("integer", low=0), "scores": Field("object"), "command": Field("string")}  # fmt: skip
+
+
+def check_reader_card(card: dict) -> None:
+    """The heads read MiniLM where this code does: the card's task order and layers must be the module's
+    (:data:`READER_TASKS`, :data:`ROLE_LAYER`, :data:`PHRASE_LAYER`); else a
+    :class:`~lgm_lite.checkpoints.CardError`."""
+    from lgm_lite.checkpoints import CardError
+
+    for key, want in (("tasks", list(READER_TASKS)), ("layer", ROLE_LAYER), ("phrase_layer", PHRASE_LAYER)):
+        if card.get(key) != want:
+            raise CardError(f"field {key!r} is {shorten(card.get(key))}; expected {want!r}, as this reader code reads")
+
+
 def load_reader(path: str | Path | None = None) -> CommandReader:
-    """The reader in ``path`` (default: the shipped one); a missing or broken file is a one-line :class:`GuideError`."""
-    from lgm_lite.checkpoints import read_checkpoint
+    """The reader in ``path`` (default: the shipped one); a missing or broken file, a card that breaks its schema
+    or NaN weights are a one-line :class:`GuideError` (:func:`lgm_lite.checkpoints.read_checkpoint`)."""
+    from lgm_lite.checkpoints import check_fit, read_checkpoint
     from lgm_lite.provenance import CHECKPOINTS_DIR
 
     path = Path(path) if path is not None else CHECKPOINTS_DIR / DEFAULT_READER
-    state, card = read_checkpoint(path, READER_KIND, GuideError, "commands reader")
+    schema = reader_card_schema()
+    state, card = read_checkpoint(path, READER_KIND, GuideError, "reader train", schema, check_reader_card)
     heads = ReaderHeads()
-    try:
-        heads.load_state_dict(state)
-    except RuntimeError as exc:
-        raise GuideError(f"command reader {path} does not fit its card ({str(exc).splitlines()[0]})") from None
-    if not all(torch.isfinite(p).all() for p in heads.parameters()):
-        raise GuideError(f"command reader {path} holds non-finite weights; expected a trained reader")
+    check_fit(state, heads.state_dict(), Path(path).with_suffix(".safetensors"), GuideError, "command reader")
+    heads.load_state_dict(state)
     return CommandReader(heads, card)
 
 

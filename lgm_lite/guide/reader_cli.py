@@ -20,7 +20,8 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.cli_support import _emit_json, _nonnegative_int, _Parser, _positive_int, error_line
+from lgm_lite.cli_support import _emit_json, _Parser, _positive_int, error_line, seed_number
+from lgm_lite.provenance import claim_results_option
 
 REFUSALS_FILE = Path(__file__).resolve().parents[2] / "tests" / "data" / "unexecutable_commands.json"
 NO_PROGRESS = "no progress bars, MiniLM's loading bar included"
@@ -31,16 +32,12 @@ def _fail(exc: Exception) -> int:
     return 2
 
 
-def _claim(path: str | None) -> None:
-    """Check and hold a ``--results`` path before the work (issue 27, point 2); a refusal reaches ``main``."""
-    from lgm_lite.provenance import claim_results
-
-    if path:
-        claim_results(path)
-
 
 def cmd_reader_train(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    from lgm_lite.run_folders import check_output_path
+
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
+    check_output_path(args.out)
 
     import torch
 
@@ -63,7 +60,7 @@ def cmd_reader_train(args: argparse.Namespace) -> int:
             "command": "python -m lgm_lite " + " ".join(sys.argv[1:])}  # fmt: skip
     save_reader(heads, args.out, card)
     metrics = {**summary, "scores": scores, "wall_seconds": round(wall, 1), "checkpoint": str(args.out)}
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, wall))
     _emit_json(metrics) if args.json else print(json.dumps(metrics, indent=1))
     return 0
@@ -71,11 +68,12 @@ def cmd_reader_train(args: argparse.Namespace) -> int:
 
 def cmd_reader_read(args: argparse.Namespace) -> int:
     from lgm_lite.guide.commands import GuideError, read_in_scene
-    from lgm_lite.guide.reader import default_reader, load_reader
+    from lgm_lite.guide.reader import check_not_empty, default_reader, load_reader
 
     try:
+        check_not_empty(args.command)  # before MiniLM loads
         reader = load_reader(args.reader) if args.reader else default_reader()
-        reading = read_in_scene(args.command, args.colors) if args.colors else reader.read(args.command)
+        reading = read_in_scene(args.command, args.colors, reader) if args.colors else reader.read(args.command)
     except GuideError as exc:
         return _fail(exc)
     out = {"command": args.command, "task": reading.task, "a": reading.a, "b": reading.b,
@@ -86,7 +84,7 @@ def cmd_reader_read(args: argparse.Namespace) -> int:
 
 
 def cmd_reader_bench(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     from lgm_lite.guide.bench import understanding_benchmark
     from lgm_lite.guide.commands import GuideError
@@ -98,14 +96,14 @@ def cmd_reader_bench(args: argparse.Namespace) -> int:
         metrics = understanding_benchmark(args.masker, args.commands, args.seed)
     except (GuideError, MaskerError) as exc:
         return _fail(exc)
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_json(metrics) if args.json else print(json.dumps(metrics, indent=1))
     return 0
 
 
 def cmd_reader_refusals(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     from lgm_lite.guide.bench import refusal_benchmark
     from lgm_lite.guide.commands import GuideError
@@ -117,7 +115,7 @@ def cmd_reader_refusals(args: argparse.Namespace) -> int:
         metrics = refusal_benchmark(Path(args.file), args.model, args.seed)
     except (GuideError, MaskerError, OSError, ValueError) as exc:
         return _fail(exc)
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     shown = {k: v for k, v in metrics.items() if k != "per_command"}
     _emit_json(metrics if args.json else shown) if args.json else print(json.dumps(shown, indent=1))
@@ -135,7 +133,7 @@ def add_parser(stages) -> None:
     verbs = reader.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     train = verbs.add_parser("train", help="fit the task and role heads on the seen paraphrases")
     train.add_argument("--out", required=True, help="checkpoint path (.safetensors + .json)")
-    train.add_argument("--seed", type=_nonnegative_int, default=0)
+    train.add_argument("--seed", type=seed_number, default=0)
     train.add_argument("--count", type=_positive_int, default=4000, help="training commands")
     train.add_argument("--eval-count", type=_positive_int, default=1000, help="commands per scored language")
     train.add_argument("--threads", type=_positive_int, default=1)
@@ -153,7 +151,7 @@ def add_parser(stages) -> None:
     bench = verbs.add_parser("bench", help="ms to understand a new command and predict its masks, one core")
     bench.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped Transformer)")
     bench.add_argument("--commands", type=_positive_int, default=50, help="fresh commands timed")
-    bench.add_argument("--seed", type=_nonnegative_int, default=0)
+    bench.add_argument("--seed", type=seed_number, default=0)
     bench.add_argument("--results", default=None)
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
@@ -161,7 +159,7 @@ def add_parser(stages) -> None:
     refusals = verbs.add_parser("refusals", help="commands that cannot be carried out: refused, and nothing moved")
     refusals.add_argument("--file", default=str(REFUSALS_FILE), help="JSON list of {command, colors, why}")
     refusals.add_argument("--model", choices=("transformer", "unet", "reference"), default="transformer")
-    refusals.add_argument("--seed", type=_nonnegative_int, default=0)
+    refusals.add_argument("--seed", type=seed_number, default=0)
     refusals.add_argument("--results", default=None)
     refusals.add_argument("--json", action="store_true")
     refusals.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)

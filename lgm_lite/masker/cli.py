@@ -19,15 +19,18 @@ from pathlib import Path
 
 from lgm_lite.cli_support import (
     _emit_json,
-    _nonnegative_int,
     _Parser,
     _positive_int,
     add_data_argument,
     add_task_argument,
     error_line,
+    minutes_number,
+    number_in,
+    seed_number,
     shorten,
 )
 from lgm_lite.masker import EMBEDDINGS, MODELS
+from lgm_lite.provenance import claim_results_option
 
 EFFICIENCY_FRACTIONS = (0.05, 0.1, 0.25, 0.5, 1.0)
 EFFICIENCY_SEEDS = (0, 1, 2)
@@ -50,13 +53,6 @@ def _fail(exc: Exception) -> int:
     return 2
 
 
-def _claim(path: str | None) -> None:
-    """Check and hold a ``--results`` path before the work (issue 27, point 2); a refusal reaches ``main``."""
-    from lgm_lite.provenance import claim_results
-
-    if path:
-        claim_results(path)
-
 
 def read_card_first(checkpoint: str) -> dict:
     """A masker checkpoint's checked card, read before its data and its model (issue 27, point 5).
@@ -70,7 +66,10 @@ def read_card_first(checkpoint: str) -> dict:
 
 
 def cmd_masker_train(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    from lgm_lite.run_folders import check_output_path
+
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
+    check_output_path(args.out)
 
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.experiments import dataset_folders, tasks_of
@@ -88,7 +87,7 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
         summary = train_masker(list(folders.values()), args.out, config, progress=not args.no_progress)
     except (DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(summary, args.seed, time.perf_counter() - start))
     best = max(summary["history"], key=lambda h: (h["block_accuracy"], -h["ies"]))
     metrics = {"dev_block_accuracy": best["block_accuracy"], "dev_ies": best["ies"], "steps": summary["steps"],
@@ -135,7 +134,7 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
 
 
 def cmd_masker_eval(args: argparse.Namespace) -> int:
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.model import MaskerError
@@ -146,7 +145,7 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
         metrics = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.task, args.language, args.seed)
     except (MaskerError, DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_json(metrics) if args.json else print(metrics)
     return 0
@@ -154,7 +153,7 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
 
 def cmd_masker_row_sides(args: argparse.Namespace) -> int:
     """``masker row-sides``: the rows IES by *b*'s row context, and the sides the policy chose."""
-    _claim(args.results)  # first: before the imports of torch, the data and the models
+    claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
     from lgm_lite.commands.dataset import load_split
     from lgm_lite.commands.storage import DatasetError
@@ -173,7 +172,7 @@ def cmd_masker_row_sides(args: argparse.Namespace) -> int:
     except (MaskerError, DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
     metrics = {"checkpoint": args.checkpoint, "split": args.split, **report}
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, None, time.perf_counter() - start))
     _emit_json(metrics) if args.json else print(json.dumps(metrics, indent=2))
     return 0
@@ -182,25 +181,32 @@ def cmd_masker_row_sides(args: argparse.Namespace) -> int:
 def cmd_masker_table(args: argparse.Namespace) -> int:
     """``masker table1`` / ``masker table3``: every run of the table, then one results file."""
     from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, claim_results, results_record, write_results
+    from lgm_lite.run_folders import check_outputs
 
     results_path = claim_results(args.results or RESULTS_DIR / f"masker_{args.verb}.json")  # before the runs
+    check_outputs(args.out, [], args.force)  # a path that cannot be a folder, before the data
 
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker import experiments as ex
 
     start = time.perf_counter()
-    try:
-        folders = ex.dataset_folders(args.data, list(ex.TASKS), progress=not args.no_progress)
-    except (DatasetError, ValueError, OSError) as exc:
-        return _fail(exc)
     if args.verb == "table1":
         runs = ex.table1_runs(args.steps, args.minutes, args.seed)
     elif args.verb == "efficiency":
         runs = ex.efficiency_runs(args.steps, args.minutes, args.fractions, args.seeds)
     else:
         runs = ex.table3_runs(args.steps, args.minutes, args.seed, args.folds)
-    if args.only:
+    if args.only:  # every name must be one of the table's runs, checked before the data
+        names = [r.name for r in runs]
+        unknown = [n for n in args.only if n not in names]
+        if unknown:
+            return _fail(ValueError(f"--only {shorten(unknown[0])} is not a run of masker {args.verb}; expected "
+                                    f"some of {shorten(', '.join(names))}"))  # fmt: skip
         runs = [r for r in runs if r.name in args.only]
+    try:
+        folders = ex.dataset_folders(args.data, list(ex.TASKS), progress=not args.no_progress)
+    except (DatasetError, ValueError, OSError) as exc:
+        return _fail(exc)
     data = ex.describe_data(folders)
     try:
         reused, parts = ex.reuse_runs(runs, data, [_table_record(path, args.verb) for path in args.extend or ()])
@@ -208,6 +214,7 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         return _fail(exc)
     if args.extend:
         print(f"reusing {len(reused)} of {len(runs)} runs from {len(parts)} earlier record(s)", file=sys.stderr)
+    check_outputs(args.out, [f"{r.name}.safetensors" for r in runs if r.name not in reused], args.force)
     ship = None
     if args.verb == "table1" and args.ship:
         def ship(result: dict) -> None:
@@ -253,26 +260,10 @@ def _ship_both_task_checkpoint(result: dict, folder: Path) -> None:
                 {"test": test, "command": "python -m lgm_lite masker table1 --ship (run " + result["name"] + ")"})
 
 
-def _fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        expected = "expected a share of the pairs in (0, 1]"
-        raise argparse.ArgumentTypeError(f"{shorten(text)} is not a number; {expected}") from None
-    if not 0.0 < value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{value} is out of range; expected a share of the pairs in (0, 1]")
-    return value
-
-
-def _dropout_rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        expected = "expected a dropout rate in [0, 1)"
-        raise argparse.ArgumentTypeError(f"{shorten(text)} is not a number; {expected}") from None
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"{value} is out of range; expected a dropout rate in [0, 1)")
-    return value
+_fraction = number_in("a share of the pairs", 0, 1, low_open=True)
+"""``--fractions``: a share of the training pairs, in (0, 1]."""
+_dropout_rate = number_in("a dropout rate", 0, 1, high_open=True)
+"""``--dropout``: in [0, 1)."""
 
 
 def _minilm_layer(text: str) -> int:
@@ -294,9 +285,9 @@ def add_parser(stages) -> None:
     train.add_argument("--embed", choices=EMBEDDINGS, default="learned")
     train.add_argument("--config", choices=("cpu", "paper"), default="cpu")
     train.add_argument("--steps", type=_positive_int, default=None, help="stop after this many steps")
-    train.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget")
+    train.add_argument("--minutes", type=minutes_number, default=10.0, help="wall-clock budget")
     train.add_argument("--epochs", type=_positive_int, default=30)
-    train.add_argument("--seed", type=_nonnegative_int, default=0)
+    train.add_argument("--seed", type=seed_number, default=0)
     train.add_argument("--threads", type=_positive_int, default=2, help="torch threads")
     train.add_argument("--batch", type=_positive_int, default=None, help="examples per step (default 16)")
     train.add_argument("--dropout", type=_dropout_rate, default=None,
@@ -322,7 +313,7 @@ def add_parser(stages) -> None:
                       help="the task to test on (default: the checkpoint's training tasks)")
     ev.add_argument("--language", choices=LANGUAGES, default="template",
                     help="the test commands: templates, seen or held-out paraphrases, or side commands (rows)")
-    ev.add_argument("--seed", type=_nonnegative_int, default=0, help="seeds the paraphrases")
+    ev.add_argument("--seed", type=seed_number, default=0, help="seeds the paraphrases")
     ev.add_argument("--results", default=None)
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--no-progress", action="store_true", help="no progress bars, MiniLM's loading bar included")
@@ -341,12 +332,14 @@ def add_parser(stages) -> None:
         table = verbs.add_parser(verb, help=what)
         add_data_argument(table, default=None, help=DATA_HELP)
         table.add_argument("--out", default=f"runs/masker_{verb}", help="folder for the runs' checkpoints")
+        table.add_argument("--force", action="store_true",
+                           help="replace checkpoints that an earlier run left in --out (else refused)")
         table.add_argument("--steps", type=_positive_int, default=steps, help="training steps per run")
-        table.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap per run")
+        table.add_argument("--minutes", type=minutes_number, default=10.0, help="wall-clock cap per run")
         table.add_argument("--jobs", type=_positive_int, default=2,
                            help="runs trained at once, 1 thread each; with 1, each run alone uses every core")
         if verb != "efficiency":  # the curve takes its seeds from --seeds
-            table.add_argument("--seed", type=_nonnegative_int, default=0)
+            table.add_argument("--seed", type=seed_number, default=0)
         table.add_argument("--extend", nargs="+", default=None, metavar="RESULTS",
                            help="earlier results files of this verb: their finished runs with the same name, data "
                            "and config are kept, not rerun; the new record lists each in `extends`")  # fmt: skip
@@ -355,7 +348,7 @@ def add_parser(stages) -> None:
         if verb == "efficiency":
             table.add_argument("--fractions", type=_fraction, nargs="+", default=list(EFFICIENCY_FRACTIONS),
                                help="shares of the training pairs (default: 0.05 0.1 0.25 0.5 1)")  # fmt: skip
-            table.add_argument("--seeds", type=_nonnegative_int, nargs="+", default=list(EFFICIENCY_SEEDS),
+            table.add_argument("--seeds", type=seed_number, nargs="+", default=list(EFFICIENCY_SEEDS),
                                help="seeds per share (default: 0 1 2)")
         if verb == "table1":
             table.add_argument("--folds", type=_positive_int, default=None, help=argparse.SUPPRESS)

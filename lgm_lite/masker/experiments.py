@@ -143,6 +143,8 @@ def efficiency_cells(results: list[dict]) -> list[dict]:
     for model in ("unet", "transformer"):
         for fraction in sorted({r["config"]["train_fraction"] for r in results}):
             rs = [r for r in results if r["model"] == model and r["config"]["train_fraction"] == fraction]
+            if not rs:  # ``--only`` left this model out at this share
+                continue
             for test in TASKS:
                 acc = [r["test"][test]["block_accuracy"] for r in rs]
                 ies = [r["test"][test]["ies"] for r in rs]
@@ -266,13 +268,16 @@ def _report(i: int, total: int, result: dict) -> None:
 
 
 def table1_cells(results: list[dict]) -> list[dict]:
-    """Table 1's rows, in the paper's order: (model, train, test) with block accuracy and IES."""
+    """Table 1's rows, in the paper's order: (model, train, test) with block accuracy and IES; the rows of the
+    runs in ``results`` (``--only`` runs some)."""
     by_name = {r["name"]: r for r in results}
     cells = []
     for test in TASKS:
         for train_on in (test, "both"):
             for model in ("unet", "transformer"):
-                r = by_name[f"{model}_{train_on}"]
+                r = by_name.get(f"{model}_{train_on}")
+                if r is None:
+                    continue
                 m = r["test"][test]
                 cells.append({"model": model, "train": train_on, "test": test,
                               "block_accuracy": m["block_accuracy"], "ies": m["ies"],

@@ -22,19 +22,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from lgm_lite.cli_support import _emit_json, _emit_metrics, _nonnegative_int, _Parser, _positive_int, add_task_argument
+from lgm_lite.cli_support import (
+    _emit_json,
+    _emit_metrics,
+    _Parser,
+    _positive_int,
+    add_task_argument,
+    error_line,
+    number_in,
+    seed_number,
+)
 
 SPOTQ_TASKS = ("stack", "row")
 """SPOT-Q's names of the tasks, as its checkpoints and results record them."""
-MAX_SEED = 2**63 - 1
-"""The largest ``--seed`` (as :data:`lgm_lite.spotq.train.MAX_SEED`, not imported: parsing loads no torch):
-``torch.manual_seed`` takes less than 2**64, numpy any size, and a signed 64-bit integer holds it."""
 SHOWN = 40
 """Argument text longer than this is shortened in messages."""
 OPTION_FIELDS = {"task": "--task", "seed": "--seed", "blocks": "--blocks", "lr": "--lr",
@@ -58,28 +63,8 @@ def _block_counts(text: str) -> list[int]:
     return counts
 
 
-def _seed(text: str) -> int:
-    """``--seed``: a whole number from 0 to :data:`MAX_SEED`."""
-    expected = f"expected a whole number from 0 to {MAX_SEED} (2**63 - 1)"
-    try:
-        value = int(text) if len(text) <= 30 else None
-    except ValueError:
-        value = None
-    if value is None or not 0 <= value <= MAX_SEED:
-        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a usable seed; {expected}")
-    return value
-
-
-def _learning_rate(text: str) -> float:
-    """``--lr``: a finite number above 0 (``nan``, ``inf`` and negatives are refused)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"{_shown(text)} is not a learning rate; expected a finite number > 0, "
-                                         "e.g. 3e-4")  # fmt: skip
-    return value
+_learning_rate = number_in("a learning rate", 0, low_open=True, example="3e-4")
+"""``--lr``: a finite number above 0 (``nan``, ``inf`` and negatives are refused)."""
 
 
 def _error(message: str) -> int:
@@ -143,9 +128,17 @@ def _check_export(path: str) -> None:
         raise RunFolderError(f"--export {shown(path)}: {shown(folder)} is a file; expected a path inside a folder")
 
 
+def _export_record(export: str) -> Path:
+    """Where ``--export PATH`` writes its training record: ``data/results/STEM_train.json`` (claimed before the
+    run, :func:`lgm_lite.provenance.claim_results`)."""
+    from lgm_lite.provenance import RESULTS_DIR
+
+    return RESULTS_DIR / f"{Path(export).with_suffix('.safetensors').stem}_train.json"
+
+
 def _export(args: argparse.Namespace, trainer, summary: dict):
     """Write the final policy with a card that records how the run was trained, and its training record."""
-    from lgm_lite.provenance import RESULTS_DIR, results_record, write_results
+    from lgm_lite.provenance import results_record, write_results
     from lgm_lite.spotq.checkpoint import save_checkpoint
 
     first, *later = trainer.sessions
@@ -156,18 +149,20 @@ def _export(args: argparse.Namespace, trainer, summary: dict):
     card = {"task": args.task, "train_config": asdict(trainer.config),
             **{k: record[k] for k in record if k != "metrics"}}  # fmt: skip
     exported = save_checkpoint(trainer.net, args.export, card)
-    write_results(RESULTS_DIR / f"{exported.stem}_train.json", record)
+    write_results(_export_record(args.export), record)
     print(f"exported {exported}", file=sys.stderr)
     return exported
 
 
 def cmd_spotq_train(args: argparse.Namespace) -> int:
+    from lgm_lite.provenance import claim_results
     from lgm_lite.run_folders import RunFolderError, prepare_run_folder
     from lgm_lite.spotq.train import RUN_FILES, RUN_MARKER, Trainer, TrainError, check_config, training_summary
 
     try:  # every check before any work (issue 27, point 1)
         if args.export:
             _check_export(args.export)
+            claim_results(_export_record(args.export))  # a bad or busy results file: one line (lgm_lite/cli.py)
         if args.resume:
             out = prepare_run_folder(args.out, True, args.force, RUN_MARKER, RUN_FILES)
             config = _resumed_config(args, out)
@@ -176,7 +171,7 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
             out = prepare_run_folder(args.out, False, args.force, RUN_MARKER, RUN_FILES)
         trainer = Trainer(config, out, resume=args.resume, progress=not args.no_progress)
     except (RunFolderError, TrainError) as exc:
-        return _error(str(exc))
+        return _error(error_line(exc))
     trainer.run()
     summary = training_summary(out)
     exported = _export(args, trainer, summary) if args.export else None
@@ -196,19 +191,20 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
 
 
 def cmd_spotq_eval(args: argparse.Namespace) -> int:
-    from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.provenance import claim_results, results_record, write_results
     from lgm_lite.spotq.checkpoint import CheckpointError, load_policy
     from lgm_lite.spotq.evaluate import evaluate
 
+    if args.results is not None:
+        claim_results(args.results)  # checked and held before the trials (issue 27, point 2)
     try:
         policy, _ = load_policy(args.checkpoint, task=args.task)
     except CheckpointError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _error(error_line(exc))
     start = time.perf_counter()
     metrics = evaluate(policy, args.trials, args.seed, args.blocks, progress=not args.no_progress,
                        break_loops=not args.plain_greedy)  # fmt: skip
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_metrics(metrics, args.json)
     return 0
@@ -226,7 +222,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
                        help="continue the run in --out from its last checkpoint, with its own config")
     train.add_argument("--force", action="store_true",
                        help="start afresh in an --out that holds a run, removing that run's files")
-    train.add_argument("--seed", type=_seed, default=None, help="0 to 2**63 - 1 (default 0)")
+    train.add_argument("--seed", type=seed_number, default=None, help="0 to 2**63 - 1 (default 0)")
     train.add_argument("--blocks", type=_block_counts, default=None,
                        help="blocks per scene, e.g. 4,8 (default: 4,8 for stack, 4 for row)")
     train.add_argument("--checkpoint-every", type=_positive_int, default=None,
@@ -246,7 +242,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     add_task_argument(ev, names=SPOTQ_TASKS, required=True, help="the task the checkpoint was trained for")
     ev.add_argument("--checkpoint", required=True)
     ev.add_argument("--trials", type=_positive_int, default=100)
-    ev.add_argument("--seed", type=_nonnegative_int, default=0)
+    ev.add_argument("--seed", type=seed_number, default=0)
     ev.add_argument("--blocks", type=_positive_int, default=4)
     ev.add_argument("--plain-greedy", action="store_true",
                     help="Good Robot's plain greedy protocol: no loop breaking (lgm_lite.spotq.revisits)")

@@ -62,6 +62,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save
 from tqdm import tqdm
 
+from lgm_lite.cli_support import MAX_SEED  # one bound for every seed: the CLI's --seed and TrainConfig's
 from lgm_lite.provenance import atomic_write_bytes, atomic_write_text, command_line, git_commit
 from lgm_lite.run_folders import prepare_run_folder, shown
 from lgm_lite.spotq import rewards
@@ -90,9 +91,6 @@ STATE_FORMAT = 2
 RESUMABLE_FIELDS = ("actions", "checkpoint_every", "threads")
 """TrainConfig fields a resume may change: how long the run goes on, how often it checkpoints, and how many
 threads it uses (bit-for-bit equality holds for a fixed thread count). Every other field must match the run's."""
-MAX_SEED = 2**63 - 1
-"""The largest seed: numpy's generators take any size, ``torch.manual_seed`` less than 2**64; 2**63 - 1 is
-also the largest signed 64-bit integer, so every tool that reads a results file can hold it."""
 DIE_BEFORE_COMMIT = "LGM_SPOTQ_DIE_BEFORE_COMMIT"
 """Testing hook: when this environment variable holds an action count, the run sends itself SIGKILL while
 writing that checkpoint, after the replay, weights and optimiser and before ``state.json`` (the worst moment)."""

@@ -64,7 +64,11 @@ def _check_scene_args(seed: object, num_blocks: object, colors: Sequence[str] | 
     ):
         raise WorldError(f"num_blocks={num_blocks!r}; expected an integer from 1 to {len(COLOR_NAMES)}")
     if colors is not None:
+        if isinstance(colors, str):  # a single name would be read letter by letter
+            raise WorldError(f"colors={colors!r} is one string; expected a list of colour names, e.g. ['red', 'blue']")
         names = check_colors(colors)
+        if not names:
+            raise WorldError(f"colors=[] names no block; expected 1 to {len(COLOR_NAMES)} distinct colour names")
         if num_blocks is not None and num_blocks != len(names):
             raise WorldError(f"num_blocks={num_blocks} but {len(names)} colours were given; expected them to agree")
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lgm_lite.cli_support import shorten
 from lgm_lite.world.errors import WorldError
 
 BLOCK_SIZE = 0.05
@@ -66,7 +67,7 @@ class Workspace:
         expected = f"expected a pair of integers (row, col) with 0 <= row, col < {self.pixels}"
         values = list(pixel) if isinstance(pixel, (tuple, list, np.ndarray)) else []
         if len(values) != 2 or not all(_is_whole_number(v) for v in values):
-            raise WorldError(f"pixel {pixel!r} is not a pixel; {expected}")
+            raise WorldError(f"pixel {shorten(pixel)} is not a pixel; {expected}")
         row, col = (int(v) for v in values)
         if not (0 <= row < self.pixels and 0 <= col < self.pixels):
             raise WorldError(f"pixel (row={row}, col={col}) is off the image; {expected}")
@@ -111,8 +112,8 @@ def _is_whole_number(value: object) -> bool:
 def check_angle(angle: float) -> float:
     """Return ``angle`` (radians) as a float, or raise a one-line error if it is not finite."""
     if isinstance(angle, (bool, np.bool_)) or not isinstance(angle, numbers.Real):
-        raise WorldError(f"angle {angle!r} is not a number; expected a finite angle in radians")
+        raise WorldError(f"angle {shorten(angle)} is not a number; expected a finite angle in radians")
     value = float(angle)
     if not math.isfinite(value):
-        raise WorldError(f"angle {angle!r} is not finite; expected a finite angle in radians")
+        raise WorldError(f"angle {shorten(angle)} is not finite; expected a finite angle in radians")
     return value

@@ -203,7 +203,7 @@ def cmd_spotq_eval(args: argparse.Namespace) -> int:
         return _error(error_line(exc))
     start = time.perf_counter()
     metrics = evaluate(policy, args.trials, args.seed, args.blocks, progress=not args.no_progress,
-                       break_loops=not args.plain_greedy)  # fmt: skip
+                       break_loops=not args.plain_greedy, domain=args.domain)  # fmt: skip
     if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_metrics(metrics, args.json)
@@ -247,6 +247,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     ev.add_argument("--plain-greedy", action="store_true",
                     help="Good Robot's plain greedy protocol: no loop breaking (lgm_lite.spotq.revisits)")
     ev.add_argument("--json", action="store_true")
+    ev.add_argument("--domain", choices=("sim", "shifted"), default="sim",
+                    help="the camera: the training renderer, or the shifted (simulated) one (world/domain.py)")
     ev.add_argument("--results", default=None, help="also write a results file with provenance here")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=cmd_spotq_eval)

@@ -28,6 +28,7 @@ from tqdm import tqdm
 from lgm_lite.spotq.policy import SpotQPolicy
 from lgm_lite.spotq.revisits import RevisitMemory
 from lgm_lite.world import tasks
+from lgm_lite.world.domain import LABEL as DOMAIN_LABEL
 from lgm_lite.world.scene import BlockWorld
 
 IDEAL_ACTIONS = 6
@@ -83,9 +84,13 @@ def evaluate(
     max_actions: int = 30,
     progress: bool = True,
     break_loops: bool = True,
+    domain: str = "sim",
 ) -> dict:
-    """Run the test protocol; returns the metrics, with ``failed_seeds`` (the scenes of failed trials)."""
-    world = BlockWorld(seed=seed, num_blocks=blocks)
+    """Run the test protocol; returns the metrics, with ``failed_seeds`` (the scenes of failed trials).
+
+    ``domain`` is the camera the policy sees through: ``"sim"`` (what it was trained on) or ``"shifted"``
+    (the simulated second camera of :mod:`lgm_lite.world.domain`, issue 28)."""
+    world = BlockWorld(seed=seed, num_blocks=blocks, domain=domain)
     outcomes: list[TrialOutcome] = []
     start = time.perf_counter()
     for i in tqdm(range(trials), desc=f"spotq eval {policy.task}", unit="trial", disable=not progress,
@@ -97,6 +102,7 @@ def evaluate(
     successes = sum(o.success for o in outcomes)
     return {
         "task": policy.task,
+        "domain": "sim" if domain == "sim" else DOMAIN_LABEL,
         "trials": trials,
         "blocks": blocks,
         "goal": goal,

@@ -86,3 +86,37 @@ def run_bench(trials: int, seed: int, num_blocks: int = 4, progress: bool = True
         "peak_rss_mb": peak_rss_mb(),
         "one_core": pinned,
     }
+
+
+def domain_bench(scenes: int, frames: int, seed: int, num_blocks: int = 4, progress: bool = True,
+                 one_core: bool = False) -> dict:  # fmt: skip
+    """What the shifted camera (:mod:`lgm_lite.world.domain`) costs and changes, on ``scenes`` scenes (seeds
+    ``seed`` on) of ``frames`` frames each: milliseconds on top of a render (the issue's bar: 5), the share of
+    the blocks' pixels without depth, how far its heightmap and colour lie from the training renderer's, and how often
+    the arm is in view. Labelled as simulated."""
+    import numpy as np
+
+    from lgm_lite.world.domain import LABEL, TABLE_HEIGHT, ShiftedDomain
+
+    pinned = pin_to_one_core() if one_core else False
+    domain = ShiftedDomain(seed=seed)
+    apply_ms, holes, depth_error, colour_shift, arms = [], [], [], [], 0
+    for i in tqdm(range(scenes), desc="shifted scenes", disable=not progress, file=sys.stderr):
+        with BlockWorld(seed=seed + i, num_blocks=num_blocks, domain=domain) as world:
+            clean = world.camera.render(world._body_to_block)
+            arms += world._shift.arm is not None
+            for frame in range(frames):
+                t0 = time.perf_counter()
+                seen = domain.apply(clean, world._shift, frame, world.spec.seed)
+                apply_ms.append((time.perf_counter() - t0) * 1000)
+            with BlockWorld(seed=seed + i, num_blocks=num_blocks) as ideal:
+                truth = ideal.observe()
+            raised = truth.depth > TABLE_HEIGHT  # on the table a hole reads as the table does
+            holes.append(float((seen.depth[raised] == 0).mean()) if raised.any() else 0.0)
+            depth_error.append(float(np.abs(seen.depth - truth.depth).mean() * 1000))
+            colour_shift.append(float(np.abs(seen.color.astype(np.float32) - truth.color).mean()))
+    return {"domain": LABEL, "scenes": scenes, "frames": frames, "apply_ms_median": statistics.median(apply_ms),
+            "apply_ms_p90": float(np.percentile(apply_ms, 90)), "block_hole_share": statistics.mean(holes),
+            "depth_error_mm_mean": statistics.mean(depth_error),
+            "colour_error_levels_mean": statistics.mean(colour_shift),
+            "arm_in_view_share": arms / scenes, "one_core": pinned}  # fmt: skip

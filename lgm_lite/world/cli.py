@@ -3,6 +3,8 @@
 * ``world bench [--trials N] [--seed S] [--blocks B] [--json] [--results PATH]``: the scripted oracle's
   stack and row success, grasp success, seconds per action, render time and peak memory
   (:mod:`lgm_lite.world.bench`), on one core.
+* ``world domain [--scenes N] [--frames F] [--seed S] [--json] [--results PATH]``: the shifted (simulated)
+  camera of :mod:`lgm_lite.world.domain`: milliseconds per frame on top of a render, and its effects.
 
 As everywhere in lgm_lite (docs/design.md, "Command line"), progress bars go to stderr, ``--json`` makes
 the last stdout line one JSON object, and a bad argument exits with status 2 and one line.
@@ -14,22 +16,39 @@ import argparse
 import sys
 import time
 
-from lgm_lite.cli_support import _emit_metrics, _nonnegative_int, _Parser, _positive_int
+from lgm_lite.cli_support import _emit_metrics, _Parser, _positive_int, seed_number
 
 
 def cmd_world_bench(args: argparse.Namespace) -> int:
     from lgm_lite.provenance import claim_results, results_record, write_results
 
-    if args.results:
+    if args.results is not None:
         claim_results(args.results)  # checked and held before the trials (issue 27, point 2)
     from lgm_lite.world.bench import run_bench
 
     start = time.perf_counter()
     metrics = run_bench(args.trials, args.seed, num_blocks=args.blocks, progress=not args.no_progress, one_core=True)
     wall = time.perf_counter() - start
-    if args.results:
+    if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, wall))
         print(f"wrote {args.results}", file=sys.stderr)
+    _emit_metrics(metrics, args.json, width=28)
+    return 0
+
+
+def cmd_world_domain(args: argparse.Namespace) -> int:
+    """``world domain``: the shifted (simulated) camera's cost on top of a render, and how far it moves the views."""
+    from lgm_lite.provenance import claim_results, results_record, write_results
+
+    if args.results is not None:
+        claim_results(args.results)
+    from lgm_lite.world.bench import domain_bench
+
+    start = time.perf_counter()
+    metrics = domain_bench(args.scenes, args.frames, args.seed, args.blocks, progress=not args.no_progress,
+                           one_core=True)  # fmt: skip
+    if args.results is not None:
+        write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_metrics(metrics, args.json, width=28)
     return 0
 
@@ -40,10 +59,19 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     verbs = world.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     bench = verbs.add_parser("bench", help="oracle success, action speed, render speed and memory")
     bench.add_argument("--trials", type=_positive_int, default=100)
-    bench.add_argument("--seed", type=_nonnegative_int, default=0)
+    bench.add_argument("--seed", type=seed_number, default=0)
     bench.add_argument("--blocks", type=_positive_int, default=4)
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--results", default=None, help="also write a results file with provenance here")
     bench.add_argument("--no-progress", action="store_true")
     bench.set_defaults(func=cmd_world_bench)
+    domain = verbs.add_parser("domain", help="the shifted (simulated) camera: its cost per frame and its effects")
+    domain.add_argument("--scenes", type=_positive_int, default=20)
+    domain.add_argument("--frames", type=_positive_int, default=20, help="frames per scene")
+    domain.add_argument("--seed", type=seed_number, default=0)
+    domain.add_argument("--blocks", type=_positive_int, default=4)
+    domain.add_argument("--json", action="store_true")
+    domain.add_argument("--results", default=None, help="also write a results file with provenance here")
+    domain.add_argument("--no-progress", action="store_true")
+    domain.set_defaults(func=cmd_world_domain)
     return world

@@ -8,6 +8,7 @@ that renders the scene from above (224 x 224 pixels, 2 mm each; the camera is
 from __future__ import annotations
 
 from lgm_lite.world.camera import Observation, TopDownCamera
+from lgm_lite.world.domain import ShiftedDomain
 from lgm_lite.world.geometry import Workspace
 
 
@@ -21,11 +22,17 @@ class ObservationMixin:
 
     camera: TopDownCamera
     workspace: Workspace
+    domain: ShiftedDomain | None
     _body_to_block: dict[int, int]
 
     def observe(self) -> Observation:
-        """Render the top-down colour image, heightmap and block-id map (224 x 224, 2 mm/pixel)."""
-        return self.camera.render(self._body_to_block)
+        """Render the top-down colour image, heightmap and block-id map (224 x 224, 2 mm/pixel), through the
+        world's observation domain when it has one (:mod:`lgm_lite.world.domain`: the shifted camera)."""
+        obs = self.camera.render(self._body_to_block)
+        if self.domain is not None:
+            obs = self.domain.apply(obs, self._shift, self._frames, self.spec.seed)
+            self._frames += 1
+        return obs
 
     def block_pixel(self, color: str) -> tuple[int, int]:
         """The heightmap pixel under the centre of the block of ``color``."""

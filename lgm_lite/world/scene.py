@@ -41,6 +41,7 @@ from lgm_lite.world.building import (
     SceneSpec,
     _check_scene_args,
 )
+from lgm_lite.world.domain import ShiftedDomain, make_domain
 from lgm_lite.world.geometry import Workspace
 from lgm_lite.world.observation import ObservationMixin
 from lgm_lite.world.primitives import (
@@ -114,8 +115,13 @@ class BlockWorld(BuildingMixin, PrimitivesMixin, ObservationMixin, StateMixin):
         colors: Sequence[str] | None = None,
         workspace: Workspace | None = None,
         place_anchor: str = "gripper",
+        domain: str | ShiftedDomain | None = None,
     ) -> None:
         """A new scene; ``num_blocks`` defaults to the number of ``colors``, or 4.
+
+        ``domain`` is what the camera is: ``"sim"`` (the default, the training renderer) or ``"shifted"``
+        (a :class:`~lgm_lite.world.domain.ShiftedDomain`, a simulated second camera with a real sensor's
+        faults, seeded by the world's seed unless given as one).
 
         ``place_anchor`` says what :meth:`place` puts over its pixel: the
         ``"gripper"`` (its TCP; the held block lands wherever it sits in the hand)
@@ -124,6 +130,7 @@ class BlockWorld(BuildingMixin, PrimitivesMixin, ObservationMixin, StateMixin):
         self.workspace = workspace or Workspace()
         _check_scene_args(seed, num_blocks, colors)
         self.place_anchor = check_place_anchor(place_anchor)
+        self.domain = make_domain(domain, seed if isinstance(seed, int) else 0)
         self.client = p.connect(p.DIRECT)
         self._listeners: list[Callable[[BlockWorld], None]] = []
         self.sim_steps = 0

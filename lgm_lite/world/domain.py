@@ -1,0 +1,299 @@
+"""A shifted observation domain: a second, **simulated** camera that the models never saw (issue 28).
+
+Figure 3 of the paper pre-trains the masker on simulated images and fine-tunes it on a little real data,
+recorded by a UR5 under a Primesense Carmine RGB-D camera in varied lighting and projected to a bird's-eye
+view (§4.2, §5.1, App. B.2). Those logs are not available offline. This module is the stand-in: the same
+PyBullet scene, seen through a camera that differs from the training renderer in the ways the paper's real
+camera does. It is simulated, and everything made with it says so (``"domain": "shifted (simulated)"``).
+
+:class:`ShiftedDomain` holds one named parameter per effect, each with the physical cause it stands for:
+
+* **Depth**, as a structured-light sensor measures it: range quantisation that grows with the square of the
+  range (disparity steps), holes where the sensor gets no return (block edges, and the band beside a raised
+  edge that the projector cannot light), speckle noise that also grows with range, and a small tilt and
+  offset of the projected table plane (an imperfect extrinsic calibration).
+* **Colour**: a white balance and exposure drawn per scene (the varied lighting), vignetting, sensor noise,
+  mild defocus blur, and a textured table top.
+* **Geometry**: the camera's pose off by about 1 cm and 1 degree, so that the bird's-eye projection is
+  slightly off (the calibration error of a real rig).
+* **The arm**: the gripper, or its shadow, at an edge of the image, where the real camera saw it.
+
+Everything is seeded: :meth:`ShiftedDomain.scene` draws a scene's lighting, pose, table, plane and arm from
+``(seed, scene seed)``, and :meth:`ShiftedDomain.apply` a frame's noise from ``(seed, scene seed, frame)``;
+the same seeds give the same images. It costs a few milliseconds on top of a render
+(``python -m lgm_lite.world.bench`` has no part in it; ``tests/test_domain.py`` checks the effects).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lgm_lite.world.camera import CAMERA_HEIGHT, Observation
+from lgm_lite.world.errors import WorldError
+from lgm_lite.world.geometry import Workspace
+
+DOMAINS = ("sim", "shifted")
+"""The observation domains: the training renderer, and the shifted (simulated) camera of this module."""
+LABEL = "shifted (simulated)"
+"""How results, plots and files name the shifted domain: always as simulated."""
+TABLE_HEIGHT = 0.003
+"""Pixels lower than this (m) are the table top, where the texture goes."""
+
+
+@dataclass(frozen=True)
+class ShiftedDomain:
+    """The shifted camera's parameters (defaults: a Carmine-like sensor at 1 m, in a lab with varied light)."""
+
+    seed: int = 0
+    # -- depth: a structured-light sensor
+    depth_step_at_1m: float = 0.002
+    """Range quantisation at 1 m (m): the sensor quantises disparity (inverse range), so the step in range
+    grows with range squared (this many metres at 1 m, a quarter of it at 0.5 m)."""
+    speckle_at_1m: float = 0.0015
+    """Standard deviation of the range noise at 1 m (m), also growing with range squared (speckle)."""
+    edge_jump: float = 0.012
+    """A height step larger than this (m) between neighbouring pixels is an edge: the sensor's pattern breaks up."""
+    edge_hole_rate: float = 0.5
+    """The share of edge pixels that come back with no depth (a hole, read as 0)."""
+    shadow_pixels: int = 3
+    """Width of the band beside a raised edge that the projector, 7.5 cm beside the camera, cannot light: no depth."""
+    plane_tilt_deg: float = 0.4
+    """Standard deviation of the tilt of the projected table plane (degrees): the extrinsic calibration's error."""
+    plane_offset: float = 0.002
+    """Standard deviation of the plane's offset in height (m)."""
+    # -- colour
+    white_balance: float = 0.08
+    """Standard deviation of each colour channel's gain around 1, per scene (the colour of the room's light)."""
+    exposure_stops: float = 0.3
+    """Standard deviation of the exposure, in stops, per scene (how bright the room is)."""
+    vignetting: float = 0.25
+    """The share of brightness lost at the image's corners (the lens)."""
+    sensor_noise: float = 3.0
+    """Standard deviation of the sensor's noise per pixel and channel, in 8-bit levels."""
+    blur_sigma: float = 0.7
+    """Gaussian defocus blur, in pixels."""
+    table_texture: float = 10.0
+    """Amplitude of the table top's grain, in 8-bit levels (a wooden or laminate table, not a flat colour)."""
+    # -- geometry
+    pose_shift: float = 0.01
+    """Standard deviation of the camera's position error across the table (m)."""
+    pose_turn_deg: float = 1.0
+    """Standard deviation of the camera's rotation error about the vertical and in its tilt (degrees)."""
+    # -- the arm
+    arm_in_view: float = 0.8
+    """Probability that a scene shows the gripper (half of them) or its shadow (the other half) at an image edge."""
+    cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if name not in ("seed", "cache") and (not isinstance(value, (int, float)) or not math.isfinite(value)
+                                                  or value < 0):  # fmt: skip
+                raise WorldError(f"ShiftedDomain {name}={value!r}; expected a finite number >= 0")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise WorldError(f"ShiftedDomain seed={self.seed!r}; expected a non-negative integer")
+        if self.arm_in_view > 1 or self.edge_hole_rate > 1:
+            raise WorldError("ShiftedDomain arm_in_view and edge_hole_rate are probabilities; expected them in [0, 1]")
+
+    # -- per scene ------------------------------------------------------------------------------------------------
+    def scene(self, scene_seed: int, workspace: Workspace) -> SceneShift:
+        """What stays fixed for one scene: its light, the camera's pose error, the plane, the table and the arm
+        (drawn from ``(seed, scene_seed)``), with the per-pixel maps they make, computed once per scene."""
+        rng = np.random.default_rng([self.seed, int(scene_seed), 28])
+        n = workspace.pixels
+        gains = np.clip(1 + self.white_balance * rng.standard_normal(3), 0.5, 1.5)
+        gains = gains * 2.0 ** (self.exposure_stops * rng.standard_normal())
+        tilt = np.radians(self.plane_tilt_deg) * rng.standard_normal(2)
+        offset = self.plane_offset * rng.standard_normal()
+        shift = self.pose_shift * rng.standard_normal(2)
+        turn = np.radians(self.pose_turn_deg) * rng.standard_normal(3)  # about z, and the tilt about x and y
+        arm = None
+        if rng.random() < self.arm_in_view:
+            arm = ("gripper" if rng.random() < 0.5 else "shadow", int(rng.integers(4)), float(rng.uniform(0.2, 0.8)))
+        span = np.linspace(-0.5, 0.5, n, dtype=np.float32) * workspace.size
+        cols, rows = np.meshgrid(span, -span)
+        plane = (np.tan(tilt[0]) * cols + np.tan(tilt[1]) * rows + offset).astype(np.float32)
+        texture = _table_grain(rng, n)[..., None] * (self.table_texture * np.array(TABLE_TINT, np.float32))
+        gain_map = self._vignette(n)[..., None] * gains.astype(np.float32)
+        # the sensor's noise: one field per scene, a bit larger than the image; each frame reads it from its
+        # own random offset and sign (channels: colour 3, range 1, holes 1), far cheaper than a fresh draw
+        noise = rng.standard_normal((n + NOISE_MARGIN, n + NOISE_MARGIN, 5), dtype=np.float32)
+        return SceneShift(gain_map, tilt, float(offset), shift, turn, plane, texture, arm, _arm_maps(arm, n), noise)
+
+    def view_matrix(self, workspace: Workspace, shift: SceneShift) -> list[float]:
+        """The camera's view matrix, off by the scene's pose error (the projection itself is unchanged)."""
+        import pybullet as p
+
+        yaw, tilt_x, tilt_y = shift.turn
+        eye = np.array([workspace.center_x + shift.shift[0], workspace.center_y + shift.shift[1], CAMERA_HEIGHT])
+        target = eye + np.array([math.tan(tilt_y), math.tan(tilt_x), -1.0]) * CAMERA_HEIGHT
+        target[2] = 0.0
+        up = [-math.sin(yaw), math.cos(yaw), 0.0]
+        return p.computeViewMatrix(cameraEyePosition=eye.tolist(), cameraTargetPosition=target.tolist(),
+                                   cameraUpVector=up)  # fmt: skip
+
+    # -- per frame ------------------------------------------------------------------------------------------------
+    def apply(self, obs: Observation, shift: SceneShift, frame: int, scene_seed: int) -> Observation:
+        """``obs`` as the shifted camera sees it, frame ``frame`` of the scene: its depth and colour effects, the
+        frame's noise drawn from ``(seed, scene_seed, frame)``. The block ids stay the truth (the labels)."""
+        rng = np.random.default_rng([self.seed, int(scene_seed), int(frame), 29])
+        n = obs.depth.shape[0]
+        dy, dx = rng.integers(0, NOISE_MARGIN + 1, 2)
+        noise = shift.noise[dy : dy + n, dx : dx + n] * np.float32(1 if rng.random() < 0.5 else -1)
+        height = obs.depth.astype(np.float32)
+        holes = self._holes(height, noise[..., 4])
+        colour = obs.color.astype(np.float32)
+        np.add(colour, shift.texture, out=colour, where=((obs.ids < 0) & (height < TABLE_HEIGHT))[..., None])
+        height += shift.plane
+        if shift.arm_maps is not None:
+            body, tone, fall = shift.arm_maps
+            if body is not None:  # the gripper: dark, and tall in the heightmap
+                colour[body] = tone
+                height[body] = GRIPPER_HEIGHT
+            else:  # its shadow
+                colour *= fall
+        colour *= shift.gain_map
+        colour = _blur(colour, self.blur_sigma)
+        colour += noise[..., :3] * np.float32(self.sensor_noise)
+        height = self._sensor_depth(height, noise[..., 3])
+        height[holes] = 0.0
+        return Observation(color=np.clip(colour + 0.5, 0, 255).astype(np.uint8),
+                           depth=np.clip(height, 0.0, None), ids=obs.ids)  # fmt: skip
+
+    def _holes(self, height: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """Pixels with no depth: some at edges (the pattern breaks up) and the projector's shadow beside them."""
+        edges = np.zeros(height.shape, bool)
+        dx = np.abs(np.diff(height, axis=1)) > self.edge_jump
+        dy = np.abs(np.diff(height, axis=0)) > self.edge_jump
+        edges[:, 1:] |= dx
+        edges[:, :-1] |= dx
+        edges[1:, :] |= dy
+        edges[:-1, :] |= dy
+        holes = edges & (normal < _normal_quantile(self.edge_hole_rate))  # each edge pixel at that rate
+        # the projector sits to the camera's +x (image right): the band just right of a drop in height is unlit
+        drop = np.zeros(height.shape, bool)
+        drop[:, 1:] = (height[:, :-1] - height[:, 1:]) > self.edge_jump
+        for k in range(int(self.shadow_pixels)):
+            holes[:, k:] |= drop[:, : height.shape[1] - k]
+        return holes
+
+    def _vignette(self, n: int) -> np.ndarray:
+        key = ("vignette", n)
+        if key not in self.cache:
+            r = np.linspace(-1, 1, n, dtype=np.float32)
+            self.cache[key] = 1 - self.vignetting * (r[None, :] ** 2 + r[:, None] ** 2) / 2
+        return self.cache[key]
+
+    def _sensor_depth(self, height: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """The heightmap through a structured-light range measurement: speckle (``normal``: unit normal noise per
+        pixel), then quantisation."""
+        rng_m = CAMERA_HEIGHT - height  # range from the camera
+        rng_m = rng_m + np.float32(self.speckle_at_1m) * rng_m**2 * normal
+        if self.depth_step_at_1m > 0:  # disparity (inverse range) is what is quantised: range steps grow as range²
+            step = np.float32(self.depth_step_at_1m)  # 1/m: a step of 2 mm at 1 m, 0.5 mm at 0.5 m
+            rng_m = 1.0 / (np.round(1.0 / np.maximum(rng_m, 0.05) / step) * step)
+        return CAMERA_HEIGHT - rng_m
+
+
+@dataclass(frozen=True)
+class SceneShift:
+    """One scene's draw of :class:`ShiftedDomain`: plane tilt (x, y, radians) and offset (m), camera shift (m)
+    and turn (yaw, tilt about x and y, radians), the arm (``(kind, edge 0-3, place along it)`` or None), and
+    the maps they make: colour gain per pixel (light and vignetting), plane height, table texture, and the
+    arm's ``(mask, colour, shadow factor)``; and the scene's field of unit normal noise, from which each frame
+    reads its own window."""
+
+    gain_map: np.ndarray
+    tilt: np.ndarray
+    offset: float
+    shift: np.ndarray
+    turn: np.ndarray
+    plane: np.ndarray
+    texture: np.ndarray
+    arm: tuple[str, int, float] | None
+    arm_maps: tuple | None
+    noise: np.ndarray
+
+
+def _table_grain(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A table top's grain in -1..1: long streaks along a random direction over a soft mottle."""
+    angle = rng.uniform(0, math.pi)
+    rows, cols = np.mgrid[0:n, 0:n].astype(np.float32)
+    along = cols * math.cos(angle) + rows * math.sin(angle)
+    grain = np.zeros((n, n), np.float32)
+    for _ in range(3):
+        grain += np.sin(along * rng.uniform(0.05, 0.4) + rng.uniform(0, 2 * math.pi)).astype(np.float32)
+    coarse = rng.standard_normal((8, 8)).astype(np.float32)
+    mottle = np.kron(coarse, np.ones((n // 8 + 1, n // 8 + 1), np.float32))[:n, :n]
+    grain = grain / 3 + 0.5 * _blur(mottle[..., None], 4.0)[..., 0]
+    return np.clip(grain / max(float(np.abs(grain).max()), 1e-6), -1, 1)
+
+
+def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
+    """A separable Gaussian blur of an ``(n, n, c)`` float32 image (taps to 1.5 sigma), edges repeated."""
+    if sigma <= 0:
+        return image
+    radius = max(1, int(math.ceil(1.5 * sigma)))
+    taps = np.exp(-np.arange(-radius, radius + 1) ** 2 / (2 * sigma**2)).astype(np.float32)
+    taps /= taps.sum()
+    n0, n1 = image.shape[:2]
+    padded = np.pad(image, [(radius, radius), (0, 0), (0, 0)], mode="edge")
+    out = padded[0:n0] * taps[0]
+    for k in range(1, len(taps)):
+        out += padded[k : k + n0] * taps[k]
+    padded = np.pad(out, [(0, 0), (radius, radius), (0, 0)], mode="edge")
+    image = padded[:, 0:n1] * taps[0]
+    for k in range(1, len(taps)):
+        image += padded[:, k : k + n1] * taps[k]
+    return image
+
+
+GRIPPER_HEIGHT = 0.30
+"""How high the gripper hangs above the table when the camera sees it (m): tall in the heightmap."""
+
+
+NOISE_MARGIN = 32
+"""How much larger than the image a scene's noise field is: the range of each frame's window offset (pixels)."""
+
+
+def _normal_quantile(p: float) -> float:
+    """The value a unit normal falls below with probability ``p`` (so that ``normal < q`` holds at rate ``p``)."""
+    from statistics import NormalDist
+
+    return -math.inf if p <= 0 else math.inf if p >= 1 else NormalDist().inv_cdf(p)
+
+
+TABLE_TINT = (1.0, 0.8, 0.55)
+"""The table grain's colour: warmer than grey, as wood or laminate is."""
+
+
+def _arm_maps(arm: tuple[str, int, float] | None, n: int) -> tuple | None:
+    """The gripper's mask and colour, or its shadow's brightness factor, coming in from one edge of the image."""
+    if arm is None:
+        return None
+    kind, edge, where = arm
+    rows, cols = np.mgrid[0:n, 0:n].astype(np.float32)
+    depth_in = [rows, cols, n - 1 - rows, n - 1 - cols][edge]  # distance from that edge
+    across = [cols, rows, cols, rows][edge] - where * n
+    if kind == "gripper":
+        wrist = (depth_in < 0.09 * n) & (np.abs(across) < 0.08 * n)
+        fingers = (depth_in < 0.16 * n) & (np.abs(np.abs(across) - 0.055 * n) < 0.018 * n)
+        body = wrist | fingers
+        tone = np.array([62.0, 64.0, 68.0], np.float32) + 20.0 * (across[body] / n)[:, None]
+        return body, tone, None
+    fall = 1 - 0.45 * np.exp(-((depth_in / (0.12 * n)) ** 2) - (across / (0.12 * n)) ** 2)
+    return None, None, fall.astype(np.float32)[..., None]
+
+
+def make_domain(domain: str | ShiftedDomain | None, seed: int = 0) -> ShiftedDomain | None:
+    """``"sim"`` or None: the training renderer (None); ``"shifted"``: :class:`ShiftedDomain` (``seed``); or the
+    domain itself. Anything else is one line of :class:`WorldError`."""
+    if domain is None or domain == "sim":
+        return None
+    if isinstance(domain, ShiftedDomain):
+        return domain
+    if domain == "shifted":
+        return ShiftedDomain(seed=seed)
+    raise WorldError(f"observation domain {domain!r} is unknown; expected one of {', '.join(DOMAINS)}")

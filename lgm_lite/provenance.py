@@ -249,10 +249,31 @@ def _check_writable(text: str, what: str) -> Path:
     if not folder.is_dir():
         raise ResultsPathError(f"{what} {_shown(text)} cannot be made: {_shown(folder)} is a file, not a folder; "
                                "expected a path inside a folder")  # fmt: skip
+    _check_name_lengths(path, folder, text, what)
     if not os.access(folder, os.W_OK | os.X_OK):
         raise ResultsPathError(f"{what} {_shown(text)} cannot be written: the folder {_shown(folder)} is not "
                                "writable; expected a path in a folder this user can write")  # fmt: skip
     return path
+
+
+LOCK_SUFFIX_BYTES = len(".") + len(".lock")
+"""What the lock file's name adds to a results file's (``.NAME.lock``, :func:`lock_path`)."""
+
+
+def _check_name_lengths(path: Path, folder: Path, text: str, what: str) -> None:
+    """Refuse, before any folder is made, a path with a name the file system cannot hold: each folder to make
+    within its limit, and the file's name with room for its lock file's."""
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    names = [*path.relative_to(folder).parts] if path.is_relative_to(folder) else [path.name]
+    for i, name in enumerate(names):
+        size = len(os.fsencode(name)) + (LOCK_SUFFIX_BYTES if i == len(names) - 1 else 0)
+        if size > limit:
+            raise ResultsPathError(f"{what} {_shown(text)} cannot be made: the name {_shown(name)} is too long for "
+                                   f"the file system ({size} bytes with its lock file's; at most {limit}); expected "
+                                   "a shorter name")  # fmt: skip
 
 
 def _checked(text: str, what: str, check: Callable[[Path], None]) -> Path:

@@ -61,6 +61,13 @@ def build_command(task: str, seed: int, source: str, pairs: int, row_start: str 
 
 
 def _check_out(out: Path, force: bool) -> None:
+    """The output folder, before any episode is recorded: one that can be made, new or empty (or ``force``)."""
+    from lgm_lite.run_folders import RunFolderError, check_output_path
+
+    try:
+        check_output_path(out, "output", folder=True)  # empty, a NUL, a path under a regular file
+    except RunFolderError as exc:
+        raise BuildError(str(exc)) from None
     if out.exists() and not out.is_dir():
         raise BuildError(f"output {out} is a file; expected a folder (new or empty)")
     if out.is_dir() and any(out.iterdir()) and not force:

@@ -27,7 +27,7 @@ from lgm_lite.checkpoints import (
     write_checkpoint,
 )
 from lgm_lite.masker import EMBEDDINGS, MODELS
-from lgm_lite.masker.embeddings import MINILM_LAYERS, CommandEncoder, Vocabulary, check_kind
+from lgm_lite.masker.embeddings import MINILM_DIM, MINILM_LAYERS, CommandEncoder, Vocabulary, check_kind
 from lgm_lite.masker.transformer import CPU_CONFIG, PAPER_CONFIG, TransformerConfig, TransformerMasker, to_pixels
 from lgm_lite.masker.unet import UNetConfig, UNetMasker
 
@@ -130,6 +130,9 @@ def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:
 CARD_SIZE_LIMIT = 4096
 """The largest network size (``shape`` field) a card may give: far above any trained masker, low enough that
 a corrupt card cannot ask for a network that fills the memory before its tensors are compared."""
+CARD_MAX_LAYERS = 32
+"""The most layers (a Transformer's ``*_layers``, a UNet's ``levels``) a card may give: far above any trained
+masker (2 + 2 + 2 layers, 3 levels), few enough that even building the network's shapes stays quick."""
 CARD: dict[str, Field] = {
     "model": Field("string", required=True, choices=MODELS),
     "embed": Field("string", required=True, choices=EMBEDDINGS),
@@ -168,7 +171,9 @@ def shape_fields(base: TransformerConfig | UNetConfig) -> dict[str, Field]:
         if isinstance(default, bool):
             fields[name] = Field("boolean")
         elif isinstance(default, int):
-            fields[name] = Field("integer", low=0 if name.endswith("_layers") else 1, high=CARD_SIZE_LIMIT)
+            layers = name.endswith("_layers") or name == "levels"
+            fields[name] = Field("integer", low=0 if name.endswith("_layers") else 1,
+                                 high=CARD_MAX_LAYERS if layers else CARD_SIZE_LIMIT)  # fmt: skip
         elif isinstance(default, float):
             fields[name] = Field("number", low=0, high=0.999) if "dropout" in name else Field("number")
         else:
@@ -216,6 +221,22 @@ def read_masker_card(path: str | Path) -> dict:
     return read_card(path, KIND, MaskerError, "masker train", CARD, check_masker_card)
 
 
+def _check_network_fits(card: dict, state: dict, path: Path) -> None:
+    """The file's network tensors against the network the card describes, built on the meta device (shapes,
+    no memory) before the real one: a corrupt card cannot ask for a network that fills the memory."""
+    dim = 64 if card["embed"] == "learned" else MINILM_DIM  # the command encoder's width (CommandEncoder)
+    try:
+        with torch.device("meta"):
+            net = build_network(card["model"], card.get("config", "cpu"), dim, card.get("shape"))
+    except Exception as exc:  # noqa: BLE001 - any failure to build from the card's sizes is a bad card
+        reason = clip(str(exc) or type(exc).__name__)
+        raise MaskerError(f"masker checkpoint {show_path(path)} has a card that names no valid model "
+                          f"({reason})") from None  # fmt: skip
+    expected = {f"net.{k}": v for k, v in net.state_dict().items()}
+    check_fit({k: v for k, v in state.items() if k.startswith("net.")}, expected, path, MaskerError,
+              f"{card['model']} masker")  # fmt: skip
+
+
 def load_masker(path: str | Path) -> tuple[Masker, dict]:
     """Load a masker and its card; a clear one-line :class:`MaskerError` names what is wrong.
 
@@ -226,6 +247,7 @@ def load_masker(path: str | Path) -> tuple[Masker, dict]:
     path = Path(path).with_suffix(".safetensors")
     # the stored word list is <pad>, <unk>, then sorted words: rebuilding from it gives the same indices
     vocab = Vocabulary(card["vocabulary"]) if card.get("vocabulary") else None
+    _check_network_fits(card, state, path)
     try:
         masker = Masker(card["model"], card["embed"], vocab, card.get("config", "cpu"), card.get("shape"),
                         card.get("minilm_layer", MINILM_LAYERS))

@@ -167,7 +167,18 @@ def check_card(card: object, kind: str, fields: Mapping[str, Field] | None = Non
     if card["kind"] != kind:
         raise CardError(f"is a {shorten(card['kind'])} checkpoint; expected a {kind!r} one")
     check_fields(card, fields or {})
+    _check_all_finite(card, "")
     return card
+
+
+def _check_all_finite(value: object, name: str) -> None:
+    """Refuse NaN and infinity anywhere in a card (JSON has neither; Python's json reads and writes them)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise CardError(f"field {name!r} is {value}; expected a finite number (JSON has no NaN or Infinity)")
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for key, item in items:
+        _check_all_finite(item, f"{name}.{key}" if isinstance(key, str) and name else
+                          f"{name}[{key}]" if not isinstance(key, str) else key)  # fmt: skip
 
 
 # -- writing ---------------------------------------------------------------------------------------------------

@@ -34,6 +34,11 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {short_line(message)}\n")
 
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]):
+        if action.option_strings and arg_strings == ["--"]:  # ``--opt=--``: argparse would drop it, taking the default
+            raise argparse.ArgumentError(action, "'--' is not a value; expected a value after the option")
+        return super()._get_values(action, arg_strings)
+
     def _get_value(self, action: argparse.Action, arg_string: str):
         if action.option_strings and not arg_string.strip():
             raise argparse.ArgumentError(action, f"{arg_string!r} is empty; expected a value")

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lgm_lite.cli_support import shorten
 from lgm_lite.provenance import atomic_write_bytes, cache_dir
 
 SPLITS: tuple[str, ...] = ("train", "dev", "test")
@@ -207,13 +208,13 @@ class _Record:
     def number(self, key: str) -> float:
         value = self.get(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise self.fail(key, f"is {value!r}", "a positive number")
+            raise self.fail(key, f"is {shorten(value)}", "a positive number")
         return float(value)
 
     def text(self, key: str) -> str:
         value = self.get(key)
         if not isinstance(value, str) or not value:
-            raise self.fail(key, f"is {value!r}", "a non-empty string")
+            raise self.fail(key, f"is {shorten(value)}", "a non-empty string")
         return value
 
     def array(self, key: str, width: int, what: str) -> np.ndarray:
@@ -246,10 +247,10 @@ class _Record:
         for field in ("start", "finish"):
             index = entry.get(field)
             if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < states:
-                raise self.fail(f"{key}.{field}", f"is {index!r}", f"a state index from 0 to {states - 1}")
+                raise self.fail(f"{key}.{field}", f"is {shorten(index)}", f"a state index from 0 to {states - 1}")
         texts = entry.get("notes")
         if not isinstance(texts, list) or not texts or not all(isinstance(t, str) for t in texts):
-            raise self.fail(f"{key}.notes", f"is {texts!r}"[:80], "a non-empty list of instruction strings")
+            raise self.fail(f"{key}.notes", f"is {shorten(texts)}", "a non-empty list of instruction strings")
         kind = entry.get("type", "")
         return Note(int(entry["start"]), int(entry["finish"]), tuple(texts), kind if isinstance(kind, str) else "")
 

@@ -73,9 +73,11 @@ def cmd_tables(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from lgm_lite.reproduce import ReproduceError, plan, run_plan, select
+    from lgm_lite.run_folders import check_output_path
 
     level = "full" if args.full else "quick"
     out = Path(args.out or f"runs/reproduce_{level}")
+    check_output_path(out, folder=True)  # a folder that cannot be made, even for a dry run
     try:
         steps = select(plan(level, out), args.only)
     except ReproduceError as exc:

@@ -200,7 +200,7 @@ def bad_vectors(draw, root: Path, verb: tuple[str, ...]):
             action, strategy = poisonable[i]
             argv += _argument(action, draw(strategy, action.dest))
         elif kinds[i - len(poisonable)] == "unknown flag":
-            options = tuple(o for a in actions for o in a.option_strings)
+            options = tuple(o for a in parser._actions for o in a.option_strings)  # --h would be --help
             flag = draw(st.text(alphabet=string.ascii_lowercase + "-", min_size=1, max_size=12).map(lambda t: "--" + t)
                         .filter(lambda f, known=options: not any(o.startswith(f) for o in known)))
             argv.append(flag)

@@ -20,6 +20,7 @@ CHECKPOINTS = REPO_ROOT / "data" / "checkpoints"
     (["reader", "train", "--out", "x", "--count=--"], "argument --count: '--' is not a value"),
     (["masker", "table1", "--only", "nobody!"], "--only 'nobody!' is not a run of masker table1"),
     (["masker", "efficiency", "--only", "nobody!"], "is not a run of masker efficiency"),
+    (["reproduce", "--out", "/etc/passwd/x", "--dry-run"], "--out /etc/passwd/x cannot be made"),  # a dry run too
 ])  # fmt: skip
 def test_values_that_used_to_run_the_verb_with_its_defaults_are_refused(capsys, tmp_path, monkeypatch, argv, needle):
     monkeypatch.chdir(tmp_path)

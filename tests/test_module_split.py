@@ -18,7 +18,8 @@ from lgm_lite.world.state import StateMixin
 
 BLOCK_WORLD_METHODS = {
     "__init__": "(self, seed: 'int' = 0, num_blocks: 'int | None' = None, colors: 'Sequence[str] | None' = None, "
-    "workspace: 'Workspace | None' = None, place_anchor: 'str' = 'gripper') -> 'None'",
+    "workspace: 'Workspace | None' = None, place_anchor: 'str' = 'gripper', "
+    "domain: 'str | ShiftedDomain | None' = None) -> 'None'",  # the observation domain (issue 28) was added since
     "__enter__": "(self) -> 'BlockWorld'",
     "__exit__": "(self, *exc) -> 'None'",
     "_approach_height": "(self, x: 'float', y: 'float', floor: 'float') -> 'float'",

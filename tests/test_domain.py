@@ -170,3 +170,33 @@ def test_world_domain_and_spotq_eval_on_the_shifted_camera(capsys):
                                "--trials", "1", "--domain", "shifted", "--json", "--no-progress"], capsys)  # fmt: skip
     assert code == 0, err
     assert json.loads(out.strip().splitlines()[-1])["domain"] == LABEL
+
+
+def test_only_leaves_the_named_effects_on_and_the_rest_off():
+    from lgm_lite.world.domain import EFFECTS
+
+    full = ShiftedDomain(seed=2)
+    holes = full.only(["holes"])
+    assert (holes.edge_hole_rate, holes.shadow_pixels) == (full.edge_hole_rate, full.shadow_pixels)
+    others = [param for name, params in EFFECTS.items() if name != "holes" for param in params]
+    assert all(getattr(holes, param) == 0 for param in others) and holes.seed == 2
+    clean = _view()
+    seen = holes.apply(clean, holes.scene(5, WS), frame=0, scene_seed=5)
+    assert np.array_equal(seen.color, clean.color)  # no colour effect is on
+    assert (seen.depth == 0).sum() > (clean.depth == 0).sum()  # but the holes are
+    quiet = full.only([])
+    assert np.array_equal(quiet.apply(clean, quiet.scene(5, WS), 0, 5).color, clean.color)
+    with pytest.raises(WorldError, match="effect 'glare' is unknown; expected some of quantisation"):
+        full.only(["glare"])
+    with pytest.raises(WorldError, match="effects were given for the sim domain"):
+        make_domain("sim", effects=["holes"])
+
+
+def test_spotq_eval_effects_are_checked_before_the_trials(capsys):
+    from tests.cli_helpers import run_main
+
+    base = ["spotq", "eval", "--task", "stack", "--checkpoint", str(SPOTQ_STACK), "--trials", "1", "--no-progress"]
+    code, _, err = run_main([*base, "--effects", "holes"], capsys)
+    assert code == 2 and len(err) == 1 and "effects belong to the shifted camera" in err[0]
+    code, _, err = run_main([*base, "--domain", "shifted", "--effects", "glare"], capsys)
+    assert code == 2 and len(err) == 1 and "'glare' is unknown" in err[0]

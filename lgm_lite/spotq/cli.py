@@ -195,6 +195,17 @@ def cmd_spotq_eval(args: argparse.Namespace) -> int:
     from lgm_lite.spotq.checkpoint import CheckpointError, load_policy
     from lgm_lite.spotq.evaluate import evaluate
 
+    if args.effects is not None and args.domain != "shifted":
+        return _error(f"--effects {' '.join(args.effects)}: effects belong to the shifted camera; expected "
+                      "--domain shifted with them")  # fmt: skip
+    if args.effects is not None:
+        from lgm_lite.world.domain import check_effects
+        from lgm_lite.world.errors import WorldError
+
+        try:
+            check_effects(args.effects)
+        except WorldError as exc:
+            return _error(error_line(exc))
     if args.results is not None:
         claim_results(args.results)  # checked and held before the trials (issue 27, point 2)
     try:
@@ -203,7 +214,7 @@ def cmd_spotq_eval(args: argparse.Namespace) -> int:
         return _error(error_line(exc))
     start = time.perf_counter()
     metrics = evaluate(policy, args.trials, args.seed, args.blocks, progress=not args.no_progress,
-                       break_loops=not args.plain_greedy, domain=args.domain)  # fmt: skip
+                       break_loops=not args.plain_greedy, domain=args.domain, effects=args.effects)  # fmt: skip
     if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_metrics(metrics, args.json)
@@ -249,6 +260,9 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--domain", choices=("sim", "shifted"), default="sim",
                     help="the camera: the training renderer, or the shifted (simulated) one (world/domain.py)")
+    ev.add_argument("--effects", nargs="+", default=None, metavar="EFFECT",
+                    help="with --domain shifted: only these of its effects on, the others off (the per-effect "
+                    "ablation; names: lgm_lite.world.domain.EFFECTS, e.g. holes plane arm)")
     ev.add_argument("--results", default=None, help="also write a results file with provenance here")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=cmd_spotq_eval)

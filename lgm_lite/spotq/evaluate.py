@@ -29,6 +29,7 @@ from lgm_lite.spotq.policy import SpotQPolicy
 from lgm_lite.spotq.revisits import RevisitMemory
 from lgm_lite.world import tasks
 from lgm_lite.world.domain import LABEL as DOMAIN_LABEL
+from lgm_lite.world.domain import make_domain
 from lgm_lite.world.scene import BlockWorld
 
 IDEAL_ACTIONS = 6
@@ -85,12 +86,14 @@ def evaluate(
     progress: bool = True,
     break_loops: bool = True,
     domain: str = "sim",
+    effects: list[str] | None = None,
 ) -> dict:
     """Run the test protocol; returns the metrics, with ``failed_seeds`` (the scenes of failed trials).
 
     ``domain`` is the camera the policy sees through: ``"sim"`` (what it was trained on) or ``"shifted"``
-    (the simulated second camera of :mod:`lgm_lite.world.domain`, issue 28)."""
-    world = BlockWorld(seed=seed, num_blocks=blocks, domain=domain)
+    (the simulated second camera of :mod:`lgm_lite.world.domain`, issue 28); ``effects`` leaves only those
+    of its effects on (:data:`lgm_lite.world.domain.EFFECTS`: the per-effect ablation)."""
+    world = BlockWorld(seed=seed, num_blocks=blocks, domain=make_domain(domain, seed, effects))
     outcomes: list[TrialOutcome] = []
     start = time.perf_counter()
     for i in tqdm(range(trials), desc=f"spotq eval {policy.task}", unit="trial", disable=not progress,
@@ -103,6 +106,7 @@ def evaluate(
     return {
         "task": policy.task,
         "domain": "sim" if domain == "sim" else DOMAIN_LABEL,
+        **({} if effects is None else {"effects": list(effects)}),
         "trials": trials,
         "blocks": blocks,
         "goal": goal,

@@ -27,7 +27,7 @@ the same seeds give the same images. It costs a few milliseconds on top of a ren
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -41,6 +41,21 @@ LABEL = "shifted (simulated)"
 """How results, plots and files name the shifted domain: always as simulated."""
 TABLE_HEIGHT = 0.003
 """Pixels lower than this (m) are the table top, where the texture goes."""
+EFFECTS: dict[str, tuple[str, ...]] = {
+    "quantisation": ("depth_step_at_1m",),
+    "speckle": ("speckle_at_1m",),
+    "holes": ("edge_hole_rate", "shadow_pixels"),
+    "plane": ("plane_tilt_deg", "plane_offset"),
+    "lighting": ("white_balance", "exposure_stops"),
+    "vignetting": ("vignetting",),
+    "sensor-noise": ("sensor_noise",),
+    "blur": ("blur_sigma",),
+    "table": ("table_texture",),
+    "pose": ("pose_shift", "pose_turn_deg"),
+    "arm": ("arm_in_view",),
+}
+"""The shifted camera's effects by name, each with the :class:`ShiftedDomain` parameters that make it: the
+unit of the per-effect ablations (:meth:`ShiftedDomain.only`, ``spotq eval --effects``)."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +111,15 @@ class ShiftedDomain:
             raise WorldError(f"ShiftedDomain seed={self.seed!r}; expected a non-negative integer")
         if self.arm_in_view > 1 or self.edge_hole_rate > 1:
             raise WorldError("ShiftedDomain arm_in_view and edge_hole_rate are probabilities; expected them in [0, 1]")
+
+    def only(self, effects: list[str] | tuple[str, ...]) -> ShiftedDomain:
+        """This domain with only ``effects`` (names of :data:`EFFECTS`) left on: every other effect's parameters
+        are 0. An unknown name is one line of :class:`WorldError`."""
+        unknown = [name for name in effects if name not in EFFECTS]
+        if unknown:
+            raise WorldError(f"shifted-domain effect {unknown[0]!r} is unknown; expected some of {', '.join(EFFECTS)}")
+        off = {param: 0 for name, params in EFFECTS.items() if name not in effects for param in params}
+        return replace(self, cache={}, **off)
 
     # -- per scene ------------------------------------------------------------------------------------------------
     def scene(self, scene_seed: int, workspace: Workspace) -> SceneShift:
@@ -287,13 +311,23 @@ def _arm_maps(arm: tuple[str, int, float] | None, n: int) -> tuple | None:
     return None, None, fall.astype(np.float32)[..., None]
 
 
-def make_domain(domain: str | ShiftedDomain | None, seed: int = 0) -> ShiftedDomain | None:
-    """``"sim"`` or None: the training renderer (None); ``"shifted"``: :class:`ShiftedDomain` (``seed``); or the
-    domain itself. Anything else is one line of :class:`WorldError`."""
+def check_effects(effects: list[str] | tuple[str, ...] | None) -> None:
+    """Refuse an effect name :data:`EFFECTS` lacks, in one line of :class:`WorldError`."""
+    if effects is not None:
+        ShiftedDomain().only(effects)
+
+
+def make_domain(domain: str | ShiftedDomain | None, seed: int = 0,
+                effects: list[str] | tuple[str, ...] | None = None) -> ShiftedDomain | None:  # fmt: skip
+    """``"sim"`` or None: the training renderer (None); ``"shifted"``: :class:`ShiftedDomain` (``seed``), with
+    only ``effects`` on when given (:meth:`ShiftedDomain.only`); or the domain itself. Anything else is one line
+    of :class:`WorldError`."""
     if domain is None or domain == "sim":
+        if effects is not None:
+            raise WorldError("effects were given for the sim domain; they belong to --domain shifted")
         return None
     if isinstance(domain, ShiftedDomain):
-        return domain
+        return domain if effects is None else domain.only(effects)
     if domain == "shifted":
-        return ShiftedDomain(seed=seed)
+        return ShiftedDomain(seed=seed) if effects is None else ShiftedDomain(seed=seed).only(effects)
     raise WorldError(f"observation domain {domain!r} is unknown; expected one of {', '.join(DOMAINS)}")

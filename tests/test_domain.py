@@ -136,14 +136,45 @@ def test_seeded_and_deterministic_in_a_world(tmp_path):
             assert a.colors == sim.colors and a.block_states()[0].position == sim.block_states()[0].position
 
 
-def test_the_cameras_pose_is_off_by_about_a_centimetre():
-    shifts = []
-    for seed in range(6):
-        with BlockWorld(seed=seed, num_blocks=4, domain="shifted") as w, BlockWorld(seed=seed, num_blocks=4) as s:
-            ids_shifted, ids_sim = w.observe().ids, s.observe().ids
-            centre = [np.argwhere(ids == 0).mean(0) for ids in (ids_shifted, ids_sim)]
-            shifts.append(float(np.linalg.norm(centre[0] - centre[1])) * WS.resolution)
-    assert 0.001 < np.median(shifts) < 0.04  # a few millimetres to a few centimetres of projection error
+def _block_errors(domain: ShiftedDomain, seeds: range) -> list[float]:
+    """How far (m) each block's centre is from where the training renderer shows it, through ``domain``."""
+    errors = []
+    for seed in seeds:
+        with BlockWorld(seed=seed, num_blocks=4, domain=domain) as w, BlockWorld(seed=seed, num_blocks=4) as s:
+            seen, ideal = w.observe().ids, s.observe().ids
+            errors += [float(np.linalg.norm(np.argwhere(seen == k).mean(0) - np.argwhere(ideal == k).mean(0)))
+                       * WS.resolution for k in range(4)]  # fmt: skip
+    return errors
+
+
+def test_the_rigs_pose_is_off_by_about_a_centimetre_and_calibration_brings_it_to_millimetres():
+    raw = _block_errors(ShiftedDomain(calibrate=False), range(4))
+    calibrated = _block_errors(ShiftedDomain(), range(4))
+    assert 0.006 < np.median(raw) < 0.04  # the mount's error: about a centimetre, the same in every scene
+    assert np.median(calibrated) < 0.004 and np.median(calibrated) < np.median(raw) / 2  # jitter and residual
+    rig_a, rig_b = ShiftedDomain(seed=3).rig_error(), ShiftedDomain(seed=3).rig_error()
+    assert np.array_equal(rig_a[0], rig_b[0]) and not np.array_equal(rig_a[0], ShiftedDomain(seed=4).rig_error()[0])
+
+
+def test_the_rigid_fit_recovers_a_known_rotation_and_shift():
+    from lgm_lite.world.calibration import fit_rigid
+
+    nominal = np.array([[r, c] for r in (-50.0, 0.0, 50.0) for c in (-50.0, 0.0, 50.0)])
+    angle = np.radians(1.3)
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    fitted, t, residual = fit_rigid(nominal, nominal @ rot.T + [3.5, -7.25])
+    assert fitted == pytest.approx(angle) and t == pytest.approx([3.5, -7.25]) and residual < 1e-9
+
+
+def test_calibration_reads_only_the_images_and_is_skipped_without_a_pose_error():
+    from lgm_lite.world.calibration import calibrate
+
+    a, b = calibrate(ShiftedDomain(seed=2), WS), calibrate(ShiftedDomain(seed=2), WS)
+    assert a == b and a.residual_px < 3  # deterministic, and a close fit over the nine targets
+    still = ShiftedDomain(**{**QUIET, "pose_shift": 0.0, "pose_turn_deg": 0.0, "pose_jitter": 0.0,
+                             "pose_jitter_deg": 0.0})  # fmt: skip
+    clean = _view()
+    assert still.calibrated(clean, WS) is clean
 
 
 def test_bad_domains_and_parameters_are_one_line():
@@ -200,3 +231,37 @@ def test_spotq_eval_effects_are_checked_before_the_trials(capsys):
     assert code == 2 and len(err) == 1 and "effects belong to the shifted camera" in err[0]
     code, _, err = run_main([*base, "--domain", "shifted", "--effects", "glare"], capsys)
     assert code == 2 and len(err) == 1 and "'glare' is unknown" in err[0]
+
+
+def test_spotq_fine_tune_starts_from_the_checkpoint_and_learns_through_the_shifted_camera(tmp_path, capsys):
+    import json
+
+    import torch
+    from safetensors.torch import load_file
+
+    from lgm_lite.spotq.checkpoint import load_checkpoint
+    from lgm_lite.spotq.network import QNet
+    from lgm_lite.spotq.train import TrainConfig, start_from
+    from tests.cli_helpers import run_main
+
+    out = tmp_path / "ft"
+    args = ["spotq", "train", "--task", "stack", "--actions", "3", "--from", str(SPOTQ_STACK), "--domain", "shifted",
+            "--epsilon-start", "0.1", "--checkpoint-every", "100", "--out", str(out), "--no-progress"]  # fmt: skip
+    code, _, err = run_main(args, capsys)
+    assert code == 0, err
+    config = json.loads((out / "checkpoint" / "state.json").read_text())["config"]
+    assert config["domain"] == "shifted" and config["epsilon_start"] == 0.1 and len(config["init_sha256"]) == 64
+    shipped, _ = load_checkpoint(SPOTQ_STACK)
+    net = QNet(width=16)
+    started = start_from(net, TrainConfig(task="stack", actions=1, init_from=str(SPOTQ_STACK)))
+    assert started.init_sha256 == config["init_sha256"]
+    assert all(torch.equal(net.state_dict()[k], v) for k, v in shipped.state_dict().items())
+    tuned = load_file(next((out / "checkpoint").glob("model_*.safetensors")))
+    assert any(not torch.equal(tuned[k], v) for k, v in shipped.state_dict().items())  # 3 actions of learning
+    # the start is checked before the folder is made: a checkpoint of another task is one line, no folder
+    code, _, err = run_main([*args[:3], "row", *args[4:-3], "--out", str(tmp_path / "row"), "--no-progress"], capsys)
+    assert code == 2 and len(err) == 1 and "trained for task 'stack'; expected 'row'" in err[0]
+    assert not (tmp_path / "row").exists()
+    code, _, err = run_main([*args[:-3], "--out", str(out), "--resume", "--domain", "sim", "--no-progress"], capsys)
+    assert code == 2 and "does not match the run's domain shifted" in err[0]
+

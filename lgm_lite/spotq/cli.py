@@ -43,7 +43,8 @@ SPOTQ_TASKS = ("stack", "row")
 SHOWN = 40
 """Argument text longer than this is shortened in messages."""
 OPTION_FIELDS = {"task": "--task", "seed": "--seed", "blocks": "--blocks", "lr": "--lr",
-                 "replay_batch": "--replay-batch", "place_anchor": "--place-anchor"}  # fmt: skip
+                 "replay_batch": "--replay-batch", "place_anchor": "--place-anchor", "domain": "--domain",
+                 "init_from": "--from", "epsilon_start": "--epsilon-start"}  # fmt: skip
 """The TrainConfig fields ``spotq train`` sets from an option that ``--resume`` checks against the run's."""
 
 
@@ -76,8 +77,8 @@ def _fresh_config(args: argparse.Namespace):
     """The TrainConfig of a new run: the options given, TrainConfig's defaults for the rest."""
     from lgm_lite.spotq.train import TrainConfig
 
-    options = {name: getattr(args, name) for name in ("seed", "lr", "replay_batch", "place_anchor",
-                                                         "checkpoint_every") if getattr(args, name) is not None}
+    names = ("seed", "lr", "replay_batch", "place_anchor", "checkpoint_every", "domain", "init_from", "epsilon_start")
+    options = {name: getattr(args, name) for name in names if getattr(args, name) is not None}
     blocks = args.blocks or ([4, 8] if args.task == "stack" else [4])
     return TrainConfig(task=args.task, actions=args.actions, blocks=blocks, **options)
 
@@ -168,6 +169,11 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
             config = _resumed_config(args, out)
         else:
             config = check_config(_fresh_config(args))
+            if config.init_from is not None:  # a fine-tune's start: read and checked before the folder is made
+                from lgm_lite.spotq.network import QNet
+                from lgm_lite.spotq.train import start_from
+
+                start_from(QNet(width=config.width), config)
             out = prepare_run_folder(args.out, False, args.force, RUN_MARKER, RUN_FILES)
         trainer = Trainer(config, out, resume=args.resume, progress=not args.no_progress)
     except (RunFolderError, TrainError) as exc:
@@ -244,6 +250,15 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
                        help="replayed examples per gradient step (default: TrainConfig's, 2)")
     train.add_argument("--place-anchor", choices=("gripper", "block"), default=None,
                        help="what a place puts over its pixel: the gripper (default) or the held block")
+    train.add_argument("--domain", choices=("sim", "shifted"), default=None,
+                       help="the camera it learns through: the training renderer (default) or the shifted "
+                       "(simulated) one (world/domain.py)")
+    train.add_argument("--from", dest="init_from", default=None, metavar="CHECKPOINT",
+                       help="start from this SPOT-Q checkpoint's weights: a fine-tune (e.g. on --domain shifted)")
+    train.add_argument("--epsilon-start", type=number_in("an exploration rate", 0, 1, example="0.1"),
+                       default=None,
+                       help="exploration at the first action, 0 to 1 (default: TrainConfig's, 0.5; a fine-tune "
+                       "wants less)")
     train.add_argument("--export", default=None, help="write the final policy here (.safetensors + .json card)")
     train.add_argument("--json", action="store_true",
                        help="the summary line also names the task, seed, run folder and exported checkpoint")

@@ -45,13 +45,14 @@ from __future__ import annotations
 
 import csv
 import datetime as _dt
+import hashlib
 import json
 import math
 import numbers
 import os
 import signal
 import time
-from dataclasses import MISSING, asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -124,6 +125,13 @@ class TrainConfig:
     threads: int = 1
     place_anchor: str = "gripper"
     """What a place puts over its pixel (:class:`~lgm_lite.world.scene.BlockWorld`): the gripper or the held block."""
+    domain: str = "sim"
+    """The camera the run learns through: ``"sim"``, the training renderer, or ``"shifted"``, the simulated
+    second camera of :mod:`lgm_lite.world.domain` (issue 28's fine-tune: Good Robot's sim-to-real step)."""
+    init_from: str | None = None
+    """A SPOT-Q checkpoint whose weights start the run (a fine-tune), or None for freshly seeded weights."""
+    init_sha256: str | None = None
+    """The sha256 of ``init_from``'s weights file, recorded at the run's start (so a resume starts from them)."""
 
     def epsilon(self, action: int) -> float:
         span = self.epsilon_start - self.epsilon_end
@@ -160,6 +168,8 @@ _CHECKS: dict[str, tuple[Any, str]] = {
     "huber_delta": (lambda v: _is_number(v, 0, above=True), "a finite number > 0"),
     "threads": (lambda v: _is_int(v, 1), "a whole number >= 1"),
     "place_anchor": (lambda v: v in ("gripper", "block"), "'gripper' or 'block'"),
+    "domain": (lambda v: v in ("sim", "shifted"), "'sim' or 'shifted'"),
+    "init_from": (lambda v: v is None or (isinstance(v, str) and 0 < len(v) <= 4096), "None or a checkpoint path"),
 }  # fmt: skip
 
 
@@ -174,6 +184,23 @@ def check_config(config: TrainConfig) -> TrainConfig:
         if not ok(value):
             raise TrainError(f"TrainConfig {name}={shown(repr(value))} is not usable; expected {expected}")
     return config
+
+
+def start_from(net: QNet, config: TrainConfig) -> TrainConfig:
+    """Load ``config.init_from``'s weights into ``net`` (a fine-tune's start); returns the config with the file's
+    sha256. A checkpoint for another task or width is one line of :class:`TrainError`."""
+    from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint
+
+    try:
+        start, card = load_checkpoint(config.init_from, task=config.task)
+    except CheckpointError as exc:
+        raise TrainError(f"--from {shown(config.init_from)}: {exc}") from None
+    if card["config"].get("width") != config.width:
+        raise TrainError(f"--from {shown(config.init_from)} has width {card['config'].get('width')}; expected "
+                         f"{config.width}, the run's")  # fmt: skip
+    net.load_state_dict(start.state_dict())
+    digest = hashlib.sha256(Path(config.init_from).with_suffix(".safetensors").read_bytes()).hexdigest()
+    return replace(config, init_sha256=digest)
 
 
 def config_mismatch(run: dict, given: dict, free: tuple[str, ...] = RESUMABLE_FIELDS) -> tuple[str, Any, Any] | None:
@@ -319,6 +346,8 @@ class Trainer:
         torch.set_num_threads(config.threads)
         torch.manual_seed(config.seed)  # before the network is built: the seed fixes its initial weights
         self.net = QNet(width=config.width)
+        if config.init_from is not None and state is None:
+            self.config = config = start_from(self.net, config)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         self.policy = SpotQPolicy(self.net, config.task, place_anchor=config.place_anchor)
         self.replay = ReplayBuffer()
@@ -332,7 +361,7 @@ class Trainer:
         """Training wall time, summed over resumed sessions."""
         self.sessions: list[dict] = []
         """The run's start and each resume (:func:`session`), oldest first."""
-        self.world = BlockWorld(seed=0, num_blocks=1)  # the policy's act() passes the place anchor
+        self.world = BlockWorld(seed=0, num_blocks=1, domain=config.domain)  # act() passes the place anchor
         if state is not None:
             self._load(state)
             self.sessions.append(session(command))

@@ -14,8 +14,10 @@ camera does. It is simulated, and everything made with it says so (``"domain": "
   offset of the projected table plane (an imperfect extrinsic calibration).
 * **Colour**: a white balance and exposure drawn per scene (the varied lighting), vignetting, sensor noise,
   mild defocus blur, and a textured table top.
-* **Geometry**: the camera's pose off by about 1 cm and 1 degree, so that the bird's-eye projection is
-  slightly off (the calibration error of a real rig).
+* **Geometry**: the rig's camera off by about 1 cm and 1 degree, fixed for the rig as a mount's error is, plus
+  a jitter of 2 mm and 0.1 degree from scene to scene. As on a real rig, the heightmap is projected with the
+  calibrated pose (:mod:`lgm_lite.world.calibration` measures it from the camera's own images of a target), so
+  what remains is the calibration's residual and the jitter; ``calibrate=False`` shows the uncalibrated views.
 * **The arm**: the gripper, or its shadow, at an edge of the image, where the real camera saw it.
 
 Everything is seeded: :meth:`ShiftedDomain.scene` draws a scene's lighting, pose, table, plane and arm from
@@ -41,6 +43,8 @@ LABEL = "shifted (simulated)"
 """How results, plots and files name the shifted domain: always as simulated."""
 TABLE_HEIGHT = 0.003
 """Pixels lower than this (m) are the table top, where the texture goes."""
+CALIBRATIONS: dict = {}
+"""Each domain's calibration per workspace in this process, with its resampling index (a rig is calibrated once)."""
 EFFECTS: dict[str, tuple[str, ...]] = {
     "quantisation": ("depth_step_at_1m",),
     "speckle": ("speckle_at_1m",),
@@ -51,7 +55,7 @@ EFFECTS: dict[str, tuple[str, ...]] = {
     "sensor-noise": ("sensor_noise",),
     "blur": ("blur_sigma",),
     "table": ("table_texture",),
-    "pose": ("pose_shift", "pose_turn_deg"),
+    "pose": ("pose_shift", "pose_turn_deg", "pose_jitter", "pose_jitter_deg"),
     "arm": ("arm_in_view",),
 }
 """The shifted camera's effects by name, each with the :class:`ShiftedDomain` parameters that make it: the
@@ -94,9 +98,17 @@ class ShiftedDomain:
     """Amplitude of the table top's grain, in 8-bit levels (a wooden or laminate table, not a flat colour)."""
     # -- geometry
     pose_shift: float = 0.01
-    """Standard deviation of the camera's position error across the table (m)."""
+    """Standard deviation of the rig's camera position error across the table (m): drawn once per rig (``seed``),
+    as a mount's error is, and the same in every scene."""
     pose_turn_deg: float = 1.0
-    """Standard deviation of the camera's rotation error about the vertical and in its tilt (degrees)."""
+    """Standard deviation of the rig's rotation error about the vertical and in its tilt (degrees), per rig."""
+    pose_jitter: float = 0.002
+    """Standard deviation of the camera's position change from scene to scene (m): the mount knocked or re-seated."""
+    pose_jitter_deg: float = 0.1
+    """Standard deviation of its rotation change from scene to scene (degrees)."""
+    calibrate: bool = True
+    """Whether the heightmap is projected with the rig's calibrated pose (:mod:`lgm_lite.world.calibration`), as a
+    real rig's is; False shows the views as the uncalibrated mount projects them."""
     # -- the arm
     arm_in_view: float = 0.8
     """Probability that a scene shows the gripper (half of them) or its shadow (the other half) at an image edge."""
@@ -104,8 +116,9 @@ class ShiftedDomain:
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
-            if name not in ("seed", "cache") and (not isinstance(value, (int, float)) or not math.isfinite(value)
-                                                  or value < 0):  # fmt: skip
+            if name in ("seed", "cache", "calibrate"):
+                continue
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise WorldError(f"ShiftedDomain {name}={value!r}; expected a finite number >= 0")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise WorldError(f"ShiftedDomain seed={self.seed!r}; expected a non-negative integer")
@@ -131,8 +144,9 @@ class ShiftedDomain:
         gains = gains * 2.0 ** (self.exposure_stops * rng.standard_normal())
         tilt = np.radians(self.plane_tilt_deg) * rng.standard_normal(2)
         offset = self.plane_offset * rng.standard_normal()
-        shift = self.pose_shift * rng.standard_normal(2)
-        turn = np.radians(self.pose_turn_deg) * rng.standard_normal(3)  # about z, and the tilt about x and y
+        rig_shift, rig_turn = self.rig_error()
+        shift = rig_shift + self.pose_jitter * rng.standard_normal(2)
+        turn = rig_turn + np.radians(self.pose_jitter_deg) * rng.standard_normal(3)
         arm = None
         if rng.random() < self.arm_in_view:
             arm = ("gripper" if rng.random() < 0.5 else "shadow", int(rng.integers(4)), float(rng.uniform(0.2, 0.8)))
@@ -145,6 +159,27 @@ class ShiftedDomain:
         # own random offset and sign (channels: colour 3, range 1, holes 1), far cheaper than a fresh draw
         noise = rng.standard_normal((n + NOISE_MARGIN, n + NOISE_MARGIN, 5), dtype=np.float32)
         return SceneShift(gain_map, tilt, float(offset), shift, turn, plane, texture, arm, _arm_maps(arm, n), noise)
+
+    def rig_error(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rig's fixed pose error, drawn from ``seed`` alone: position across the table (m) and rotation about
+        the vertical, then the tilts about x and y (radians)."""
+        rng = np.random.default_rng([self.seed, 27])
+        return self.pose_shift * rng.standard_normal(2), np.radians(self.pose_turn_deg) * rng.standard_normal(3)
+
+    def calibrated(self, obs: Observation, workspace: Workspace) -> Observation:
+        """``obs`` projected with the rig's calibrated pose (:func:`lgm_lite.world.calibration.calibrate`, run once
+        per domain and workspace and cached), or as it is when calibration is off or the pose has no error."""
+        pose = (self.pose_shift, self.pose_turn_deg, self.pose_jitter, self.pose_jitter_deg)
+        if not self.calibrate or not any(pose):
+            return obs
+        key = (self, workspace)  # the cache field is left out of the key: equal domains share their calibration
+        if key not in CALIBRATIONS:
+            from lgm_lite.world.calibration import calibrate
+
+            fitted = calibrate(self, workspace)
+            CALIBRATIONS[key] = (fitted, fitted.source_index())
+        fitted, index = CALIBRATIONS[key]
+        return fitted.correct(obs, index)
 
     def view_matrix(self, workspace: Workspace, shift: SceneShift) -> list[float]:
         """The camera's view matrix, off by the scene's pose error (the projection itself is unchanged)."""

@@ -31,6 +31,7 @@ class ObservationMixin:
         obs = self.camera.render(self._body_to_block)
         if self.domain is not None:
             obs = self.domain.apply(obs, self._shift, self._frames, self.spec.seed)
+            obs = self.domain.calibrated(obs, self.workspace)
             self._frames += 1
         return obs
 

@@ -265,3 +265,21 @@ def test_spotq_fine_tune_starts_from_the_checkpoint_and_learns_through_the_shift
     code, _, err = run_main([*args[:-3], "--out", str(out), "--resume", "--domain", "sim", "--no-progress"], capsys)
     assert code == 2 and "does not match the run's domain shifted" in err[0]
 
+
+
+def test_commands_build_records_through_the_shifted_camera(tmp_path):
+    from lgm_lite.commands.build import build_command, build_dataset, default_pairs
+    from lgm_lite.commands.dataset import read_examples
+
+    sim = build_dataset("stacks", tmp_path / "sim", seed=3, source="oracle", pairs=4, progress=False)
+    shifted = build_dataset("stacks", tmp_path / "shifted", seed=3, source="oracle", pairs=4, progress=False,
+                            domain="shifted")  # fmt: skip
+    assert sim["domain"] == "sim" and shifted["domain"] == LABEL and "--domain shifted" in shifted["command"]
+    a, _ = read_examples(tmp_path / "sim", "train")
+    b, meta = read_examples(tmp_path / "shifted", "train")
+    assert meta["domain"] == LABEL and list(a["command"]) == list(b["command"])  # the same scenes and commands
+    assert not np.array_equal(a["color"], b["color"])  # seen through another camera
+    assert default_pairs("rows", "shifted") == default_pairs("stacks", "shifted") == 748
+    assert "--pairs" not in build_command("rows", 0, "spotq", 748, domain="shifted")
+    with pytest.raises(ValueError, match="domain 'real' is unknown"):
+        build_dataset("stacks", tmp_path / "x", seed=3, source="oracle", pairs=4, progress=False, domain="real")

@@ -35,9 +35,13 @@ from lgm_lite.commands.storage import SCHEMA_VERSION, concatenate, pairs_to_arra
 from lgm_lite.commands.targets import PLACE_SQUARE, STATE_CLASS_NAMES
 from lgm_lite.commands.templates import TEMPLATES, check_task, pair_key, vocabulary
 from lgm_lite.provenance import atomic_write_text, cache_dir, results_record, usable_cores
+from lgm_lite.world.domain import DOMAINS
+from lgm_lite.world.domain import LABEL as DOMAIN_LABEL
 
 PAPER_PAIRS: dict[str, int] = {"rows": 460, "stacks": 748}
 """Base pairs per task, from the paper's split sizes (§4.1): 5520/46/46 and 8970/74/76."""
+SHIFTED_PAIRS = 748
+"""Base pairs of a shifted-camera build: the real logs' 1,496 actions per task are 748 grasp-and-place pairs (§5.1)."""
 MANIFEST = "build.json"
 QUICK_PAIRS: dict[str, int] = {"rows": 24, "stacks": 24}
 """Base pairs at the quick run level (tests, CI)."""
@@ -47,16 +51,27 @@ class BuildError(ValueError):
     """A build that cannot start: a non-empty output folder without ``force``, or a bad argument."""
 
 
-def default_dataset_dir(task: str, seed: int = 0, source: str | None = None, pairs: int | None = None) -> Path:
-    """The cache folder for one build, e.g. ``~/.cache/lgm_lite/commands/stacks_oracle_seed0_748``."""
+def default_dataset_dir(task: str, seed: int = 0, source: str | None = None, pairs: int | None = None,
+                        domain: str = "sim") -> Path:  # fmt: skip
+    """The cache folder for one build, e.g. ``~/.cache/lgm_lite/commands/stacks_oracle_seed0_748`` (with
+    ``_shifted`` after it for the shifted camera's)."""
     source = resolve_source(task, source)
-    return cache_dir() / "commands" / f"{task}_{source}_seed{seed}_{pairs or PAPER_PAIRS[task]}"
+    suffix = "" if domain == "sim" else f"_{domain}"
+    return cache_dir() / "commands" / f"{task}_{source}_seed{seed}_{pairs or default_pairs(task, domain)}{suffix}"
 
 
-def build_command(task: str, seed: int, source: str, pairs: int, row_start: str = "policy") -> str:
+def default_pairs(task: str, domain: str = "sim") -> int:
+    """The pairs a build records by default: the paper's simulated dataset's (460 rows, 748 stacks), or for the
+    shifted camera the real logs' 1,496 actions, 748 grasp-and-place pairs, for either task (§5.1)."""
+    return PAPER_PAIRS[task] if domain == "sim" else SHIFTED_PAIRS
+
+
+def build_command(task: str, seed: int, source: str, pairs: int, row_start: str = "policy",
+                  domain: str = "sim") -> str:  # fmt: skip
     """The command that regenerates a dataset's split files (the output folder does not change them)."""
     command = f"python -m lgm_lite commands build --task {task} --out DIR --seed {seed} --source {source}"
-    command += "" if pairs == PAPER_PAIRS[task] else f" --pairs {pairs}"
+    command += "" if pairs == default_pairs(task, domain) else f" --pairs {pairs}"
+    command += "" if domain == "sim" else f" --domain {domain}"
     return command + ("" if row_start == "policy" else f" --row-start {row_start}")
 
 
@@ -92,17 +107,21 @@ def build_dataset(
     progress: bool = True,
     row_start: str = "policy",
     jobs: int = 1,
+    domain: str = "sim",
 ) -> dict:
     """Record, split and write the dataset for ``task`` into ``out``; returns the build's summary.
 
     ``row_start``: see :mod:`lgm_lite.commands.row_start` (rows recorded from SPOT-Q only). ``jobs``: the
     processes that record episodes (:func:`~lgm_lite.commands.recording.record_pairs`); the files are the
-    same for any count.
+    same for any count. ``domain="shifted"`` records through the shifted (simulated) camera of
+    :mod:`lgm_lite.world.domain`, with SPOT-Q's fine-tune on it when shipped, 748 pairs by default.
     """
     check_task(task)
+    if domain not in DOMAINS:
+        raise BuildError(f"domain {domain!r} is unknown; expected one of {', '.join(DOMAINS)}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise BuildError(f"seed={seed!r}; expected a non-negative integer")
-    pairs = PAPER_PAIRS[task] if pairs is None else int(pairs)
+    pairs = default_pairs(task, domain) if pairs is None else int(pairs)
     if pairs < 1:
         raise BuildError(f"pairs={pairs}; expected at least 1")
     out = Path(out)
@@ -113,13 +132,14 @@ def build_dataset(
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise BuildError(f"jobs={jobs!r}; expected a positive number of processes")
     recorded, description = record_pairs(task, pairs, seed, source, progress=progress, row_start=row_start,
-                                         jobs=int(jobs))  # fmt: skip
+                                         jobs=int(jobs), domain=domain)  # fmt: skip
     arrays = pairs_to_arrays(recorded, range(pairs))
     del recorded  # the arrays hold everything now; keep one copy of the images in memory
     base = {
         "task": task,
         "seed": int(seed),
-        "command": build_command(task, seed, source, pairs, row_start),
+        "command": build_command(task, seed, source, pairs, row_start, domain),
+        "domain": "sim" if domain == "sim" else DOMAIN_LABEL,
         "source": description,
         "pairs_total": pairs,
         "template": TEMPLATES[task],
@@ -232,6 +252,7 @@ def dataset_stats(directory: str | Path, check: bool = True) -> dict:
         "task": meta["task"],
         "seed": meta["seed"],
         "source": meta["source"]["source"],
+        "domain": meta.get("domain", "sim"),
         "command": meta["command"],
         "pairs_total": meta["pairs_total"],
         "splits": splits,

@@ -1,7 +1,7 @@
 """``python -m lgm_lite commands build|stats``: the template-command dataset from the command line.
 
 * ``commands build --task {rows,stacks} --out DIR --seed S [--source {spotq,oracle}] [--pairs N] [--force]
-  [--row-start {policy,centre}]``
+  [--row-start {policy,centre}] [--domain {sim,shifted}]``
   records, splits and writes the dataset (§4.1, §4.3); it refuses a non-empty ``DIR`` without ``--force``.
 * ``commands stats --data DIR [--json]`` (or ``commands stats DIR``): counts per split (base and augmented),
   the colour-pair histograms, the vocabulary, the held-out pairs of each fold and the label check.
@@ -64,6 +64,7 @@ def cmd_commands_build(args: argparse.Namespace) -> int:
         summary = build_dataset(
             args.task, args.out, args.seed, args.source, args.pairs, force=args.force,
             progress=not args.no_progress, row_start=args.row_start, jobs=args.jobs or usable_cores(),
+            domain=args.domain,
         )  # fmt: skip
     except (BuildError, CheckpointError, WorldError, *ERRORS) as exc:
         return _fail(exc)
@@ -124,6 +125,9 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="rows from SPOT-Q: a row begun beside a lone block goes where SPOT-Q puts it (default), or on the "
         "block's face towards the workspace centre (lgm_lite/commands/row_start.py)",
     )  # fmt: skip
+    build.add_argument("--domain", choices=("sim", "shifted"), default="sim",
+                       help="the camera the pairs are recorded through: the training renderer, or the shifted "
+                       "(simulated) one, with SPOT-Q's fine-tune on it (default pairs there: 748 per task)")
     build.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     build.add_argument("--jobs", type=_positive_int, default=None,
                        help="processes recording episodes (default: one per usable core); the files do not depend "

@@ -218,13 +218,14 @@ class EpisodeRunner:
     episodes before it, so runners in several processes give the same episodes as one runner alone.
     """
 
-    def __init__(self, task: str, seed: int, source: str, noise: ExplorationNoise, row_start: str = "policy"):
+    def __init__(self, task: str, seed: int, source: str, noise: ExplorationNoise, row_start: str = "policy",
+                 domain: str = "sim"):  # fmt: skip
         self.task, self.seed, self.source, self.noise, self.row_start = task, seed, source, noise, row_start
-        self.policy, self.info = (None, {}) if source == "oracle" else load_spotq(task)
+        self.policy, self.info = (None, {}) if source == "oracle" else load_spotq(task, domain)
         if source == "oracle":
             self.info = {"exploration": asdict(noise), "max_actions": ORACLE_MAX_ACTIONS}
         self.threads = _set_threads(SPOTQ_THREADS) if self.policy is not None else None
-        self.world = BlockWorld(seed=scene_seed(seed, task, 0), num_blocks=SCENES[task].blocks)
+        self.world = BlockWorld(seed=scene_seed(seed, task, 0), num_blocks=SCENES[task].blocks, domain=domain)
 
     def run(self, episode: int, needed: int | None = None) -> EpisodeRecord:
         """Episode ``episode``; with ``needed``, it stops at the pair that makes that many."""
@@ -255,9 +256,9 @@ _WORKER: EpisodeRunner | None = None
 """A worker process's runner (:func:`_start_worker`)."""
 
 
-def _start_worker(task: str, seed: int, source: str, noise: ExplorationNoise, row_start: str) -> None:
+def _start_worker(task: str, seed: int, source: str, noise: ExplorationNoise, row_start: str, domain: str) -> None:
     global _WORKER
-    _WORKER = EpisodeRunner(task, seed, source, noise, row_start)
+    _WORKER = EpisodeRunner(task, seed, source, noise, row_start, domain)
 
 
 def _run_in_worker(episode: int) -> EpisodeRecord:
@@ -302,6 +303,7 @@ def record_pairs(
     progress: bool = True,
     row_start: str = "policy",
     jobs: int = 1,
+    domain: str = "sim",
 ) -> tuple[list[Pair], dict]:
     """Record ``pairs`` successful pairs for ``task``; returns them and a description of how.
 
@@ -309,16 +311,17 @@ def record_pairs(
     collected, and the last one stops at the last pair needed; so the same
     arguments always give the same pairs, and a smaller count gives a prefix of them.
     With ``jobs`` above 1 the episodes run in that many processes (:class:`EpisodeRunner`) and are merged
-    in episode order: the same pairs and description as with one.
+    in episode order: the same pairs and description as with one. ``domain`` is the camera the agent acts
+    through and the pairs are recorded through (:mod:`lgm_lite.world.domain`; the shifted one is simulated).
     """
     check_task(task)
     source = resolve_source(task, source)
     check_row_start(task, source, row_start)
     noise = noise or ExplorationNoise()
     collected: list[Pair] = []
-    runner = EpisodeRunner(task, seed, source, noise, row_start)  # also this process's description of the agent
+    runner = EpisodeRunner(task, seed, source, noise, row_start, domain)  # also this process's agent description
     if jobs > 1:
-        records = _episodes_in_pool(jobs, (task, seed, source, noise, row_start))
+        records = _episodes_in_pool(jobs, (task, seed, source, noise, row_start, domain))
     else:
         records = _episodes_here(runner, lambda: pairs - len(collected))
     bar = tqdm(total=pairs, desc=f"commands {task} ({source})", unit="pair", disable=not progress, file=sys.stderr)

@@ -32,9 +32,15 @@ class RecordingError(ValueError):
     """A recording that cannot run: no checkpoint for ``spotq``, an unknown source, or too few successes."""
 
 
-def checkpoint_path(task: str) -> Path:
-    """Where the shipped SPOT-Q checkpoint for a dataset task lives: ``data/checkpoints/spotq_{stack,row}``."""
-    return provenance.CHECKPOINTS_DIR / f"spotq_{SPOTQ_TASK[check_task(task)]}.safetensors"
+def checkpoint_path(task: str, domain: str = "sim") -> Path:
+    """Where the shipped SPOT-Q checkpoint for a dataset task lives: ``data/checkpoints/spotq_{stack,row}``, or
+    for ``domain="shifted"`` its fine-tune on the shifted camera, ``spotq_{stack,row}_shifted``, when shipped
+    (else the simulation one: SPOT-Q zero-shot)."""
+    stem = f"spotq_{SPOTQ_TASK[check_task(task)]}"
+    shifted = provenance.CHECKPOINTS_DIR / f"{stem}_shifted.safetensors"
+    if domain == "shifted" and shifted.is_file():
+        return shifted
+    return provenance.CHECKPOINTS_DIR / f"{stem}.safetensors"
 
 
 def default_source(task: str) -> str:
@@ -68,11 +74,12 @@ def check_row_start(task: str, source: str, row_start: str) -> str:
     return row_start
 
 
-def load_spotq(task: str):
-    """The shipped SPOT-Q policy for ``task`` and a description of it for the dataset's metadata."""
+def load_spotq(task: str, domain: str = "sim"):
+    """The shipped SPOT-Q policy for ``task`` (seeing through ``domain``: :func:`checkpoint_path`) and a
+    description of it for the dataset's metadata."""
     from lgm_lite.spotq.checkpoint import load_policy
 
-    path = checkpoint_path(task)
+    path = checkpoint_path(task, domain)
     policy, card = load_policy(path, task=SPOTQ_TASK[task])
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     info = {

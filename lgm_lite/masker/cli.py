@@ -30,6 +30,7 @@ from lgm_lite.cli_support import (
     shorten,
 )
 from lgm_lite.masker import EMBEDDINGS, MODELS
+from lgm_lite.masker.transfer_cli import add_verbs as add_transfer_verbs
 from lgm_lite.provenance import claim_results_option
 
 EFFICIENCY_FRACTIONS = (0.05, 0.1, 0.25, 0.5, 1.0)
@@ -359,3 +360,4 @@ def add_parser(stages) -> None:
         table.add_argument("--json", action="store_true")
         table.add_argument("--no-progress", action="store_true")
         table.set_defaults(func=cmd_masker_table)
+    add_transfer_verbs(verbs)  # finetune and transfer: Figure 3 (lgm_lite/masker/transfer.py)

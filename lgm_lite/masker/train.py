@@ -158,8 +158,12 @@ def _dev_metrics(masker: Masker, devs: dict[str, CommandDataset]) -> dict:
 
 
 def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, config: MaskerConfig,
-                 train_split: str = "train", dev_split: str = "dev", progress: bool = True) -> dict:  # fmt: skip
+                 train_split: str = "train", dev_split: str = "dev", progress: bool = True,
+                 vocabulary: Sequence[str] | None = None) -> dict:  # fmt: skip
     """Train on the train split of each dataset folder in ``data`` (one per task); keep the best on dev.
+
+    ``vocabulary`` fixes the learned embeddings' words (a fine-tune keeps its checkpoint's, so that each word
+    keeps its row of the table); by default it is every word of the training commands.
 
     Writes ``out``.safetensors/.json whenever the mean dev block accuracy (then IES) improves, and
     returns a summary: the per-epoch dev history, steps, wall seconds and unknown words.
@@ -189,7 +193,10 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     else:
         raise ValueError(f"unknown training language {config.language!r}; expected template or mixed")
     # every flip of every command: flipped commands may hold direction words that the base commands lack
-    vocab = Vocabulary.from_commands([c for v in train.commands for c in v]) if config.embed == "learned" else None
+    vocab = None
+    if config.embed == "learned":
+        commands = [c for v in train.commands for c in v]
+        vocab = Vocabulary(vocabulary) if vocabulary else Vocabulary.from_commands(commands)
     masker = Masker(config.model, config.embed, vocab, config.config, config.network_shape(), config.minilm_layer)
     card = {"data": [str(f) for f in folders], "tasks": sorted({d.task for d in devs.values()}),
             "language": config.language, "mix": card_mix}

@@ -93,7 +93,7 @@ def evaluate(
     ``domain`` is the camera the policy sees through: ``"sim"`` (what it was trained on) or ``"shifted"``
     (the simulated second camera of :mod:`lgm_lite.world.domain`, issue 28); ``effects`` leaves only those
     of its effects on (:data:`lgm_lite.world.domain.EFFECTS`: the per-effect ablation)."""
-    world = BlockWorld(seed=seed, num_blocks=blocks, domain=make_domain(domain, seed, effects))
+    world = BlockWorld(seed=seed, num_blocks=blocks, domain=make_domain(domain, effects))
     outcomes: list[TrialOutcome] = []
     start = time.perf_counter()
     for i in tqdm(range(trials), desc=f"spotq eval {policy.task}", unit="trial", disable=not progress,

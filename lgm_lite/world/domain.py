@@ -39,6 +39,8 @@ from lgm_lite.world.geometry import Workspace
 
 DOMAINS = ("sim", "shifted")
 """The observation domains: the training renderer, and the shifted (simulated) camera of this module."""
+RIG_SEED = 0
+"""The seed of the one rig that ``domain="shifted"`` names (:func:`make_domain`)."""
 LABEL = "shifted (simulated)"
 """How results, plots and files name the shifted domain: always as simulated."""
 TABLE_HEIGHT = 0.003
@@ -352,11 +354,12 @@ def check_effects(effects: list[str] | tuple[str, ...] | None) -> None:
         ShiftedDomain().only(effects)
 
 
-def make_domain(domain: str | ShiftedDomain | None, seed: int = 0,
+def make_domain(domain: str | ShiftedDomain | None,
                 effects: list[str] | tuple[str, ...] | None = None) -> ShiftedDomain | None:  # fmt: skip
-    """``"sim"`` or None: the training renderer (None); ``"shifted"``: :class:`ShiftedDomain` (``seed``), with
-    only ``effects`` on when given (:meth:`ShiftedDomain.only`); or the domain itself. Anything else is one line
-    of :class:`WorldError`."""
+    """``"sim"`` or None: the training renderer (None); ``"shifted"``: the rig, ``ShiftedDomain(seed=RIG_SEED)``,
+    with only ``effects`` on when given (:meth:`ShiftedDomain.only`); or the domain itself. Anything else is one
+    line of :class:`WorldError`. Every world, dataset and trial of ``"shifted"`` sees through the same rig, as the
+    paper's real data came from one robot; its scenes differ by their own draws (:meth:`ShiftedDomain.scene`)."""
     if domain is None or domain == "sim":
         if effects is not None:
             raise WorldError("effects were given for the sim domain; they belong to --domain shifted")
@@ -364,5 +367,6 @@ def make_domain(domain: str | ShiftedDomain | None, seed: int = 0,
     if isinstance(domain, ShiftedDomain):
         return domain if effects is None else domain.only(effects)
     if domain == "shifted":
-        return ShiftedDomain(seed=seed) if effects is None else ShiftedDomain(seed=seed).only(effects)
+        rig = ShiftedDomain(seed=RIG_SEED)
+        return rig if effects is None else rig.only(effects)
     raise WorldError(f"observation domain {domain!r} is unknown; expected one of {', '.join(DOMAINS)}")

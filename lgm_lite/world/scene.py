@@ -121,7 +121,7 @@ class BlockWorld(BuildingMixin, PrimitivesMixin, ObservationMixin, StateMixin):
 
         ``domain`` is what the camera is: ``"sim"`` (the default, the training renderer) or ``"shifted"``
         (a :class:`~lgm_lite.world.domain.ShiftedDomain`, a simulated second camera with a real sensor's
-        faults, seeded by the world's seed unless given as one).
+        faults: the one rig of :func:`~lgm_lite.world.domain.make_domain`, unless given as a domain).
 
         ``place_anchor`` says what :meth:`place` puts over its pixel: the
         ``"gripper"`` (its TCP; the held block lands wherever it sits in the hand)
@@ -130,7 +130,7 @@ class BlockWorld(BuildingMixin, PrimitivesMixin, ObservationMixin, StateMixin):
         self.workspace = workspace or Workspace()
         _check_scene_args(seed, num_blocks, colors)
         self.place_anchor = check_place_anchor(place_anchor)
-        self.domain = make_domain(domain, seed if isinstance(seed, int) else 0)
+        self.domain = make_domain(domain)
         self.client = p.connect(p.DIRECT)
         self._listeners: list[Callable[[BlockWorld], None]] = []
         self.sim_steps = 0

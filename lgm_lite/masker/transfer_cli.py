@@ -1,0 +1,133 @@
+"""``python -m lgm_lite masker finetune|transfer``: Figure 3 from the command line (:mod:`lgm_lite.masker.transfer`).
+
+* ``masker finetune --from CHECKPOINT --data DIR --fraction F --out PATH [--scratch] [--steps N] [--seed S]``:
+  one point: the checkpoint fine-tuned on share ``F`` of ``DIR``'s train split (``--scratch``: the same network
+  from scratch; ``--fraction 0``: the checkpoint untouched, zero-shot), tested on ``DIR``'s test split.
+* ``masker transfer --from CHECKPOINT --data DIR --out RUNDIR [--fractions ...] [--seeds ...] [--jobs J]``: every
+  point of the figure, each stored in ``RUNDIR`` when done, so a second call resumes; then one results file
+  (default ``data/results/masker_transfer.json``) with the cells and every point.
+
+``DIR`` holds the shifted-camera builds (``commands build --domain shifted``), ``DIR/rows`` and ``DIR/stacks``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from lgm_lite.cli_support import _emit_json, _positive_int, add_data_argument, error_line, number_in, seed_number
+from lgm_lite.provenance import claim_results_option
+
+FRACTIONS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0)
+SEEDS = (0, 1, 2)
+STEPS = 300
+"""As :mod:`lgm_lite.masker.transfer` has them (spelt out: the parser imports no torch)."""
+PRETRAINED = "data/checkpoints/masker_transformer.safetensors"
+"""The simulation-trained masker the figure starts from: the shipped both-task TFMR."""
+DATA_HELP = "a folder holding the shifted-camera builds DIR/rows and DIR/stacks (`commands build --domain shifted`)"
+
+_share = number_in("a share of the train split", 0, 1)
+
+
+def _fail(exc: Exception) -> int:
+    print(f"error: {error_line(exc)}", file=sys.stderr)
+    return 2
+
+
+def _folders(data: str, checkpoint: str) -> dict:
+    """The card's tasks, and each one's dataset folder under ``data`` (the card first: no model is built)."""
+    from lgm_lite.masker.experiments import dataset_folders
+    from lgm_lite.masker.model import read_masker_card
+
+    card = read_masker_card(checkpoint)
+    return dataset_folders(data, list(card.get("tasks") or ["rows", "stacks"]))
+
+
+def cmd_masker_finetune(args: argparse.Namespace) -> int:
+    from lgm_lite.run_folders import check_output_path
+
+    claim_results_option(args.results)
+    check_output_path(args.out)
+    from lgm_lite.commands.storage import DatasetError
+    from lgm_lite.masker.transfer import Point, finetune
+    from lgm_lite.provenance import results_record, write_results
+
+    mode = "zero-shot" if args.fraction == 0 else "scratch" if args.scratch else "finetune"
+    if args.scratch and args.fraction == 0:
+        return _fail(ValueError("--scratch with --fraction 0 trains on nothing; expected a share above 0"))
+    start = time.perf_counter()
+    try:
+        folders = _folders(args.data, args.init)
+        result = finetune(args.init, folders, Point(mode, args.fraction, args.seed, args.steps), args.out,
+                          threads=args.threads, progress=not args.no_progress)  # fmt: skip
+    except (DatasetError, ValueError, OSError) as exc:
+        return _fail(exc)
+    if args.results is not None:
+        write_results(args.results, results_record(result, args.seed, time.perf_counter() - start))
+    _emit_json(result) if args.json else print(result)
+    return 0
+
+
+def cmd_masker_transfer(args: argparse.Namespace) -> int:
+    from lgm_lite.provenance import RESULTS_DIR, claim_results
+    from lgm_lite.run_folders import check_output_path
+
+    results_path = claim_results(args.results or RESULTS_DIR / "masker_transfer.json")
+    check_output_path(args.out, folder=True)
+    from lgm_lite.commands.storage import DatasetError
+    from lgm_lite.masker.experiments import describe_data
+    from lgm_lite.masker.transfer import LABEL, run_transfer, transfer_bar, transfer_cells, transfer_runs
+    from lgm_lite.provenance import results_record, write_results
+
+    start = time.perf_counter()
+    try:
+        folders = _folders(args.data, args.init)
+        points = transfer_runs(args.fractions, args.seeds, args.steps)
+        results, reused = run_transfer(args.init, folders, points, args.out, jobs=args.jobs)
+    except (DatasetError, ValueError, OSError) as exc:
+        return _fail(exc)
+    cells = transfer_cells(results)
+    sim_test = next((r["pretrained_sim_test"] for r in results if r.get("pretrained_sim_test")), None)
+    metrics = {"domain": LABEL, "pretrained": args.init, "pretrained_sim_test": sim_test, "cells": cells,
+               "bar_30pct": transfer_bar(cells, sim_test), "points": results, "reused": reused,
+               "data": describe_data(folders), "jobs": args.jobs,
+               "point_seconds_max": max((r["seconds"] for r in results), default=0.0),
+               "sweep_seconds_sum": round(sum(r["seconds"] for r in results), 1)}  # fmt: skip
+    write_results(results_path, results_record(metrics, None, time.perf_counter() - start))
+    summary = {"cells": len(cells), "points": len(results), "reused": reused, "bar_30pct": metrics["bar_30pct"],
+               "results": str(results_path)}  # fmt: skip
+    _emit_json(summary) if args.json else print(summary)
+    return 0
+
+
+def add_verbs(verbs) -> None:
+    """Add ``finetune`` and ``transfer`` to the ``masker`` stage's verbs."""
+    ft = verbs.add_parser("finetune", help="Figure 3's point: fine-tune a masker on a share of shifted-camera data")
+    ft.add_argument("--from", dest="init", default=PRETRAINED, metavar="CHECKPOINT",
+                    help=f"the simulation-trained masker (default: {PRETRAINED})")
+    add_data_argument(ft, default=None, help=DATA_HELP, required=True)
+    ft.add_argument("--fraction", type=_share, required=True, help="share of the train split, 0 to 1 (0: zero-shot)")
+    ft.add_argument("--scratch", action="store_true", help="the control: the same network from scratch on the share")
+    ft.add_argument("--out", required=True, help="the tuned checkpoint's path (.safetensors + .json)")
+    ft.add_argument("--steps", type=_positive_int, default=STEPS, help=f"training steps (default {STEPS})")
+    ft.add_argument("--seed", type=seed_number, default=0)
+    ft.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
+    ft.add_argument("--results", default=None)
+    ft.add_argument("--json", action="store_true")
+    ft.add_argument("--no-progress", action="store_true")
+    ft.set_defaults(func=cmd_masker_finetune)
+    tr = verbs.add_parser("transfer", help="Figure 3: every share x seed, fine-tuned and from scratch, resumable")
+    tr.add_argument("--from", dest="init", default=PRETRAINED, metavar="CHECKPOINT",
+                    help=f"the simulation-trained masker (default: {PRETRAINED})")
+    add_data_argument(tr, default=None, help=DATA_HELP, required=True)
+    tr.add_argument("--out", required=True, help="run folder: each point's checkpoint and result (resumes)")
+    tr.add_argument("--fractions", type=_share, nargs="+", default=list(FRACTIONS),
+                    help="shares (default: 0 0.1 0.2 0.3 0.5 0.75 1)")
+    tr.add_argument("--seeds", type=seed_number, nargs="+", default=list(SEEDS), help="seeds per share (default 0 1 2)")
+    tr.add_argument("--steps", type=_positive_int, default=STEPS, help=f"steps per point (default {STEPS})")
+    tr.add_argument("--jobs", type=_positive_int, default=2, help="points trained at once, one thread each")
+    tr.add_argument("--results", default=None, help="default: data/results/masker_transfer.json")
+    tr.add_argument("--json", action="store_true")
+    tr.add_argument("--no-progress", action="store_true")
+    tr.set_defaults(func=cmd_masker_transfer)

@@ -105,9 +105,10 @@ def domain_bench(scenes: int, frames: int, seed: int, num_blocks: int = 4, progr
         with BlockWorld(seed=seed + i, num_blocks=num_blocks, domain=domain) as world:
             clean = world.camera.render(world._body_to_block)
             arms += world._shift.arm is not None
+            domain.calibrated(clean, world.workspace)  # the rig's calibration, once per process, is not timed
             for frame in range(frames):
-                t0 = time.perf_counter()
-                seen = domain.apply(clean, world._shift, frame, world.spec.seed)
+                t0 = time.perf_counter()  # the sensor's effects and the calibrated projection: all a frame adds
+                seen = domain.calibrated(domain.apply(clean, world._shift, frame, world.spec.seed), world.workspace)
                 apply_ms.append((time.perf_counter() - t0) * 1000)
             with BlockWorld(seed=seed + i, num_blocks=num_blocks) as ideal:
                 truth = ideal.observe()

@@ -54,13 +54,13 @@ class Calibration:
         seen_c = s * rows + c * cols + centre + self.offset[1]
         r = np.clip(np.rint(seen_r), 0, n - 1).astype(np.intp)
         k = np.clip(np.rint(seen_c), 0, n - 1).astype(np.intp)
-        return r * n + k
+        return (r * n + k).reshape(n, n)
 
     def correct(self, obs: Observation, index: np.ndarray) -> Observation:
         """``obs`` resampled into the nominal frame (``index``: :meth:`source_index`)."""
         n = self.pixels
-        colour = obs.color.reshape(n * n, 3)[index]
-        return Observation(color=colour, depth=obs.depth.reshape(-1)[index], ids=obs.ids.reshape(-1)[index])
+        colour = np.take(obs.color.reshape(n * n, 3), index, axis=0).reshape(n, n, 3)  # take: 3x a fancy index
+        return Observation(color=colour, depth=np.take(obs.depth, index), ids=np.take(obs.ids, index))
 
 
 def fit_rigid(nominal: np.ndarray, seen: np.ndarray) -> tuple[float, np.ndarray, float]:

@@ -157,9 +157,12 @@ class ShiftedDomain:
         plane = (np.tan(tilt[0]) * cols + np.tan(tilt[1]) * rows + offset).astype(np.float32)
         texture = _table_grain(rng, n)[..., None] * (self.table_texture * np.array(TABLE_TINT, np.float32))
         gain_map = self._vignette(n)[..., None] * gains.astype(np.float32)
-        # the sensor's noise: one field per scene, a bit larger than the image; each frame reads it from its
-        # own random offset and sign (channels: colour 3, range 1, holes 1), far cheaper than a fresh draw
-        noise = rng.standard_normal((n + NOISE_MARGIN, n + NOISE_MARGIN, 5), dtype=np.float32)
+        # the sensor's noise: fields per scene, a bit larger than the image; each frame reads them from its own
+        # random offset and sign, far cheaper than a fresh draw: colour (in 8-bit levels), range, and holes
+        m = n + NOISE_MARGIN
+        colour_noise = rng.standard_normal((m, m, 3), dtype=np.float32) * np.float32(self.sensor_noise)
+        depth_noise = rng.standard_normal((2, m, m), dtype=np.float32)
+        noise = (colour_noise, depth_noise[0], depth_noise[1])
         return SceneShift(gain_map, tilt, float(offset), shift, turn, plane, texture, arm, _arm_maps(arm, n), noise)
 
     def rig_error(self) -> tuple[np.ndarray, np.ndarray]:
@@ -202,11 +205,13 @@ class ShiftedDomain:
         rng = np.random.default_rng([self.seed, int(scene_seed), int(frame), 29])
         n = obs.depth.shape[0]
         dy, dx = rng.integers(0, NOISE_MARGIN + 1, 2)
-        noise = shift.noise[dy : dy + n, dx : dx + n] * np.float32(1 if rng.random() < 0.5 else -1)
+        sign = np.float32(1 if rng.random() < 0.5 else -1)
+        colour_noise, range_noise, hole_noise = (field[dy : dy + n, dx : dx + n] for field in shift.noise)
         height = obs.depth.astype(np.float32)
-        holes = self._holes(height, noise[..., 4])
+        holes = self._holes(height, sign * hole_noise)
         colour = obs.color.astype(np.float32)
-        np.add(colour, shift.texture, out=colour, where=((obs.ids < 0) & (height < TABLE_HEIGHT))[..., None])
+        table = (obs.ids < 0) & (height < TABLE_HEIGHT)
+        colour += shift.texture * table[..., None]
         height += shift.plane
         if shift.arm_maps is not None:
             body, tone, fall = shift.arm_maps
@@ -217,11 +222,12 @@ class ShiftedDomain:
                 colour *= fall
         colour *= shift.gain_map
         colour = _blur(colour, self.blur_sigma)
-        colour += noise[..., :3] * np.float32(self.sensor_noise)
-        height = self._sensor_depth(height, noise[..., 3])
+        colour += colour_noise if sign > 0 else -colour_noise
+        colour += 0.5
+        height = self._sensor_depth(height, sign * range_noise)
         height[holes] = 0.0
-        return Observation(color=np.clip(colour + 0.5, 0, 255).astype(np.uint8),
-                           depth=np.clip(height, 0.0, None), ids=obs.ids)  # fmt: skip
+        np.clip(colour, 0, 255, out=colour)
+        return Observation(color=colour.astype(np.uint8), depth=np.maximum(height, 0.0), ids=obs.ids)
 
     def _holes(self, height: np.ndarray, normal: np.ndarray) -> np.ndarray:
         """Pixels with no depth: some at edges (the pattern breaks up) and the projector's shadow beside them."""
@@ -263,8 +269,8 @@ class SceneShift:
     """One scene's draw of :class:`ShiftedDomain`: plane tilt (x, y, radians) and offset (m), camera shift (m)
     and turn (yaw, tilt about x and y, radians), the arm (``(kind, edge 0-3, place along it)`` or None), and
     the maps they make: colour gain per pixel (light and vignetting), plane height, table texture, and the
-    arm's ``(mask, colour, shadow factor)``; and the scene's field of unit normal noise, from which each frame
-    reads its own window."""
+    arm's ``(mask, colour, shadow factor)``; and the scene's noise fields (colour noise in 8-bit levels, then unit
+    normal range and hole noise), from which each frame reads its own window."""
 
     gain_map: np.ndarray
     tilt: np.ndarray
@@ -275,7 +281,7 @@ class SceneShift:
     texture: np.ndarray
     arm: tuple[str, int, float] | None
     arm_maps: tuple | None
-    noise: np.ndarray
+    noise: tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _table_grain(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -293,22 +299,35 @@ def _table_grain(rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
-    """A separable Gaussian blur of an ``(n, n, c)`` float32 image (taps to 1.5 sigma), edges repeated."""
+    """A separable Gaussian blur of an ``(n, n, c)`` float32 image, taps to about 1.5 sigma (``round(1.5 sigma)``
+    pixels each side, at least 1), edges repeated."""
     if sigma <= 0:
         return image
-    radius = max(1, int(math.ceil(1.5 * sigma)))
-    taps = np.exp(-np.arange(-radius, radius + 1) ** 2 / (2 * sigma**2)).astype(np.float32)
-    taps /= taps.sum()
-    n0, n1 = image.shape[:2]
-    padded = np.pad(image, [(radius, radius), (0, 0), (0, 0)], mode="edge")
-    out = padded[0:n0] * taps[0]
-    for k in range(1, len(taps)):
-        out += padded[k : k + n0] * taps[k]
-    padded = np.pad(out, [(0, 0), (radius, radius), (0, 0)], mode="edge")
-    image = padded[:, 0:n1] * taps[0]
-    for k in range(1, len(taps)):
-        image += padded[:, k : k + n1] * taps[k]
+    radius = max(1, int(round(1.5 * sigma)))
+    taps = np.exp(-np.arange(radius + 1) ** 2 / (2 * sigma**2)).astype(np.float32)
+    taps /= taps[0] + 2 * taps[1:].sum()
+    for axis in (0, 1):
+        image = _blur_axis(image, taps, axis)
     return image
+
+
+def _blur_axis(image: np.ndarray, taps: np.ndarray, axis: int) -> np.ndarray:
+    """One pass of :func:`_blur` along ``axis`` (0: rows, 1: columns), with symmetric ``taps`` (centre first)."""
+    out = image * taps[0]
+    n = image.shape[axis]
+    for k in range(1, len(taps)):
+        ahead = [slice(None)] * image.ndim
+        behind = [slice(None)] * image.ndim
+        ahead[axis], behind[axis] = slice(k, None), slice(None, n - k)
+        out[tuple(behind)] += image[tuple(ahead)] * taps[k]  # the neighbour k ahead
+        out[tuple(ahead)] += image[tuple(behind)] * taps[k]  # and k behind
+        for edge, source in ((slice(n - k, None), n - 1), (slice(None, k), 0)):  # beyond the border: the edge pixel
+            index = [slice(None)] * image.ndim
+            index[axis] = edge
+            fill = [slice(None)] * image.ndim
+            fill[axis] = slice(source, source + 1)
+            out[tuple(index)] += image[tuple(fill)] * taps[k]
+    return out
 
 
 GRIPPER_HEIGHT = 0.30

@@ -326,3 +326,49 @@ def patch_floor(dataset, grid: int, block_pixels: float | None = None) -> float:
         best[int(pixel[0]) // factor, int(pixel[1]) // factor] = 1.0
         errors.append(ies_at_input(best, pixel, factor, block_pixels))
     return float(np.mean(errors))
+
+
+# -- Figure 3: transfer to the shifted (simulated) camera -------------------------------------------------------
+TRANSFER_STYLE = {"finetune": ("#1f77b4", "o", "pre-trained in simulation, fine-tuned"),
+                  "scratch": ("#d62728", "s", "from scratch on the shifted data alone")}  # fmt: skip
+PAPER_FIGURE_3 = ("paper (real robot): IES improves slightly with more real data, "
+                  "with diminishing returns after 30% (1,794 examples)")
+"""The paper's description of its Figure 3 (§5.1), which gives no numbers in its text."""
+
+
+def show_transfer(record: dict) -> Figure:
+    """Figure 3 on lgm_lite's shifted (simulated) camera: test IES and block accuracy against the share of the
+    shifted train split, fine-tuned from the simulation-trained TFMR and from scratch, per task.
+
+    ``record``: ``data/results/masker_transfer.json`` (``masker transfer``). Error bars are ± one standard
+    deviation over the seeds; the dotted line is zero-shot (the simulation model on shifted images, share 0) and
+    the dashed one the same model's IES on clean simulated images. The paper's own figure, on real images, is
+    described in the title, as its text gives no numbers.
+    """
+    metrics = record.get("metrics", record)
+    cells, sim = metrics["cells"], metrics.get("pretrained_sim_test") or {}
+    tasks = [t for t in ("rows", "stacks") if any(c["test"] == t for c in cells)]
+    fig, axes = pyplot().subplots(2, len(tasks), figsize=(5.4 * len(tasks), 7.2), layout="constrained",
+                                  squeeze=False)  # fmt: skip
+    for j, task in enumerate(tasks):
+        for i, (key, label) in enumerate((("ies", "test IES, blocks (lower is better)"),
+                                          ("block_accuracy", "test block accuracy"))):  # fmt: skip
+            ax = axes[i, j]
+            for mode, (colour, marker, name) in TRANSFER_STYLE.items():
+                rows = sorted((c for c in cells if c["mode"] == mode and c["test"] == task),
+                              key=lambda c: c["fraction"])  # fmt: skip
+                if rows:
+                    ax.errorbar([100 * c["fraction"] for c in rows], [c[key] for c in rows],
+                                yerr=[c[f"{key}_std"] for c in rows], color=colour, marker=marker, capsize=3,
+                                label=f"{name} ({len(rows[0]['seeds'])} seeds)")  # fmt: skip
+            zero = next((c for c in cells if c["mode"] == "zero-shot" and c["test"] == task), None)
+            if zero is not None:
+                ax.axhline(zero[key], color="grey", linestyle=":", label="zero-shot (simulation model)")
+            if task in sim and key in sim[task]:
+                ax.axhline(sim[task][key], color="black", linestyle="--", linewidth=1,
+                           label="simulation model on clean simulated images")  # fmt: skip
+            ax.set(xlabel="% of the shifted train split used", ylabel=label, title=f"{task}: shifted (simulated) test")
+            ax.set_ylim(0, 1.02 if key == "block_accuracy" else None)
+            ax.legend(fontsize=7)
+    fig.suptitle("Figure 3, on a shifted *simulated* camera (not real images)\n" + PAPER_FIGURE_3, fontsize=10)
+    return fig

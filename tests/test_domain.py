@@ -283,3 +283,22 @@ def test_commands_build_records_through_the_shifted_camera(tmp_path):
     assert "--pairs" not in build_command("rows", 0, "spotq", 748, domain="shifted")
     with pytest.raises(ValueError, match="domain 'real' is unknown"):
         build_dataset("stacks", tmp_path / "x", seed=3, source="oracle", pairs=4, progress=False, domain="real")
+
+
+def test_the_notebooks_pictures_of_the_effects(tmp_path):
+    import json
+
+    from lgm_lite.viz import domains
+
+    views = domains.effect_views(seed=2, groups={"holes": ("holes",), "arm": ("arm",)})
+    assert list(views) == ["sim", "holes", "arm", "shifted"]
+    assert np.array_equal(views["holes"].color, views["sim"].color)  # holes touch the depth only
+    assert (views["holes"].depth == 0).sum() > (views["sim"].depth == 0).sum()
+    offsets = domains.block_offsets(views)
+    assert offsets["sim"] == 0 and offsets["holes"] == 0 and 0 < offsets["shifted"] < 10  # mm, calibrated
+    masks = {name: np.zeros((N, N)) for name in views}
+    assert len(domains.show_effects(views, masks, "stack the red block on the blue block").axes) == 16
+    record = {"metrics": {"trial_success": 0.85, "trials": 20}, "git_commit": "abcdef0123"}
+    (tmp_path / "spotq_stack_eval_shifted.json").write_text(json.dumps(record))
+    table = domains.spotq_transfer_markdown(tmp_path)
+    assert "| simulation policy, shifted camera (zero-shot) | 0.85 (20 trials, abcdef0) | not run |" in table

@@ -199,18 +199,18 @@ def _colors_of(arrays: dict, row: int) -> tuple[str, str]:
 
 def ensure_dataset(
     task: str, seed: int = 0, pairs: int | None = None, source: str | None = None, progress: bool = True,
-    jobs: int | None = None,
+    jobs: int | None = None, domain: str = "sim",
 ) -> Path:
     """The cached dataset folder for these arguments, built first if it is not there yet.
 
     A first build records with ``jobs`` processes, by default one per usable core
     (:func:`~lgm_lite.provenance.usable_cores`: this process waits on them, so its own load does not count);
-    the files do not depend on it.
+    the files do not depend on it. ``domain="shifted"``: the shifted (simulated) camera's build, cached apart.
     """
-    out = default_dataset_dir(task, seed, source, pairs)
+    out = default_dataset_dir(task, seed, source, pairs, domain)
     if not (out / MANIFEST).is_file() or not all(split_path(out, s).is_file() for s in MAIN_SPLITS):
         jobs = usable_cores() if jobs is None else jobs
-        build_dataset(task, out, seed, source, pairs, force=True, progress=progress, jobs=jobs)
+        build_dataset(task, out, seed, source, pairs, force=True, progress=progress, jobs=jobs, domain=domain)
     return out
 
 

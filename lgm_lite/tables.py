@@ -371,6 +371,62 @@ def masker_efficiency(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+def masker_transfer(results_dir: Path = RESULTS_DIR) -> str:
+    """Figure 3 on the shifted (simulated) camera (``masker transfer``): test IES and block accuracy per share of the
+    shifted train split, fine-tuned from the simulation TFMR and from scratch, mean ± standard deviation over seeds."""
+    path = results_dir / "masker_transfer.json"
+    if not path.is_file():
+        return ("Figure 3 is not yet run (`python -m lgm_lite masker transfer --data DIR --out RUNDIR`, DIR holding "
+                "the `commands build --domain shifted` builds).")  # fmt: skip
+    rec = read_results(path)
+    m = rec["metrics"]
+    index = {(c["mode"], c["fraction"], c["test"]): c for c in m["cells"]}
+
+    def cell(mode: str, fraction: float, test: str) -> str:
+        c = index.get((mode, fraction, test))
+        if c is None:
+            return "-"
+        spread = "" if len(c["seeds"]) < 2 else f" ± {c['ies_std']:.2f}"
+        return f"{c['ies']:.2f}{spread} ({c['block_accuracy']:.3f})"
+
+    lines = ["| share | pairs (rows / stacks) | rows: fine-tuned | rows: from scratch | stacks: fine-tuned "
+             "| stacks: from scratch |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for fraction in sorted({c["fraction"] for c in m["cells"]}):
+        any_cell = next(c for c in m["cells"] if c["fraction"] == fraction)
+        pairs = " / ".join(str(next((c["train_pairs"] for c in m["cells"] if c["fraction"] == fraction
+                                     and c["test"] == t), "-")) for t in ("rows", "stacks"))  # fmt: skip
+        if any_cell["mode"] == "zero-shot":
+            lines.append(f"| 0% (zero-shot) | 0 / 0 | {cell('zero-shot', 0.0, 'rows')} | - | "
+                         f"{cell('zero-shot', 0.0, 'stacks')} | - |")  # fmt: skip
+            continue
+        lines.append(f"| {100 * fraction:g}% | {pairs} | {cell('finetune', fraction, 'rows')} | "
+                     f"{cell('scratch', fraction, 'rows')} | {cell('finetune', fraction, 'stacks')} | "
+                     f"{cell('scratch', fraction, 'stacks')} |")  # fmt: skip
+    sim = m.get("pretrained_sim_test") or {}
+    bar = m.get("bar_30pct") or {}
+    points = m["points"]
+    lines += ["", "Each cell: test IES in blocks (lower is better) ± the standard deviation over seeds, and block "
+              f"accuracy in brackets, on the {m['domain']} test split. The simulation TFMR on clean simulated "
+              "images: " + ", ".join(f"{t} IES {v['ies']:.2f}" for t, v in sim.items()) + ".", "",
+              "* The bar (fine-tuned on 30%, IES within 0.2 of the clean-image IES): " + "; ".join(
+                  f"{t} {v['shifted_ies']:.2f} against {v['sim_ies']:.2f}, gap {v['gap']:+.2f}, "
+                  f"{'met' if v['met'] else 'not met'}" for t, v in bar.items()) + ".",
+              f"* {len(points)} points of {max(p['steps'] for p in points)} steps, seeds "
+              f"{', '.join(map(str, sorted({p['seed'] for p in points})))}; the slowest took "
+              f"{m['point_seconds_max'] / 60:.1f} min; {sum(bool(p.get('capped')) for p in points)} hit the 5-min cap.",
+              f"* {_provenance(rec)}; {rec['wall_seconds'] / 60:.0f} min for this call "
+              f"({m['reused']} points reused from earlier calls, {m['sweep_seconds_sum'] / 60:.0f} min of points "
+              "in all)."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def _spotq_shifted() -> str:
+    """SPOT-Q through the shifted (simulated) camera (:func:`lgm_lite.viz.domains.spotq_transfer_markdown`)."""
+    from lgm_lite.viz.domains import spotq_transfer_markdown
+
+    return spotq_transfer_markdown(RESULTS_DIR)
+
+
 def _efficiency_provenance(rec: dict) -> list[str]:
     """The curve's provenance: one line, or with ``--extend`` one line per earlier record whose runs it took over."""
     parts = rec["metrics"].get("extends", [])
@@ -826,6 +882,8 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "masker_row_start": masker_row_start,
     "masker_table3": masker_table3,
     "masker_efficiency": masker_efficiency,
+    "masker_transfer": masker_transfer,
+    "spotq_shifted": lambda: _spotq_shifted(),
     "notebook_times": notebook_times_table,
     "guide_table2": lambda: _guide("table2_markdown"),
     "guide_b3": lambda: _guide("b3_markdown"),

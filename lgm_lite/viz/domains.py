@@ -30,16 +30,18 @@ HEIGHT_RANGE = (0.0, 0.12)
 """The heightmaps' colour scale (m): three blocks high."""
 
 
-def effect_views(seed: int, blocks: int = 4,
-                 groups: dict[str, tuple[str, ...]] | None = None) -> dict[str, Observation]:  # fmt: skip
+def effect_views(seed: int, blocks: int = 4, groups: dict[str, tuple[str, ...]] | None = None,
+                 calibrate: bool = True) -> dict[str, Observation]:  # fmt: skip
     """Scene ``seed`` as the training renderer sees it (``"sim"``), through each group of effects alone, and
-    through the whole shifted camera (``"shifted"``): the same blocks at the same poses, first frame of each."""
+    through the whole shifted camera (``"shifted"``): the same blocks at the same poses, first frame of each.
+    ``calibrate=False`` shows the rig's views uncalibrated (:mod:`lgm_lite.world.calibration`)."""
     groups = EFFECT_GROUPS if groups is None else groups
     views = {}
     with BlockWorld(seed=seed, num_blocks=blocks) as world:
         views["sim"] = world.observe()
     for name, effects in {**groups, "shifted": None}.items():
-        domain = ShiftedDomain() if effects is None else ShiftedDomain().only(effects)
+        rig = ShiftedDomain(calibrate=calibrate)
+        domain = rig if effects is None else rig.only(effects)
         with BlockWorld(seed=seed, num_blocks=blocks, domain=domain) as world:
             views[name] = world.observe()
     return views

@@ -863,6 +863,14 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
         _pair([PAPER_B3_FAILURES[g] for g in groups], ".0%"), (b3,),
         "docs/guide.md#table-2-language-guided-trials-100-per-cell-scene-seeds-0-99")  # fmt: skip
 
+    tr = _read(results_dir, "masker_transfer")
+    bar = tr["metrics"].get("bar_30pct", {}) if tr else {}
+    ours_tr = "-" if not bar else "; ".join(f"{bar[t]['shifted_ies']:.2f} (clean {bar[t]['sim_ies']:.2f})"
+                                            for t in ("rows", "stacks") if t in bar)  # fmt: skip
+    add("Figure 3 (§5.1), **simulated**", "TFMR fine-tuned on 30% of a shifted simulated camera's data: test IES, "
+        "rows; stacks", ours_tr, "real images: diminishing returns after 30%", (tr,),
+        "docs/masker.md#figure-3-transfer-to-a-shifted-simulated-camera")  # fmt: skip
+
     lang = [_read(results_dir, language_guide_record(task, "transformer", "heldout")) for task in ("stacks", "rows")]
     add("beyond the paper", "commands in held-out paraphrases: TFMR-guided task success, stacks / rows",
         _pair([_metric(r, "task_success") for r in lang], ".0%"), "- (templates only)", tuple(lang),

@@ -164,8 +164,10 @@ def _benign(verb: tuple[str, ...], action: argparse.Action, root: Path, n: int) 
         value = sorted(action.choices)[0]
     elif dest == "command":
         value = "put the red block on the blue block"
+    elif dest == "data":  # a folder with no builds in it: a verb reaching it refuses, having done nothing
+        value = str(root / "no_builds")
     else:
-        value = {"actions": "1", "seed": "0"}[dest]
+        value = {"actions": "1", "seed": "0", "fraction": "0.5"}[dest]
     return [value] if not action.option_strings else [f"{action.option_strings[0]}={value}"]
 
 

@@ -83,3 +83,18 @@ def test_the_command_lines(shifted, tmp_path, capsys):
     record = json.loads(results.read_text())
     assert record["metrics"]["domain"] == LABEL and len(record["metrics"]["points"]) == 3
     assert set(record["metrics"]["bar_30pct"]) == {"rows", "stacks"} and record["git_commit"]
+
+
+def test_a_point_is_reused_only_under_the_same_recipe(tmp_path, monkeypatch):
+    from lgm_lite.masker import transfer
+
+    point = Point("finetune", 0.5, 0, 2)
+    stored = {"mode": "finetune", "fraction": 0.5, "seed": 0, "steps": 2, "pretrained": str(PRETRAINED)}
+    (tmp_path / f"{point.name}.json").write_text(json.dumps({**stored, "recipe": transfer.RECIPE}))
+    assert transfer.finished(tmp_path, point, PRETRAINED) is not None
+    monkeypatch.setattr(transfer, "RECIPE", {**transfer.RECIPE, "warmup": 50})
+    assert transfer.finished(tmp_path, point, PRETRAINED) is None  # another recipe: run again
+    (tmp_path / f"{point.name}.json").write_text(json.dumps(stored))  # stored before recipes were recorded
+    assert transfer.finished(tmp_path, point, PRETRAINED) is None
+    monkeypatch.setattr(transfer, "RECIPE", dict(transfer.LEGACY_RECIPE))
+    assert transfer.finished(tmp_path, point, PRETRAINED) is not None

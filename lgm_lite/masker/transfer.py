@@ -40,6 +40,13 @@ FINETUNE_WARMUP = 100
 """Noam warm-up steps of a fine-tune (the pre-training used 400 over 1,500 steps)."""
 FINETUNE_MINUTES = 5.0
 """The issue's bar per fine-tune; a run that hits it is marked ``capped``."""
+NOAM_FACTOR = 0.6
+"""The Noam rate's scale for a point: the pre-training's (:class:`~lgm_lite.masker.train.MaskerConfig`)."""
+RECIPE = {"warmup": FINETUNE_WARMUP, "noam_factor": NOAM_FACTOR, "minutes": FINETUNE_MINUTES}
+"""What decides a point besides its :class:`Point`: stored with each result, and a stored point is reused only
+under the same recipe."""
+LEGACY_RECIPE = {"warmup": 100, "noam_factor": 0.6, "minutes": 5.0}
+"""The recipe of the points stored before results recorded theirs (commit 916b29b's sweep)."""
 
 
 @dataclass(frozen=True)
@@ -96,7 +103,7 @@ def finetune(checkpoint: str | Path, folders: dict[str, Path], point: Point, out
     else:
         config = MaskerConfig(model=card["model"], embed=card["embed"], config=card["config"], seed=point.seed,
                               threads=threads, max_steps=point.steps, epochs=10**6, minutes=FINETUNE_MINUTES,
-                              warmup=FINETUNE_WARMUP, train_fraction=point.fraction,
+                              warmup=FINETUNE_WARMUP, noam_factor=NOAM_FACTOR, train_fraction=point.fraction,
                               dropout=card["shape"].get("dropout"),
                               init=None if point.mode == "scratch" else str(checkpoint))  # fmt: skip
         vocabulary = card.get("vocabulary") if point.mode == "finetune" else None
@@ -115,7 +122,7 @@ def finetune(checkpoint: str | Path, folders: dict[str, Path], point: Point, out
             "domain": sorted(set(domains.values())), "steps_run": steps,
             "capped": bool(point.steps and steps < point.steps and point.mode != "zero-shot"),
             "train_seconds": round(summary["wall_seconds"], 1), "seconds": round(time.perf_counter() - start, 1),
-            "pretrained": str(checkpoint), "pretrained_sim_test": card.get("test")}  # fmt: skip
+            "pretrained": str(checkpoint), "pretrained_sim_test": card.get("test"), "recipe": RECIPE}  # fmt: skip
 
 
 def _run_one(args: tuple) -> dict:
@@ -138,8 +145,8 @@ def finished(run_dir: Path, point: Point, checkpoint: str | Path) -> dict | None
         result = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    same = {k: result.get(k) for k in ("mode", "fraction", "seed", "steps")} == {
-        k: v for k, v in asdict(point).items()} and result.get("pretrained") == str(checkpoint)  # fmt: skip
+    same = {k: result.get(k) for k in ("mode", "fraction", "seed", "steps")} == asdict(point)
+    same = same and result.get("pretrained") == str(checkpoint) and result.get("recipe", LEGACY_RECIPE) == RECIPE
     return result if same and not result.get("capped") else None
 
 

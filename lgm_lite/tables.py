@@ -413,7 +413,9 @@ def masker_transfer(results_dir: Path = RESULTS_DIR) -> str:
                   f"{'met' if v['met'] else 'not met'}" for t, v in bar.items()) + ".",
               f"* {len(points)} points of {max(p['steps'] for p in points)} steps, seeds "
               f"{', '.join(map(str, sorted({p['seed'] for p in points})))}; the slowest took "
-              f"{m['point_seconds_max'] / 60:.1f} min; {sum(bool(p.get('capped')) for p in points)} hit the 5-min cap.",
+              f"{m['point_seconds_max'] / 60:.1f} min; {sum(bool(p.get('capped')) for p in points)} hit the 5-min cap; "
+              "trained at commit " + ", ".join(sorted({str(p.get("git_commit") or "not recorded")[:12]
+                                                      for p in points})) + ".",
               f"* {_provenance(rec)}; {rec['wall_seconds'] / 60:.0f} min for this call "
               f"({m['reused']} points reused from earlier calls, {m['sweep_seconds_sum'] / 60:.0f} min of points "
               "in all)."]  # fmt: skip

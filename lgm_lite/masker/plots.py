@@ -370,5 +370,5 @@ def show_transfer(record: dict) -> Figure:
             ax.set(xlabel="% of the shifted train split used", ylabel=label, title=f"{task}: shifted (simulated) test")
             ax.set_ylim(0, 1.02 if key == "block_accuracy" else None)
             ax.legend(fontsize=7)
-    fig.suptitle("Figure 3, on a shifted *simulated* camera (not real images)\n" + PAPER_FIGURE_3, fontsize=10)
+    fig.suptitle("Figure 3 on a shifted, SIMULATED camera (not real images)\n" + PAPER_FIGURE_3, fontsize=10)
     return fig

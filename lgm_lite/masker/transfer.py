@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lgm_lite.provenance import git_commit
 from lgm_lite.world.domain import LABEL as DOMAIN_LABEL
 
 FRACTIONS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0)
@@ -122,7 +123,8 @@ def finetune(checkpoint: str | Path, folders: dict[str, Path], point: Point, out
             "domain": sorted(set(domains.values())), "steps_run": steps,
             "capped": bool(point.steps and steps < point.steps and point.mode != "zero-shot"),
             "train_seconds": round(summary["wall_seconds"], 1), "seconds": round(time.perf_counter() - start, 1),
-            "pretrained": str(checkpoint), "pretrained_sim_test": card.get("test"), "recipe": RECIPE}  # fmt: skip
+            "pretrained": str(checkpoint), "pretrained_sim_test": card.get("test"), "recipe": RECIPE,
+            "git_commit": git_commit()}  # fmt: skip
 
 
 def _run_one(args: tuple) -> dict:

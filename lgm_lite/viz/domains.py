@@ -102,9 +102,6 @@ def block_offsets(views: dict[str, Observation]) -> dict[str, float]:
     return out
 
 
-SPOTQ_TASKS = {"stack": "stacks", "row": "rows"}
-
-
 def spotq_transfer_markdown(results_dir) -> str:
     """SPOT-Q through the shifted camera, read from the results files ``spotq eval`` wrote: the simulation
     policy on clean images and zero-shot on the shifted camera, each group of effects alone, and the policy

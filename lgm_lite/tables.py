@@ -408,9 +408,11 @@ def masker_transfer(results_dir: Path = RESULTS_DIR) -> str:
     lines += ["", "Each cell: test IES in blocks (lower is better) ± the standard deviation over seeds, and block "
               f"accuracy in brackets, on the {m['domain']} test split. The simulation TFMR on clean simulated "
               "images: " + ", ".join(f"{t} IES {v['ies']:.2f}" for t, v in sim.items()) + ".", "",
-              "* The bar (fine-tuned on 30%, IES within 0.2 of the clean-image IES): " + "; ".join(
+              "* The bar (fine-tuned on 30%, IES within 0.2 of the clean-image IES), against the card's own "
+              "simulation test split: " + "; ".join(
                   f"{t} {v['shifted_ies']:.2f} against {v['sim_ies']:.2f}, gap {v['gap']:+.2f}, "
                   f"{'met' if v['met'] else 'not met'}" for t, v in bar.items()) + ".",
+              *_twin_bar_line(bar),
               f"* {len(points)} points of {max(p['steps'] for p in points)} steps, seeds "
               f"{', '.join(map(str, sorted({p['seed'] for p in points})))}; the slowest took "
               f"{m['point_seconds_max'] / 60:.1f} min; {sum(bool(p.get('capped')) for p in points)} hit the 5-min cap; "
@@ -420,6 +422,22 @@ def masker_transfer(results_dir: Path = RESULTS_DIR) -> str:
               f"({m['reused']} points reused from earlier calls, {m['sweep_seconds_sum'] / 60:.0f} min of points "
               "in all)."]  # fmt: skip
     return "\n".join(lines)
+
+
+def _clean_ies(entry: dict) -> str:
+    """The clean-image IES of a bar entry: the card's, and the clean twin's when there is one."""
+    twin = f", same scenes {entry['twin_ies']:.2f}" if "twin_ies" in entry else ""
+    return f"{entry['sim_ies']:.2f}{twin}"
+
+
+def _twin_bar_line(bar: dict) -> list[str]:
+    """The bar against the clean twin: the shifted test scenes rebuilt and seen by the training renderer."""
+    if not any("twin_ies" in v for v in bar.values()):
+        return []
+    return ["* The same bar against the clean twin (the very test scenes, rebuilt from their poses and seen by the "
+            "training renderer, so that only the camera differs): " + "; ".join(
+                f"{t} {v['shifted_ies']:.2f} against {v['twin_ies']:.2f}, gap {v['twin_gap']:+.2f}, "
+                f"{'met' if v['twin_met'] else 'not met'}" for t, v in bar.items() if "twin_ies" in v) + "."]
 
 
 def _spotq_shifted() -> str:
@@ -867,7 +885,7 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
 
     tr = _read(results_dir, "masker_transfer")
     bar = tr["metrics"].get("bar_30pct", {}) if tr else {}
-    ours_tr = "-" if not bar else "; ".join(f"{bar[t]['shifted_ies']:.2f} (clean {bar[t]['sim_ies']:.2f})"
+    ours_tr = "-" if not bar else "; ".join(f"{bar[t]['shifted_ies']:.2f} (clean {_clean_ies(bar[t])})"
                                             for t in ("rows", "stacks") if t in bar)  # fmt: skip
     add("Figure 3 (§5.1), **simulated**", "TFMR fine-tuned on 30% of a shifted simulated camera's data: test IES, "
         "rows; stacks", ours_tr, "real images: diminishing returns after 30%", (tr,),

@@ -49,6 +49,11 @@ def test_the_sweep_stores_each_point_and_resumes(shifted, tmp_path):
                                         "finetune_50pct_seed1", "scratch_50pct_seed1"]  # fmt: skip
     results, reused = run_transfer(PRETRAINED, shifted, points[:3], tmp_path / "sweep", jobs=1)
     assert reused == 0 and all((tmp_path / "sweep" / f"{p.name}.json").is_file() for p in points[:3])
+    from lgm_lite.masker.model import load_masker
+    from lgm_lite.masker.transfer import point_checkpoint
+
+    _, card = load_masker(point_checkpoint(tmp_path / "sweep", points[1]))  # the card is not the result file
+    assert card["kind"] == "masker" and card["train_config"]["train_fraction"] == 0.5
     again, reused = run_transfer(PRETRAINED, shifted, points, tmp_path / "sweep", jobs=1)
     assert reused == 3 and again[:3] == json.loads(json.dumps(results))  # read back, not rerun
     (tmp_path / "sweep" / "scratch_50pct_seed1.json").write_text("{half a file")  # a torn file is run again
@@ -83,6 +88,29 @@ def test_the_command_lines(shifted, tmp_path, capsys):
     record = json.loads(results.read_text())
     assert record["metrics"]["domain"] == LABEL and len(record["metrics"]["points"]) == 3
     assert set(record["metrics"]["bar_30pct"]) == {"rows", "stacks"} and record["git_commit"]
+    twin = record["metrics"]["pretrained_twin_test"]
+    assert set(twin) == {"rows", "stacks"} and all(0 <= t["block_accuracy"] <= 1 for t in twin.values())
+    assert {"twin_ies", "twin_gap", "twin_met"} <= set(record["metrics"]["bar_30pct"]["rows"])
+
+
+def test_the_clean_twin_keeps_the_labels_and_changes_only_the_camera(shifted):
+    from lgm_lite.commands.dataset import load_split
+    from lgm_lite.masker.transfer import clean_twin
+
+    split = load_split(shifted["stacks"], "test", augment=False)
+    twin = clean_twin(shifted["stacks"])
+    assert twin.base_size == split.base_size and twin.meta["domain"] == "sim" and twin.meta["twin_of"] == LABEL
+    for key in ("command", "grasp_mask", "place_mask", "place_pixel", "poses"):
+        assert (twin.examples[key] == split.examples[key]).all(), key
+    assert not (twin.examples["color"] == split.examples["color"]).all()  # the camera differs
+    assert (clean_twin(shifted["stacks"]).examples["depth"] == twin.examples["depth"]).all()  # deterministic
+    from lgm_lite.world.geometry import BLOCK_SIZE, Workspace
+
+    for row in range(twin.base_size):
+        # the twin's heights put the grasped block where its recorded pose says: its top at its centre + half a side
+        pose = split.examples["poses"][row][int(split.examples["grasped"][row])]
+        pixel = Workspace().world_to_pixel(pose[0], pose[1])
+        assert abs(float(twin.examples["depth"][row][pixel]) - (pose[2] + BLOCK_SIZE / 2)) < 0.006, row
 
 
 def test_a_point_is_reused_only_under_the_same_recipe(tmp_path, monkeypatch):

@@ -341,12 +341,14 @@ def show_transfer(record: dict) -> Figure:
     shifted train split, fine-tuned from the simulation-trained TFMR and from scratch, per task.
 
     ``record``: ``data/results/masker_transfer.json`` (``masker transfer``). Error bars are ± one standard
-    deviation over the seeds; the dotted line is zero-shot (the simulation model on shifted images, share 0) and
-    the dashed one the same model's IES on clean simulated images. The paper's own figure, on real images, is
-    described in the title, as its text gives no numbers.
+    deviation over the seeds; the dotted line is zero-shot (the simulation model on shifted images, share 0), the
+    dashed one the same model on its own clean simulated test split, and the dash-dotted one the same model on the
+    clean twin of the shifted test split (those very scenes through the training renderer). The paper's own
+    figure, on real images, is described in the title, as its text gives no numbers.
     """
     metrics = record.get("metrics", record)
     cells, sim = metrics["cells"], metrics.get("pretrained_sim_test") or {}
+    twin = metrics.get("pretrained_twin_test") or {}
     tasks = [t for t in ("rows", "stacks") if any(c["test"] == t for c in cells)]
     fig, axes = pyplot().subplots(2, len(tasks), figsize=(5.4 * len(tasks), 7.2), layout="constrained",
                                   squeeze=False)  # fmt: skip
@@ -366,7 +368,10 @@ def show_transfer(record: dict) -> Figure:
                 ax.axhline(zero[key], color="grey", linestyle=":", label="zero-shot (simulation model)")
             if task in sim and key in sim[task]:
                 ax.axhline(sim[task][key], color="black", linestyle="--", linewidth=1,
-                           label="simulation model on clean simulated images")  # fmt: skip
+                           label="simulation model, its own clean test split")  # fmt: skip
+            if task in twin and key in twin[task]:
+                ax.axhline(twin[task][key], color="tab:green", linestyle="-.", linewidth=1,
+                           label="simulation model, the same test scenes rendered clean")  # fmt: skip
             ax.set(xlabel="% of the shifted train split used", ylabel=label, title=f"{task}: shifted (simulated) test")
             ax.set_ylim(0, 1.02 if key == "block_accuracy" else None)
             ax.legend(fontsize=7)

@@ -127,9 +127,17 @@ def finetune(checkpoint: str | Path, folders: dict[str, Path], point: Point, out
             "git_commit": git_commit()}  # fmt: skip
 
 
+def point_checkpoint(run_dir: str | Path, point: Point) -> Path:
+    """Where a sweep keeps ``point``'s trained masker (``.safetensors`` and its ``.json`` card): beside, not under,
+    the result file ``RUNDIR/{name}.json``, which would otherwise overwrite the card."""
+    return Path(run_dir) / "checkpoints" / point.name
+
+
 def _run_one(args: tuple) -> dict:
     checkpoint, folders, point, run_dir = args
-    result = finetune(checkpoint, folders, point, Path(run_dir) / point.name)
+    out = point_checkpoint(run_dir, point)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    result = finetune(checkpoint, folders, point, out)
     atomic = Path(run_dir) / f"{point.name}.json"
     tmp = atomic.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(result, indent=1) + "\n")
@@ -197,15 +205,67 @@ def transfer_cells(results: list[dict]) -> list[dict]:
     return cells
 
 
-def transfer_bar(cells: list[dict], sim_test: dict, fraction: float = 0.3, within: float = 0.2) -> dict:
+def transfer_bar(cells: list[dict], sim_test: dict, fraction: float = 0.3, within: float = 0.2,
+                 twin_test: dict | None = None) -> dict:  # fmt: skip
     """The issue's bar: at ``fraction``, the fine-tuned test IES within ``within`` of the same model's simulation
-    IES on clean images (``sim_test``: the checkpoint card's ``test``), per task."""
+    IES on clean images, per task. Two readings of "clean images" are kept side by side:
+
+    * ``sim_ies``: the checkpoint card's ``test``, its own simulation test split (other scenes, recorded by the
+      simulation policy);
+    * ``twin_ies`` (when ``twin_test`` is given): the same shifted test scenes rebuilt from their poses and seen
+      by the training renderer (:func:`clean_twin`), so that only the camera differs.
+    """
     out = {}
     for cell in cells:
         if cell["mode"] == "finetune" and cell["fraction"] == fraction and cell["test"] in (sim_test or {}):
             sim = sim_test[cell["test"]]["ies"]
-            out[cell["test"]] = {"shifted_ies": cell["ies"], "sim_ies": sim, "gap": cell["ies"] - sim,
-                                 "met": cell["ies"] - sim <= within}  # fmt: skip
+            entry = {"shifted_ies": cell["ies"], "sim_ies": sim, "gap": cell["ies"] - sim,
+                     "met": cell["ies"] - sim <= within}  # fmt: skip
+            if twin_test and cell["test"] in twin_test:
+                twin = twin_test[cell["test"]]["ies"]
+                entry |= {"twin_ies": twin, "twin_gap": cell["ies"] - twin, "twin_met": cell["ies"] - twin <= within}
+            out[cell["test"]] = entry
+    return out
+
+
+def clean_twin(folder: str | Path, split: str = "test", progress: bool = False):
+    """The base examples of ``split`` in ``folder`` (a shifted build) seen by the training renderer instead:
+    each scene rebuilt from its recorded block poses (:meth:`~lgm_lite.world.state.StateMixin.restore`) and
+    observed by the simulation camera, its colour, heights and block ids replaced, its command and labels kept.
+
+    The paired control of Figure 3's bar: the same scenes, only the camera differs, so a gap between a model's IES
+    on the split and on its twin is the camera's alone, not the scenes' (the shifted builds are recorded by the
+    fine-tuned policy, whose rows differ from the simulation policy's)."""
+    from tqdm import tqdm
+
+    from lgm_lite.commands.dataset import CommandDataset, load_split
+    from lgm_lite.world.scene import BlockWorld
+
+    dataset = load_split(folder, split, augment=False)
+    ex = {k: v.copy() for k, v in dataset.examples.items()}
+    colors = [[str(c) for c in row] for row in ex["colors"]]
+    with BlockWorld(seed=0, colors=colors[0]) as world:
+        for row in tqdm(range(dataset.base_size), desc=f"clean twin of {Path(folder).name} {split}", unit="scene",
+                        disable=not progress, file=sys.stderr):  # fmt: skip
+            poses = [[list(pose[:3]), list(pose[3:])] for pose in ex["poses"][row]]
+            world.restore({"seed": int(ex["scene_seed"][row]), "colors": colors[row], "poses": poses, "held": None})
+            obs = world.observe()
+            ex["color"][row], ex["depth"][row], ex["ids"][row] = obs.color, obs.depth, obs.ids
+    meta = {**dataset.meta, "domain": "sim", "twin_of": dataset.meta.get("domain", "sim")}
+    return CommandDataset(ex, meta, augment=False)
+
+
+def twin_scores(checkpoint: str | Path, folders: dict[str, Path], progress: bool = False) -> dict:
+    """``checkpoint``'s test block accuracy and IES on the clean twin (:func:`clean_twin`) of each task's test
+    split: the simulation model on clean images of the very scenes of the shifted test split."""
+    from lgm_lite.masker.model import load_masker
+    from lgm_lite.masker.train import evaluate_masker
+
+    masker, _ = load_masker(checkpoint)
+    out = {}
+    for task, folder in folders.items():
+        metrics = evaluate_masker(masker, clean_twin(folder, progress=progress))
+        out[task] = {k: metrics[k] for k in ("block_accuracy", "ies", "ies_ci95", "examples")}
     return out
 
 

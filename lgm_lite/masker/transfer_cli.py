@@ -4,8 +4,9 @@
   one point: the checkpoint fine-tuned on share ``F`` of ``DIR``'s train split (``--scratch``: the same network
   from scratch; ``--fraction 0``: the checkpoint untouched, zero-shot), tested on ``DIR``'s test split.
 * ``masker transfer --from CHECKPOINT --data DIR --out RUNDIR [--fractions ...] [--seeds ...] [--jobs J]``: every
-  point of the figure, each stored in ``RUNDIR`` when done, so a second call resumes; then one results file
-  (default ``data/results/masker_transfer.json``) with the cells and every point.
+  point of the figure, each stored in ``RUNDIR`` when done, so a second call resumes; then the checkpoint scored on
+  the clean twin of each test split (the same scenes through the training renderer: ``transfer.clean_twin``); then
+  one results file (default ``data/results/masker_transfer.json``) with the cells and every point.
 
 ``DIR`` holds the shifted-camera builds (``commands build --domain shifted``), ``DIR/rows`` and ``DIR/stacks``.
 """
@@ -77,7 +78,7 @@ def cmd_masker_transfer(args: argparse.Namespace) -> int:
     check_output_path(args.out, folder=True)
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.experiments import describe_data
-    from lgm_lite.masker.transfer import LABEL, run_transfer, transfer_bar, transfer_cells, transfer_runs
+    from lgm_lite.masker.transfer import LABEL, run_transfer, transfer_bar, transfer_cells, transfer_runs, twin_scores
     from lgm_lite.provenance import results_record, write_results
 
     start = time.perf_counter()
@@ -85,12 +86,14 @@ def cmd_masker_transfer(args: argparse.Namespace) -> int:
         folders = _folders(args.data, args.init)
         points = transfer_runs(args.fractions, args.seeds, args.steps)
         results, reused = run_transfer(args.init, folders, points, args.out, jobs=args.jobs)
+        twin_test = twin_scores(args.init, folders, progress=not args.no_progress)
     except (DatasetError, ValueError, OSError) as exc:
         return _fail(exc)
     cells = transfer_cells(results)
     sim_test = next((r["pretrained_sim_test"] for r in results if r.get("pretrained_sim_test")), None)
-    metrics = {"domain": LABEL, "pretrained": args.init, "pretrained_sim_test": sim_test, "cells": cells,
-               "bar_30pct": transfer_bar(cells, sim_test), "points": results, "reused": reused,
+    metrics = {"domain": LABEL, "pretrained": args.init, "pretrained_sim_test": sim_test,
+               "pretrained_twin_test": twin_test, "cells": cells,
+               "bar_30pct": transfer_bar(cells, sim_test, twin_test=twin_test), "points": results, "reused": reused,
                "data": describe_data(folders), "jobs": args.jobs,
                "point_seconds_max": max((r["seconds"] for r in results), default=0.0),
                "sweep_seconds_sum": round(sum(r["seconds"] for r in results), 1)}  # fmt: skip

@@ -45,6 +45,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from lgm_lite.demo import run_demo
     from lgm_lite.guide.commands import GuideError
     from lgm_lite.masker.model import MaskerError
+    from lgm_lite.provenance import claim_results_option, results_record, write_results
     from lgm_lite.run_folders import check_output_path
     from lgm_lite.spotq.checkpoint import CheckpointError
 
@@ -52,12 +53,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print("error: --order and --command both give the goal; expected one of them", file=sys.stderr)
         return 2
     check_output_path(args.out, folder=True)  # before the models load
+    claim_results_option(args.results)
     try:
-        run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json, model=args.model,
-                 masker=args.masker, commands=args.command)  # fmt: skip
+        summary = run_demo(seed=args.seed, order=args.order, out_dir=Path(args.out), as_json=args.json,
+                           model=args.model, masker=args.masker, commands=args.command, domain=args.domain)  # fmt: skip
     except (MaskerError, CheckpointError, GuideError) as exc:
         print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
+    if args.results is not None:
+        write_results(args.results, results_record(summary, args.seed, summary["wall_seconds"]))
+        print(f"wrote {args.results}", file=sys.stderr)
     return 0
 
 
@@ -141,7 +146,12 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="lgm_out", help="folder for the HTML replay and PNGs")
     demo.add_argument("--model", choices=("transformer", "unet", "reference"), default="transformer",
                       help="where the masks come from (default: the shipped Transformer masker)")  # fmt: skip
-    demo.add_argument("--masker", default=None, help="masker checkpoint (default: the shipped one for --model)")
+    demo.add_argument("--masker", default=None,
+                      help="masker checkpoint (default: the shipped one for --model and --domain)")  # fmt: skip
+    demo.add_argument("--domain", choices=("sim", "shifted"), default="sim",
+                      help="the camera: sim (the training renderer) or shifted (a simulated second camera, "
+                           "App. B.4), which also picks the checkpoints shipped for it")  # fmt: skip
+    demo.add_argument("--results", default=None, help="also write the summary as a results file with provenance")
     demo.add_argument("--json", action="store_true")
     demo.add_argument("--no-progress", action="store_true", help="no progress bars, MiniLM's loading bar included")
     demo.set_defaults(func=cmd_demo)

@@ -27,6 +27,7 @@ from lgm_lite.guide.commands import goal_commands
 from lgm_lite.guide.maskers import load_mask_source
 from lgm_lite.guide.trials import TASK_BLOCKS, run_guided_trial, trial_goal
 from lgm_lite.world.colors import check_colors
+from lgm_lite.world.domain import domain_label
 from lgm_lite.world.errors import WorldError
 from lgm_lite.world.scene import BlockWorld
 
@@ -38,16 +39,18 @@ def _describe(index: int, step: Step) -> str:
     return f"{index:2d}. [{step.command}] {step.primitive:5s} {s['color'] or 'nothing'}{where}: {mark}"
 
 
-def demo_scene(seed: int, order: list[str] | None, blocks: int = TASK_BLOCKS["stacks"]) -> tuple[BlockWorld, list[str]]:
-    """The demo's world and goal: the named order plus seeded other blocks, or a seeded order of 4."""
+def demo_scene(seed: int, order: list[str] | None, blocks: int = TASK_BLOCKS["stacks"],
+               domain: str = "sim") -> tuple[BlockWorld, list[str]]:  # fmt: skip
+    """The demo's world and goal: the named order plus seeded other blocks, or a seeded order of 4, seen
+    through the camera ``domain`` (``"sim"`` or ``"shifted"``)."""
     if order is None:
-        world = BlockWorld(seed=seed, num_blocks=blocks)
+        world = BlockWorld(seed=seed, num_blocks=blocks, domain=domain)
         return world, trial_goal(world, "stacks", seed)
     order = check_colors(order)
     if len(order) < 2:
         raise WorldError(f"--order {','.join(order)} names {len(order)} colour; expected at least 2, bottom to top")
     colors = scene_colors_for(goal_commands("stacks", order), max(blocks, len(order)), seed)
-    return BlockWorld(seed=seed, colors=colors), order
+    return BlockWorld(seed=seed, colors=colors, domain=domain), order
 
 
 def run_demo(
@@ -59,9 +62,13 @@ def run_demo(
     masker: str | Path | None = None,
     blocks: int = TASK_BLOCKS["stacks"],
     commands: list[str] | None = None,
+    domain: str = "sim",
 ) -> dict:
     """Build the stack ``order`` (bottom to top) from commands, or carry out ``commands`` (any words); write the
-    replay and PNGs; return a summary. A command that cannot be read raises a one-line ``GuideError``."""
+    replay and PNGs; return a summary. A command that cannot be read raises a one-line ``GuideError``.
+
+    ``domain="shifted"`` is App. B.4's proof of concept: the scene is seen through the shifted (simulated)
+    camera of :mod:`lgm_lite.world.domain`, and the checkpoints shipped for it act unless ``masker`` is given."""
     import torch
 
     from lgm_lite.guide.commands import parse_guide_command
@@ -74,12 +81,13 @@ def run_demo(
     if commands:
         readings = [parse_guide_command(c) for c in commands]  # refuses before the scene is built
         tasks_needed = tuple(sorted({r[0] for r in readings}))
-        world = BlockWorld(seed=seed, colors=scene_colors_for(commands, blocks, seed))
+        world = BlockWorld(seed=seed, colors=scene_colors_for(commands, blocks, seed), domain=domain)
         order = []
     else:
-        world, order = demo_scene(seed, order, blocks)
+        world, order = demo_scene(seed, order, blocks, domain)
     try:
-        agent = GuidedAgent(world, load_policies(tasks_needed=tasks_needed), load_mask_source(model, world, masker))
+        agent = GuidedAgent(world, load_policies(tasks_needed=tasks_needed, domain=domain),
+                            load_mask_source(model, world, masker, domain))  # fmt: skip
     except BaseException:
         world.close()
         raise
@@ -87,7 +95,8 @@ def run_demo(
     png = save_observation_png(world.observe(), out_dir / "observation.png", colors=world.colors)
     goal = f"; goal stack bottom to top: {', '.join(order)}" if order else ""
     print(f"scene seed {seed}: blocks {', '.join(world.colors)}{goal}")
-    print(f"masks: {model}; actions: SPOT-Q {' and '.join(tasks_needed)} policy; Q' = M * Q")
+    camera = "" if domain == "sim" else f"; camera: {domain_label(domain)}"
+    print(f"masks: {model}; actions: SPOT-Q {' and '.join(tasks_needed)} policy; Q' = M * Q{camera}")
     recorder = ReplayRecorder(world)
     recorder.start()
     steps: list[dict] = []
@@ -104,7 +113,7 @@ def run_demo(
 
     if commands:
         return _demo_commands(agent, commands, report, recorder, out_dir, png, mask_pngs, steps, start, as_json,
-                              seed, model)  # fmt: skip
+                              seed, model, domain)  # fmt: skip
     result = run_guided_trial(agent, "stacks", seed, goal=order, on_step=report, reset=False)
     recorder.stop()
     html = recorder.to_html(out_dir / "replay.html", title=f"lgm_lite guided demo, seed {seed}")
@@ -118,6 +127,7 @@ def run_demo(
         "seed": seed,
         "goal": order,
         "model": model,
+        "domain": domain_label(domain),
         "success": result.success,
         "failure": result.failure,
         "final_stack": result.final,
@@ -134,7 +144,7 @@ def run_demo(
 
 
 def _demo_commands(agent, commands, report, recorder, out_dir, png, mask_pngs, steps, start, as_json, seed,
-                   model) -> dict:  # fmt: skip
+                   model, domain) -> dict:  # fmt: skip
     """The ``--command`` demo: each command's reading, then its actions; the same files as the stack demo."""
     from lgm_lite.viz import save_observation_png
 
@@ -149,7 +159,8 @@ def _demo_commands(agent, commands, report, recorder, out_dir, png, mask_pngs, s
     world.close()
     print("; ".join(f"{r['command']!r}: {'done' if r['done'] else 'not done'}" for r in done))
     print(f"wrote {html}, {png}, {final_png} and {len(mask_pngs)} mask PNGs in {out_dir}")
-    summary = {"seed": seed, "model": model, "commands": done, "success": all(r["done"] for r in done),
+    summary = {"seed": seed, "model": model, "domain": domain_label(domain), "commands": done,
+               "success": all(r["done"] for r in done),
                "steps": steps, "replay": str(html), "observation_png": str(png), "mask_pngs": mask_pngs,
                "wall_seconds": round(time.perf_counter() - start, 2)}  # fmt: skip
     if as_json:

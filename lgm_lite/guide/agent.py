@@ -37,20 +37,32 @@ from lgm_lite.world.scene import ActionResult, BlockWorld
 
 DEFAULT_SPOTQ = {"stacks": "spotq_stack.safetensors", "rows": "spotq_row.safetensors"}
 """The shipped SPOT-Q policies (files in ``provenance.CHECKPOINTS_DIR``), one per task."""
+SHIFTED_SPOTQ = {"stacks": "spotq_stack_shifted.safetensors", "rows": "spotq_row_shifted.safetensors"}
+"""The shipped policies for the shifted (simulated) camera: each simulation policy fine-tuned there for 1,500
+actions (``spotq train --from ... --domain shifted``; docs/spotq.md)."""
 MAX_ACTIONS_PER_COMMAND = 6
 """Ad-hoc commands: actions (grasps and places) tried for one command before moving on."""
 NEXT_TO = 0.09
 """A placed block is reported "next to" the nearest other block when their centres are this close (m)."""
 
 
-def load_policies(paths: dict[str, str | Path] | None = None, tasks_needed: tuple[str, ...] = ("stacks", "rows")):
-    """SPOT-Q policies per dataset task (``"stacks"``, ``"rows"``); a missing file raises ``CheckpointError``."""
+def shipped_spotq(task: str, domain: str = "sim") -> Path:
+    """The shipped SPOT-Q checkpoint of dataset task ``task`` for the camera ``domain`` (``"sim"`` or
+    ``"shifted"``): :data:`DEFAULT_SPOTQ` or :data:`SHIFTED_SPOTQ`."""
     from lgm_lite.provenance import CHECKPOINTS_DIR
+
+    return CHECKPOINTS_DIR / (SHIFTED_SPOTQ if domain == "shifted" else DEFAULT_SPOTQ)[task]
+
+
+def load_policies(paths: dict[str, str | Path] | None = None, tasks_needed: tuple[str, ...] = ("stacks", "rows"),
+                  domain: str = "sim"):  # fmt: skip
+    """SPOT-Q policies per dataset task (``"stacks"``, ``"rows"``): the files in ``paths``, else the shipped ones
+    for ``domain`` (:func:`shipped_spotq`); a missing file raises ``CheckpointError``."""
     from lgm_lite.spotq.checkpoint import load_policy
 
     policies = {}
     for task in tasks_needed:
-        path = Path((paths or {}).get(task) or CHECKPOINTS_DIR / DEFAULT_SPOTQ[task])
+        path = Path((paths or {}).get(task) or shipped_spotq(task, domain))
         policies[task] = load_policy(path, SPOTQ_TASK[task])[0]
     return policies
 

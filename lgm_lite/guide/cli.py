@@ -2,7 +2,8 @@
 
 * ``guide --task {stacks,rows} --model {rl-only,unet,transformer,reference} --trials 100 --seed S --json
   [--results PATH]`` runs the guided trials and prints ``task_success``, ``color_success``,
-  ``mean_actions`` and ``failure_causes``.
+  ``mean_actions`` and ``failure_causes``. ``--domain shifted`` runs them through the shifted (simulated) camera of
+  :mod:`lgm_lite.world.domain` (App. B.4), with the checkpoints shipped for it by default.
 * ``guide --task T --model M --language {template,seen,heldout} ...``: the same trials with each
   command drawn (seeded) from that language split (:mod:`lgm_lite.commands.paraphrase`); ``refused``
   is the share of commands the agent refused.
@@ -46,6 +47,8 @@ RULES = ("revisit-memory", "inner-face", "row-room")
 LANGUAGES = ("template", "seen", "heldout")
 """The trial languages of :data:`lgm_lite.commands.paraphrase.LANGUAGES` (side commands need a recorded place).
 Spelt out, so building the parser imports no numpy."""
+DOMAINS = ("sim", "shifted")
+"""The camera domains of :data:`lgm_lite.world.domain.DOMAINS`, spelt out so building the parser imports no numpy."""
 
 def _fail(exc: Exception) -> int:
     print(f"error: {error_line(exc)}", file=sys.stderr)
@@ -79,9 +82,10 @@ def _build_agent(args: argparse.Namespace, world, tasks_needed: tuple[str, ...])
     from lgm_lite.guide.agent import GuidedAgent, load_policies
     from lgm_lite.guide.maskers import load_mask_source
 
-    policies = load_policies({"stacks": args.spotq_stack, "rows": args.spotq_row}, tasks_needed)
+    policies = load_policies({"stacks": args.spotq_stack, "rows": args.spotq_row}, tasks_needed, args.domain)
     without = tuple(getattr(args, "without", None) or ())
-    return GuidedAgent(world, policies, load_mask_source(args.model, world, args.masker), without)
+    return GuidedAgent(world, policies, load_mask_source(args.model, world, args.masker, args.domain), without)
+
 
 
 def cmd_guide_trials(args: argparse.Namespace) -> int:
@@ -91,11 +95,12 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
 
     from lgm_lite.guide.trials import TASK_BLOCKS, evaluate_guided
     from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.world.domain import domain_label
     from lgm_lite.world.scene import BlockWorld
 
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
-    world = BlockWorld(seed=args.seed, num_blocks=TASK_BLOCKS[args.task])
+    world = BlockWorld(seed=args.seed, num_blocks=TASK_BLOCKS[args.task], domain=args.domain)
     try:
         agent = _build_agent(args, world, GUIDE_TASKS)  # the reader may read a command as the other task
     except _errors() as exc:
@@ -105,12 +110,13 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
                               label=f"{args.model} {args.language}", language=args.language)  # fmt: skip
     world.close()
     metrics = {"model": args.model, "without": sorted(args.without or []), **metrics,
-               "checkpoints": _checkpoints(args, args.task)}  # fmt: skip
+               "domain": domain_label(args.domain), "checkpoints": _checkpoints(args, args.task)}  # fmt: skip
     if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
         print(f"wrote {args.results}", file=sys.stderr)
-    shown = {k: metrics[k] for k in ("model", "without", "task", "language", "trials", "task_success", "color_success",
-                                     "mean_actions", "refused", "failure_causes", "seconds_per_action")}  # fmt: skip
+    shown = {k: metrics[k] for k in ("model", "without", "task", "language", "domain", "trials", "task_success",
+                                     "color_success", "mean_actions", "refused", "failure_causes",
+                                     "seconds_per_action")}  # fmt: skip
     _emit_metrics(shown, args.json, width=20)
     return 0
 
@@ -118,15 +124,15 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
 def _checkpoints(args: argparse.Namespace, *tasks: str) -> dict:
     """The checkpoints a run used, as given or the shipped defaults: the SPOT-Q policy of each task in
     ``tasks`` (one task: under ``spotq``; several: under ``spotq_stacks``, ``spotq_rows``) and the masker."""
-    from lgm_lite.guide.agent import DEFAULT_SPOTQ
-    from lgm_lite.guide.maskers import DEFAULT_MASKERS
-    from lgm_lite.provenance import CHECKPOINTS_DIR, display_path
+    from lgm_lite.guide.agent import shipped_spotq
+    from lgm_lite.guide.maskers import DEFAULT_MASKERS, shipped_masker
+    from lgm_lite.provenance import display_path
 
     given = {"stacks": args.spotq_stack, "rows": args.spotq_row}
-    spotq = {task: display_path(given[task] or CHECKPOINTS_DIR / DEFAULT_SPOTQ[task]) for task in tasks}
+    spotq = {task: display_path(given[task] or shipped_spotq(task, args.domain)) for task in tasks}
     used = {"spotq": spotq[tasks[0]]} if len(tasks) == 1 else {f"spotq_{task}": path for task, path in spotq.items()}
     if args.model in DEFAULT_MASKERS:
-        used["masker"] = display_path(args.masker or CHECKPOINTS_DIR / DEFAULT_MASKERS[args.model])
+        used["masker"] = display_path(args.masker or shipped_masker(args.model, args.domain))
     return used
 
 
@@ -139,6 +145,7 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
     from lgm_lite.guide.commands import check_in_scene, parse_guide_command
     from lgm_lite.guide.trials import TASK_BLOCKS
     from lgm_lite.provenance import results_record, write_results
+    from lgm_lite.world.domain import domain_label
     from lgm_lite.world.scene import BlockWorld
 
     torch.set_num_threads(args.threads)
@@ -147,7 +154,7 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
         needed = tuple(sorted({parse_guide_command(c)[0] for c in args.command}))
         colors = args.colors or scene_colors_for(args.command, TASK_BLOCKS[parse_guide_command(args.command[0])[0]],
                                                  args.seed)  # fmt: skip
-        world = BlockWorld(seed=args.seed, colors=colors)
+        world = BlockWorld(seed=args.seed, colors=colors, domain=args.domain)
     except _errors() as exc:
         return _fail(exc)
     try:
@@ -177,11 +184,12 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
         report += run_commands(agent, [command], on_step=show)
     world.close()
     wall = time.perf_counter() - start
-    summary = {"seed": args.seed, "colors": colors, "model": args.model, "commands": report,
-               "wall_seconds": round(wall, 2)}  # fmt: skip
+    summary = {"seed": args.seed, "colors": colors, "model": args.model, "domain": domain_label(args.domain),
+               "commands": report, "wall_seconds": round(wall, 2)}  # fmt: skip
     if args.results is not None:
         metrics = {"model": args.model, "without": sorted(getattr(args, "without", None) or []), "seed": args.seed,
-                   "colors": colors, "commands": report, "commands_done": sum(r["done"] for r in report),
+                   "domain": domain_label(args.domain), "colors": colors, "commands": report,
+                   "commands_done": sum(r["done"] for r in report),
                    "checkpoints": _checkpoints(args, *needed)}  # fmt: skip
         write_results(args.results, results_record(metrics, args.seed, wall))
         print(f"wrote {args.results}", file=sys.stderr)
@@ -223,12 +231,15 @@ def _agent_options(parser: argparse.ArgumentParser, default) -> None:
     parser.add_argument("--model", choices=GUIDE_MODELS, default=default("transformer"),
                         help="the mask source (default: transformer)")  # fmt: skip
     parser.add_argument("--seed", type=seed_number, default=default(0), help="default: 0")
+    parser.add_argument("--domain", choices=DOMAINS, default=default("sim"),
+                        help="the camera: sim (the training renderer, the default) or shifted (a simulated second "
+                             "camera, lgm_lite/world/domain.py); it also picks the shipped checkpoints")  # fmt: skip
     parser.add_argument("--masker", default=default(None),
-                        help="masker checkpoint (default: the shipped one for --model)")  # fmt: skip
+                        help="masker checkpoint (default: the shipped one for --model and --domain)")  # fmt: skip
     parser.add_argument("--spotq-stack", default=default(None),
-                        help="SPOT-Q stack checkpoint (default: the shipped one)")  # fmt: skip
+                        help="SPOT-Q stack checkpoint (default: the shipped one for --domain)")  # fmt: skip
     parser.add_argument("--spotq-row", default=default(None),
-                        help="SPOT-Q row checkpoint (default: the shipped one)")  # fmt: skip
+                        help="SPOT-Q row checkpoint (default: the shipped one for --domain)")  # fmt: skip
     parser.add_argument("--threads", type=_positive_int, default=default(1),
                         help="torch threads (default 1, which keeps runs identical)")  # fmt: skip
     parser.add_argument("--json", action="store_true", default=default(False))

@@ -37,6 +37,25 @@ DEFAULT_MASKERS = {"transformer": "masker_transformer_language.safetensors",
 with seen paraphrases and side commands, on MiniLM's contextual features, so that they read free-form commands.
 Table 1's template-only maskers (``masker_transformer``, ``masker_unet``) stay beside them; each card's
 ``language`` says which is which."""
+SHIFTED_MASKERS = {"transformer": "masker_transformer_shifted.safetensors"}
+"""The masker shipped for the shifted (simulated) camera (App. B.4): Table 1's template-only Transformer
+(``masker_transformer``), fine-tuned on all of the shifted train split, Figure 3's 100% point with seed 0
+(``masker transfer``; docs/masker.md). It reads template commands, as the paper's fine-tuned masker did; no
+UNet is shipped for that camera."""
+
+
+def shipped_masker(model: str, domain: str = "sim") -> Path:
+    """The shipped masker checkpoint of ``model`` for the camera ``domain``: :data:`DEFAULT_MASKERS` or
+    :data:`SHIFTED_MASKERS`. A model with none for that domain raises ``MaskerError`` naming what there is."""
+    from lgm_lite.masker.model import MaskerError
+    from lgm_lite.provenance import CHECKPOINTS_DIR
+
+    shipped = SHIFTED_MASKERS if domain == "shifted" else DEFAULT_MASKERS
+    if model not in shipped:
+        raise MaskerError(f"no {model} masker is shipped for the {domain} domain; expected --model "
+                          f"{' or '.join(shipped)}, or --masker PATH")  # fmt: skip
+    return CHECKPOINTS_DIR / shipped[model]
+
 
 
 @dataclass
@@ -123,11 +142,12 @@ class ReferenceMasks:
         return tuple(best)
 
 
-def load_mask_source(model: str, world: BlockWorld, path: str | Path | None = None) -> MaskSource | None:
+def load_mask_source(model: str, world: BlockWorld, path: str | Path | None = None,
+                     domain: str = "sim") -> MaskSource | None:  # fmt: skip
     """The mask source for ``model`` (one of :data:`GUIDE_MODELS`); None for RL only.
 
-    ``path`` overrides the shipped checkpoint; a missing or broken one raises
-    :class:`lgm_lite.masker.model.MaskerError` with one line naming the file.
+    ``path`` overrides the shipped checkpoint for ``domain`` (:func:`shipped_masker`); a missing or broken one
+    raises :class:`lgm_lite.masker.model.MaskerError` with one line naming the file.
     """
     if model == "rl-only":
         return None
@@ -136,9 +156,8 @@ def load_mask_source(model: str, world: BlockWorld, path: str | Path | None = No
     if model not in DEFAULT_MASKERS:
         raise ValueError(f"unknown model {model!r}; expected one of {', '.join(GUIDE_MODELS)}")
     from lgm_lite.masker.model import MaskerError, load_masker
-    from lgm_lite.provenance import CHECKPOINTS_DIR
 
-    checkpoint = Path(path) if path is not None else CHECKPOINTS_DIR / DEFAULT_MASKERS[model]
+    checkpoint = Path(path) if path is not None else shipped_masker(model, domain)
     masker, card = load_masker(checkpoint)
     if card.get("model") != model:
         raise MaskerError(f"{checkpoint} holds a {card.get('model')!r} masker; expected a {model!r} one")

@@ -373,6 +373,11 @@ def check_effects(effects: list[str] | tuple[str, ...] | None) -> None:
         ShiftedDomain().only(effects)
 
 
+def domain_label(domain: str | None) -> str:
+    """How results name a camera domain: ``"sim"``, or :data:`LABEL`, which says the shifted camera is simulated."""
+    return "sim" if domain in (None, "sim") else LABEL
+
+
 def make_domain(domain: str | ShiftedDomain | None,
                 effects: list[str] | tuple[str, ...] | None = None) -> ShiftedDomain | None:  # fmt: skip
     """``"sim"`` or None: the training renderer (None); ``"shifted"``: the rig, ``ShiftedDomain(seed=RIG_SEED)``,

@@ -237,6 +237,12 @@ def error_line(exc: BaseException) -> str:
     return short_line(first)
 
 
+def fail(exc: BaseException) -> int:
+    """A verb's refusal: ``error: `` and :func:`error_line` on stderr, and exit code 2."""
+    print(f"error: {error_line(exc)}", file=sys.stderr)
+    return 2
+
+
 # -- progress bars (issue 27, point 5) ----------------------------------------------------------------
 QUIET_ENV = {"HF_HUB_DISABLE_PROGRESS_BARS": "1", "TQDM_DISABLE": "1"}
 """What turns the bars off in a process started from this one (its imports read them): Hugging Face's bars

@@ -35,19 +35,13 @@ from lgm_lite.cli_support import (
     _Parser,
     _positive_int,
     add_data_argument,
-    error_line,
+    fail,
     minutes_number,
     seed_number,
     shorten,
 )
 from lgm_lite.provenance import claim_results_option
 from lgm_lite.run_folders import check_outputs
-
-
-def _fail(exc: Exception) -> int:
-    print(f"error: {error_line(exc)}", file=sys.stderr)
-    return 2
-
 
 
 def _kept_lines(filtered: dict) -> str:
@@ -71,7 +65,7 @@ def cmd_bisk_filter(args: argparse.Namespace) -> int:
         filtered = filter_all(args.data, args.configs, progress=not args.no_progress)
         atomic_write_text(args.out, _kept_lines(filtered))
     except (BiskError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     summary = {split: f.summary() for split, f in filtered.items()}
     for split, s in summary.items():
         print(
@@ -101,7 +95,7 @@ def cmd_bisk_stats(args: argparse.Namespace) -> int:
         folder = bisk_dir(args.data)
         metrics = table6_metrics(filter_all(folder, args.configs, progress=not args.no_progress))
     except (BiskError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     metrics["published_files"] = all(verify(folder).values())
     wall = time.perf_counter() - start
     if args.results is not None:
@@ -135,7 +129,7 @@ def cmd_bisk_port(args: argparse.Namespace) -> int:
                 "cache": str(render_cache_path(split, configs)),
             }
     except (BiskError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     for split, t in timings.items():
         print(f"{split:5s} {t['states']} states in {t['seconds']} s -> {t['cache']}")
     if args.json:
@@ -174,7 +168,7 @@ def cmd_bisk_train(args: argparse.Namespace) -> int:
         check_outputs(args.out, [f"{_cell_file(run.name, args.seed)}.safetensors"], args.force)
         result = run_cell(run, args.out, args.steps, args.minutes, args.seed, args.threads, args.configs, args.data)
     except (BiskError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.results is not None:
         write_results(args.results, results_record(result, args.seed, time.perf_counter() - start))
     metrics = {"name": result["name"], "seed": result["seed"], "checkpoint": result["checkpoint"],
@@ -202,7 +196,7 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
         metrics = evaluate_checkpoint(args.checkpoint, args.split, True if args.feasible else None, args.configs,
                                       args.data)  # fmt: skip
     except (BiskError, MaskerError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     _emit_json(metrics) if args.json else print(json.dumps(metrics))
     return 0
 
@@ -215,36 +209,36 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
 
     ship = "--ship" if args.ship else "--ship-cell" if args.ship_cell else None
     if ship and args.feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
-        return _fail(ValueError(f"{ship} with --feasible: the shipped TFMRs are cells of Table 7, the full data; "
+        return fail(ValueError(f"{ship} with --feasible: the shipped TFMRs are cells of Table 7, the full data; "
                                 f"expected {ship} without --feasible"))  # fmt: skip
     if args.ship and args.ship_cell:
-        return _fail(ValueError("--ship with --ship-cell; expected one: the best TFMR per input on dev, or the "
+        return fail(ValueError("--ship with --ship-cell; expected one: the best TFMR per input on dev, or the "
                                 "TFMR cell named"))  # fmt: skip
     runs = grid_runs(args.feasible, args.recipe)
     names = [r.name for r in runs]
     if args.only:
         unknown = [n for n in args.only if n not in names]
         if unknown:
-            return _fail(ValueError(f"unknown cell {shorten(unknown[0])}; expected one of {', '.join(names)}"))
+            return fail(ValueError(f"unknown cell {shorten(unknown[0])}; expected one of {', '.join(names)}"))
         runs = [r for r in runs if r.name in args.only]
     if args.ship_cell:
         tfmrs = [r.name for r in runs if r.model == "transformer"]
         if args.ship_cell not in tfmrs:
-            return _fail(ValueError(f"--ship-cell {shorten(args.ship_cell)} is not a TFMR cell this call runs; "
+            return fail(ValueError(f"--ship-cell {shorten(args.ship_cell)} is not a TFMR cell this call runs; "
                                     f"expected one of {', '.join(tfmrs) or 'none (add it to --only)'}"))  # fmt: skip
     # the arguments checked, the results file is claimed and read before any cell trains (issue 27, point 2)
     path = str(claim_results(args.results or RESULTS_DIR / f"bisk_table{8 if args.feasible else 7}.json"))
     try:  # the record the new cells merge into (each cell reads its data before its model)
         old = _grid_cells(path)
     except (ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     check_outputs(args.out, [f"{_cell_file(r.name, args.seed)}.safetensors" for r in runs], args.force)
     start = time.perf_counter()
     try:
         new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
                        args.threads)  # fmt: skip
     except (BiskError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     cells = merge_cells(old, new)
     record = results_record({"cells": cells, "steps": args.steps, "jobs": args.jobs}, args.seed,
                             time.perf_counter() - start)  # fmt: skip
@@ -317,14 +311,14 @@ def cmd_bisk_probe(args: argparse.Namespace) -> int:
         examples = {split: examples_of(usable_moves(load_split(split, args.data)[: args.configs])[0])
                     for split in ("train", "dev")}  # fmt: skip
     except (BiskError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     import torch
 
     torch.set_num_threads(1)  # one thread: the same sums, so the same probe, from run to run
     try:
         metrics = run_probe(examples["train"], examples["dev"], args.train, args.seed, progress=not args.no_progress)
     except ValueError as exc:
-        return _fail(exc)
+        return fail(exc)
     write_results(path, results_record(metrics, args.seed, time.perf_counter() - start))
     for layer, acc in enumerate(metrics["dev_accuracy_by_layer"]):
         print(f"layer {layer}: {acc:.3f} of {metrics['dev_commands']} dev commands name the moved block highest")

@@ -23,7 +23,7 @@ from lgm_lite.cli_support import (
     _positive_int,
     add_data_argument,
     add_task_argument,
-    error_line,
+    fail,
     seed_number,
     shorten,
 )
@@ -33,11 +33,6 @@ from lgm_lite.commands.storage import DatasetError
 from lgm_lite.commands.templates import TASKS, CommandError
 
 ERRORS = (RecordingError, DatasetError, CommandError, OSError)
-
-
-def _fail(exc: Exception) -> int:
-    print(f"error: {error_line(exc)}", file=sys.stderr)
-    return 2
 
 
 def _print_splits(stats: dict) -> None:
@@ -67,7 +62,7 @@ def cmd_commands_build(args: argparse.Namespace) -> int:
             domain=args.domain,
         )  # fmt: skip
     except (BuildError, CheckpointError, WorldError, *ERRORS) as exc:
-        return _fail(exc)
+        return fail(exc)
     print(f"wrote {args.out} in {summary['wall_seconds']:.1f} s", file=sys.stderr)
     if args.json:
         _emit_json(summary)
@@ -80,16 +75,16 @@ def cmd_commands_stats(args: argparse.Namespace) -> int:
     from lgm_lite.commands.build import BuildError, dataset_stats
 
     if args.directory and args.data and args.directory != args.data:
-        return _fail(ValueError(f"two dataset folders, {shorten(args.directory)} and --data {shorten(args.data)}; "
+        return fail(ValueError(f"two dataset folders, {shorten(args.directory)} and --data {shorten(args.data)}; "
                                 "expected one"))  # fmt: skip
     folder = args.data or args.directory
     if not folder:
-        return _fail(ValueError("no dataset folder; expected --data DIR (or DIR), a folder written by "
+        return fail(ValueError("no dataset folder; expected --data DIR (or DIR), a folder written by "
                                 "`commands build`"))
     try:
         stats = dataset_stats(folder, check=not args.no_check)
     except (BuildError, *ERRORS) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.json:
         _emit_json(stats)
         return 0

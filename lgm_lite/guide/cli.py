@@ -36,6 +36,7 @@ from lgm_lite.cli_support import (
     _positive_int,
     add_task_argument,
     error_line,
+    fail,
     seed_number,
     shorten,
 )
@@ -49,12 +50,6 @@ LANGUAGES = ("template", "seen", "heldout")
 Spelt out, so building the parser imports no numpy."""
 DOMAINS = ("sim", "shifted")
 """The camera domains of :data:`lgm_lite.world.domain.DOMAINS`, spelt out so building the parser imports no numpy."""
-
-def _fail(exc: Exception) -> int:
-    print(f"error: {error_line(exc)}", file=sys.stderr)
-    return 2
-
-
 
 def _colors(text: str) -> list[str]:
     from lgm_lite.world.colors import check_colors
@@ -105,7 +100,7 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
         agent = _build_agent(args, world, GUIDE_TASKS)  # the reader may read a command as the other task
     except _errors() as exc:
         world.close()
-        return _fail(exc)
+        return fail(exc)
     metrics = evaluate_guided(agent, args.task, args.trials, args.seed, progress=not args.no_progress,
                               label=f"{args.model} {args.language}", language=args.language)  # fmt: skip
     world.close()
@@ -156,14 +151,14 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
                                                  args.seed)  # fmt: skip
         world = BlockWorld(seed=args.seed, colors=colors, domain=args.domain)
     except _errors() as exc:
-        return _fail(exc)
+        return fail(exc)
     try:
         for command in args.command:
             check_in_scene(command, world.colors)
         agent = _build_agent(args, world, needed)
     except _errors() as exc:
         world.close()
-        return _fail(exc)
+        return fail(exc)
     if not args.json:
         print(f"scene seed {args.seed}: blocks {', '.join(world.colors)}")
 
@@ -204,17 +199,17 @@ def cmd_guide(args: argparse.Namespace) -> int:
     if args.command:
         return cmd_guide_commands(args)
     if args.task is None:
-        return _fail(ValueError("guide needs --task {stacks,rows} for trials, or one or more --command"))
+        return fail(ValueError("guide needs --task {stacks,rows} for trials, or one or more --command"))
     return cmd_guide_trials(args)
 
 
 def cmd_guide_run(args: argparse.Namespace) -> int:
     """``guide run COMMAND ...``: the commands given as arguments (or with ``--command``), carried out in order."""
     if args.words and args.command:
-        return _fail(ValueError("commands given both as arguments and with --command; expected one of the two"))
+        return fail(ValueError("commands given both as arguments and with --command; expected one of the two"))
     args.command = args.words or args.command
     if not args.command:
-        return _fail(ValueError("guide run needs one or more commands; expected e.g. "
+        return fail(ValueError("guide run needs one or more commands; expected e.g. "
                                 "guide run 'put the red one on top of the blue block'"))  # fmt: skip
     return cmd_guide_commands(args)
 

@@ -20,17 +20,11 @@ import sys
 import time
 from pathlib import Path
 
-from lgm_lite.cli_support import _emit_json, _Parser, _positive_int, error_line, seed_number
+from lgm_lite.cli_support import _emit_json, _Parser, _positive_int, fail, seed_number
 from lgm_lite.provenance import claim_results_option
 
 REFUSALS_FILE = Path(__file__).resolve().parents[2] / "tests" / "data" / "unexecutable_commands.json"
 NO_PROGRESS = "no progress bars, MiniLM's loading bar included"
-
-
-def _fail(exc: Exception) -> int:
-    print(f"error: {error_line(exc)}", file=sys.stderr)
-    return 2
-
 
 
 def cmd_reader_train(args: argparse.Namespace) -> int:
@@ -75,7 +69,7 @@ def cmd_reader_read(args: argparse.Namespace) -> int:
         reader = load_reader(args.reader) if args.reader else default_reader()
         reading = read_in_scene(args.command, args.colors, reader) if args.colors else reader.read(args.command)
     except GuideError as exc:
-        return _fail(exc)
+        return fail(exc)
     out = {"command": args.command, "task": reading.task, "a": reading.a, "b": reading.b,
            "task_confidence": round(reading.task_confidence, 4), "role_confidence": round(reading.role_confidence, 4),
            "colour_words": {m.word: m.colour for m in reading.mentions}}  # fmt: skip
@@ -95,7 +89,7 @@ def cmd_reader_bench(args: argparse.Namespace) -> int:
     try:
         metrics = understanding_benchmark(args.masker, args.commands, args.seed)
     except (GuideError, MaskerError) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_json(metrics) if args.json else print(json.dumps(metrics, indent=1))
@@ -114,7 +108,7 @@ def cmd_reader_refusals(args: argparse.Namespace) -> int:
     try:
         metrics = refusal_benchmark(Path(args.file), args.model, args.seed)
     except (GuideError, MaskerError, OSError, ValueError) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     shown = {k: v for k, v in metrics.items() if k != "per_command"}

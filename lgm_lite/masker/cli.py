@@ -23,7 +23,7 @@ from lgm_lite.cli_support import (
     _positive_int,
     add_data_argument,
     add_task_argument,
-    error_line,
+    fail,
     minutes_number,
     number_in,
     seed_number,
@@ -47,12 +47,6 @@ MINILM_LAYERS = 6
 
 DATA_HELP = ("a folder holding one `commands build` per task (DIR/rows, DIR/stacks), or one build; "
              "default: the cached builds, made first if needed")
-
-
-def _fail(exc: Exception) -> int:
-    print(f"error: {error_line(exc)}", file=sys.stderr)
-    return 2
-
 
 
 def read_card_first(checkpoint: str) -> dict:
@@ -87,7 +81,7 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
         folders = dataset_folders(args.data, tasks_of(args.train_on), progress=not args.no_progress)
         summary = train_masker(list(folders.values()), args.out, config, progress=not args.no_progress)
     except (DatasetError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.results is not None:
         write_results(args.results, results_record(summary, args.seed, time.perf_counter() - start))
     best = max(summary["history"], key=lambda h: (h["block_accuracy"], -h["ies"]))
@@ -145,7 +139,7 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
     try:
         metrics = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.task, args.language, args.seed)
     except (MaskerError, DatasetError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.results is not None:
         write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
     _emit_json(metrics) if args.json else print(metrics)
@@ -171,7 +165,7 @@ def cmd_masker_row_sides(args: argparse.Namespace) -> int:
         masker, _ = load_masker(args.checkpoint)
         report = row_sides_report(masker, train, test)
     except (MaskerError, DatasetError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     metrics = {"checkpoint": args.checkpoint, "split": args.split, **report}
     if args.results is not None:
         write_results(args.results, results_record(metrics, None, time.perf_counter() - start))
@@ -201,18 +195,18 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         names = [r.name for r in runs]
         unknown = [n for n in args.only if n not in names]
         if unknown:
-            return _fail(ValueError(f"--only {shorten(unknown[0])} is not a run of masker {args.verb}; expected "
+            return fail(ValueError(f"--only {shorten(unknown[0])} is not a run of masker {args.verb}; expected "
                                     f"some of {shorten(', '.join(names))}"))  # fmt: skip
         runs = [r for r in runs if r.name in args.only]
     try:
         folders = ex.dataset_folders(args.data, list(ex.TASKS), progress=not args.no_progress)
     except (DatasetError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     data = ex.describe_data(folders)
     try:
         reused, parts = ex.reuse_runs(runs, data, [_table_record(path, args.verb) for path in args.extend or ()])
     except (ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.extend:
         print(f"reusing {len(reused)} of {len(runs)} runs from {len(parts)} earlier record(s)", file=sys.stderr)
     check_outputs(args.out, [f"{r.name}.safetensors" for r in runs if r.name not in reused], args.force)

@@ -14,10 +14,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 
-from lgm_lite.cli_support import _emit_json, _positive_int, add_data_argument, error_line, number_in, seed_number
+from lgm_lite.cli_support import _emit_json, _positive_int, add_data_argument, fail, number_in, seed_number
 from lgm_lite.provenance import claim_results_option
 
 FRACTIONS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0)
@@ -29,11 +28,6 @@ PRETRAINED = "data/checkpoints/masker_transformer.safetensors"
 DATA_HELP = "a folder holding the shifted-camera builds DIR/rows and DIR/stacks (`commands build --domain shifted`)"
 
 _share = number_in("a share of the train split", 0, 1)
-
-
-def _fail(exc: Exception) -> int:
-    print(f"error: {error_line(exc)}", file=sys.stderr)
-    return 2
 
 
 def _folders(data: str, checkpoint: str) -> dict:
@@ -56,14 +50,14 @@ def cmd_masker_finetune(args: argparse.Namespace) -> int:
 
     mode = "zero-shot" if args.fraction == 0 else "scratch" if args.scratch else "finetune"
     if args.scratch and args.fraction == 0:
-        return _fail(ValueError("--scratch with --fraction 0 trains on nothing; expected a share above 0"))
+        return fail(ValueError("--scratch with --fraction 0 trains on nothing; expected a share above 0"))
     start = time.perf_counter()
     try:
         folders = _folders(args.data, args.init)
         result = finetune(args.init, folders, Point(mode, args.fraction, args.seed, args.steps), args.out,
                           threads=args.threads, progress=not args.no_progress)  # fmt: skip
     except (DatasetError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     if args.results is not None:
         write_results(args.results, results_record(result, args.seed, time.perf_counter() - start))
     _emit_json(result) if args.json else print(result)
@@ -88,7 +82,7 @@ def cmd_masker_transfer(args: argparse.Namespace) -> int:
         results, reused = run_transfer(args.init, folders, points, args.out, jobs=args.jobs)
         twin_test = twin_scores(args.init, folders, progress=not args.no_progress)
     except (DatasetError, ValueError, OSError) as exc:
-        return _fail(exc)
+        return fail(exc)
     cells = transfer_cells(results)
     sim_test = next((r["pretrained_sim_test"] for r in results if r.get("pretrained_sim_test")), None)
     metrics = {"domain": LABEL, "pretrained": args.init, "pretrained_sim_test": sim_test,

@@ -60,6 +60,7 @@ BLOCK_WORLD_METHODS = {
     "restore": "(self, snapshot: 'dict') -> 'None'",
     "snapshot": "(self) -> 'dict'",
     "step_physics": "(self, steps: 'int') -> 'int'",
+    "use_scene_draw": "(self, scene_seed: 'int') -> 'None'",
 }
 BLOCK_WORLD_PROPERTIES = {"blocks", "colors", "held"}
 

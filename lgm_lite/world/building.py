@@ -157,14 +157,20 @@ class BuildingMixin:
             body = self._box([half] * 3, [x, y, half], (*COLORS[color], 1), mass=BLOCK_MASS, yaw=yaw)
             self._blocks.append(Block(index=i, color=color, body_id=body))
         self.camera = TopDownCamera(self.workspace, c)
-        domain = getattr(self, "domain", None)
-        self._shift = None if domain is None else domain.scene(self.spec.seed, self.workspace)
-        if domain is not None:  # the shifted camera's pose is off by this scene's error (lgm_lite/world/domain.py)
-            self.camera.view = domain.view_matrix(self.workspace, self._shift)
+        self.use_scene_draw(self.spec.seed)
         self._frames = 0
         self._body_to_block = {b.body_id: b.index for b in self._blocks}
         self._go_home(0.0)
         self._step(24)
+
+    def use_scene_draw(self, scene_seed: int) -> None:
+        """See through the shifted camera's draws for scene ``scene_seed`` (its pose error and lighting,
+        :meth:`~lgm_lite.world.domain.ShiftedDomain.scene`) without rebuilding the scene; nothing for the sim camera.
+        A reset uses its own seed's; the calibration (``lgm_lite/world/calibration.py``) reads one target per draw."""
+        domain = getattr(self, "domain", None)
+        self._shift = None if domain is None else domain.scene(scene_seed, self.workspace)
+        if domain is not None:  # the shifted camera's pose is off by this scene's error (lgm_lite/world/domain.py)
+            self.camera.view = domain.view_matrix(self.workspace, self._shift)
 
     def _box(
         self,

@@ -99,11 +99,10 @@ def calibrate(domain, workspace: Workspace) -> Calibration:
     centre = (workspace.pixels - 1) / 2
     nominal, seen = [], []
     with BlockWorld(seed=0, colors=["red"], domain=raw, workspace=workspace) as world:
-        body = world._blocks[0].body_id
+        body = world.blocks[0].body_id
         for k, (x, y) in enumerate(target_places(workspace)):
             # each reading in a scene of its own, so with its own jitter (the scene's draw, without rebuilding it)
-            world._shift = raw.scene(CALIBRATION_SCENES + k, workspace)
-            world.camera.view = raw.view_matrix(workspace, world._shift)
+            world.use_scene_draw(CALIBRATION_SCENES + k)
             p.resetBasePositionAndOrientation(body, [x, y, BLOCK_SIZE / 2], [0, 0, 0, 1], physicsClientId=world.client)
             top = world.observe().depth
             pixels = np.argwhere((top > TARGET_LOW) & (top < TARGET_HIGH))

@@ -440,6 +440,13 @@ def _twin_bar_line(bar: dict) -> list[str]:
                 f"{'met' if v['twin_met'] else 'not met'}" for t, v in bar.items() if "twin_ies" in v) + "."]
 
 
+def _guided_shifted() -> str:
+    """The guided agent through the shifted (simulated) camera (App. B.4; ``viz.domains.guided_transfer_markdown``)."""
+    from lgm_lite.viz.domains import guided_transfer_markdown
+
+    return guided_transfer_markdown(RESULTS_DIR)
+
+
 def _spotq_shifted() -> str:
     """SPOT-Q through the shifted (simulated) camera (:func:`lgm_lite.viz.domains.spotq_transfer_markdown`)."""
     from lgm_lite.viz.domains import spotq_transfer_markdown
@@ -891,6 +898,14 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
         "rows; stacks", ours_tr, "real images: diminishing returns after 30%", (tr,),
         "docs/masker.md#figure-3-transfer-to-a-shifted-simulated-camera")  # fmt: skip
 
+    b4 = [_read(results_dir, f"guide_shifted_{task}_transformer") for task in ("stacks", "rows")]
+    demo = _read(results_dir, "demo_shifted")
+    built = "" if demo is None else "; the demo's stack " + ("built" if demo["metrics"]["success"] else "not built")
+    add("App. B.4, **simulated**", "TFMR-guided task success through the shifted simulated camera, stacks / rows "
+        "(100 trials each); the demo's stack green, yellow, blue, red",
+        _pair([_metric(r, "task_success") for r in b4], ".0%") + built, "real robot: one stack, built",
+        (*b4, demo), "docs/guide.md#app-b4-guided-trials-through-a-shifted-simulated-camera")  # fmt: skip
+
     lang = [_read(results_dir, language_guide_record(task, "transformer", "heldout")) for task in ("stacks", "rows")]
     add("beyond the paper", "commands in held-out paraphrases: TFMR-guided task success, stacks / rows",
         _pair([_metric(r, "task_success") for r in lang], ".0%"), "- (templates only)", tuple(lang),
@@ -912,6 +927,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "masker_efficiency": masker_efficiency,
     "masker_transfer": masker_transfer,
     "spotq_shifted": lambda: _spotq_shifted(),
+    "guide_shifted": lambda: _guided_shifted(),
     "notebook_times": notebook_times_table,
     "guide_table2": lambda: _guide("table2_markdown"),
     "guide_b3": lambda: _guide("b3_markdown"),

@@ -64,3 +64,24 @@ def test_the_demo_builds_in_the_shifted_domain_and_writes_its_record(tmp_path, c
     assert (out_dir / "replay.html").is_file() and (out_dir / "final.png").is_file()
     record = json.loads(results.read_text())
     assert record["metrics"]["domain"] == LABEL and record["seed"] == 7
+
+
+def test_the_b4_table_reads_the_results_files_and_judges_each_bar(tmp_path):
+    from lgm_lite.viz.domains import guided_transfer_markdown
+
+    def record(success: float, causes: dict) -> str:
+        metrics = {"task_success": success, "trials": 100, "mean_actions": 7.0, "failure_causes": causes}
+        return json.dumps({"metrics": metrics, "git_commit": "abcdef1234567"})
+
+    (tmp_path / "guide_shifted_stacks_transformer.json").write_text(record(0.81, {"toppled": 19, "timeout": 0}))
+    (tmp_path / "guide_shifted_rows_transformer.json").write_text(record(0.84, {"timeout": 16}))
+    table = guided_transfer_markdown(tmp_path)
+    stacks, rows = (next(line for line in table.splitlines() if line.startswith(f"| {t} ")) for t in ("stacks", "rows"))
+    assert "0.81 (100 trials" in stacks and "≥ 0.80: met" in stacks and "toppled 19" in stacks
+    assert "timeout 0" not in stacks and "not run" in stacks  # no simulation file in this folder
+    assert "≥ 0.85: not met" in rows and "timeout 16" in rows
+    assert "demo" not in table
+    demo = {"success": False, "failure": "toppled", "goal": ["green", "yellow"], "seed": 7, "actions": 9,
+            "final_stack": ["green"]}  # fmt: skip
+    (tmp_path / "demo_shifted.json").write_text(json.dumps({"metrics": demo, "git_commit": "1234567abcdef"}))
+    assert "not built (toppled) in 9 actions" in guided_transfer_markdown(tmp_path)

@@ -77,6 +77,9 @@ def test_the_command_lines(shifted, tmp_path, capsys):
     code, _, err = run_main(["masker", "finetune", "--data", str(root), "--fraction", "0", "--scratch", "--out",
                              str(tmp_path / "x")], capsys)  # fmt: skip
     assert code == 2 and len(err) == 1 and "trains on nothing" in err[0]
+    code, _, err = run_main(["masker", "finetune", "--data", str(root), "--fraction", "0.2", "--scratch", "--ship",
+                             "--out", str(tmp_path / "x")], capsys)  # fmt: skip
+    assert code == 2 and len(err) == 1 and "--ship with a scratch run" in err[0]
     code, _, err = run_main(["masker", "finetune", "--data", str(root), "--fraction", "1.5", "--out",
                              str(tmp_path / "x")], capsys)  # fmt: skip
     assert code == 2 and "1.5" in err[-1]
@@ -91,6 +94,24 @@ def test_the_command_lines(shifted, tmp_path, capsys):
     twin = record["metrics"]["pretrained_twin_test"]
     assert set(twin) == {"rows", "stacks"} and all(0 <= t["block_accuracy"] <= 1 for t in twin.values())
     assert {"twin_ies", "twin_gap", "twin_met"} <= set(record["metrics"]["bar_30pct"]["rows"])
+
+
+def test_finetune_ship_writes_the_shifted_masker_with_its_figures_in_the_card(shifted, tmp_path, capsys,
+                                                                             monkeypatch):  # fmt: skip
+    from lgm_lite import provenance
+    from lgm_lite.masker.model import load_masker
+    from tests.cli_helpers import run_main
+
+    monkeypatch.setattr(provenance, "CHECKPOINTS_DIR", tmp_path / "checkpoints")
+    code, out, err = run_main(["masker", "finetune", "--data", str(shifted["rows"].parent), "--fraction", "0.5",
+                               "--steps", "2", "--out", str(tmp_path / "ft"), "--ship", "--json", "--no-progress"],
+                              capsys)  # fmt: skip
+    assert code == 0, err
+    result = json.loads(out.strip().splitlines()[-1])
+    _, card = load_masker(tmp_path / "checkpoints" / "masker_transformer_shifted.safetensors")
+    assert result["shipped"].endswith("masker_transformer_shifted.safetensors")
+    assert card["domain"] == [LABEL] and "--ship" in card["command"]
+    assert card["test"]["rows"]["ies"] == result["test"]["rows"]["ies"]
 
 
 def test_the_clean_twin_keeps_the_labels_and_changes_only_the_camera(shifted):

@@ -3,6 +3,7 @@
 * ``masker finetune --from CHECKPOINT --data DIR --fraction F --out PATH [--scratch] [--steps N] [--seed S]``:
   one point: the checkpoint fine-tuned on share ``F`` of ``DIR``'s train split (``--scratch``: the same network
   from scratch; ``--fraction 0``: the checkpoint untouched, zero-shot), tested on ``DIR``'s test split.
+  ``--ship`` copies a TFMR result to ``data/checkpoints/masker_transformer_shifted``, App. B.4's masker.
 * ``masker transfer --from CHECKPOINT --data DIR --out RUNDIR [--fractions ...] [--seeds ...] [--jobs J]``: every
   point of the figure, each stored in ``RUNDIR`` when done, so a second call resumes; then the checkpoint scored on
   the clean twin of each test split (the same scenes through the training renderer: ``transfer.clean_twin``); then
@@ -51,17 +52,46 @@ def cmd_masker_finetune(args: argparse.Namespace) -> int:
     mode = "zero-shot" if args.fraction == 0 else "scratch" if args.scratch else "finetune"
     if args.scratch and args.fraction == 0:
         return fail(ValueError("--scratch with --fraction 0 trains on nothing; expected a share above 0"))
+    if args.ship and mode != "finetune":
+        return fail(ValueError(f"--ship with a {mode} run; expected a fine-tune (--fraction above 0, no --scratch)"))
     start = time.perf_counter()
     try:
         folders = _folders(args.data, args.init)
+        if args.ship:
+            _check_shippable(args.init)
         result = finetune(args.init, folders, Point(mode, args.fraction, args.seed, args.steps), args.out,
                           threads=args.threads, progress=not args.no_progress)  # fmt: skip
     except (DatasetError, ValueError, OSError) as exc:
         return fail(exc)
     if args.results is not None:
         write_results(args.results, results_record(result, args.seed, time.perf_counter() - start))
+    if args.ship:
+        result["shipped"] = str(_ship(args.out, result))
     _emit_json(result) if args.json else print(result)
     return 0
+
+
+def _check_shippable(checkpoint: str) -> None:
+    from lgm_lite.guide.maskers import SHIFTED_MASKERS
+    from lgm_lite.masker.model import read_masker_card
+
+    model = read_masker_card(checkpoint).get("model")
+    if model not in SHIFTED_MASKERS:
+        raise ValueError(f"--ship with a {model} masker; expected one of {', '.join(SHIFTED_MASKERS)} (the models "
+                         "guide --domain shifted ships)")  # fmt: skip
+
+
+def _ship(tuned: str, result: dict):
+    """Copy the tuned checkpoint to the masker shipped for the shifted camera
+    (:data:`lgm_lite.guide.maskers.SHIFTED_MASKERS`), its shifted test figures, domain and command in the card."""
+    from lgm_lite.guide.maskers import SHIFTED_MASKERS
+    from lgm_lite.masker.model import copy_masker
+    from lgm_lite.provenance import CHECKPOINTS_DIR, command_line
+
+    test = {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in result["test"].items()}
+    target = CHECKPOINTS_DIR / SHIFTED_MASKERS[result["model"]]
+    return copy_masker(tuned, target.with_suffix(""), {"test": test, "domain": result["domain"],
+                                                      "command": command_line()})  # fmt: skip
 
 
 def cmd_masker_transfer(args: argparse.Namespace) -> int:
@@ -111,6 +141,9 @@ def add_verbs(verbs) -> None:
     ft.add_argument("--seed", type=seed_number, default=0)
     ft.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
     ft.add_argument("--results", default=None)
+    ft.add_argument("--ship", action="store_true",
+                    help="also copy the result to data/checkpoints/masker_transformer_shifted, the masker that "
+                         "guide --domain shifted uses, its shifted test figures in the card")  # fmt: skip
     ft.add_argument("--json", action="store_true")
     ft.add_argument("--no-progress", action="store_true")
     ft.set_defaults(func=cmd_masker_finetune)

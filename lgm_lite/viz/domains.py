@@ -4,7 +4,9 @@
   through the whole shifted camera;
 * :func:`show_domains`: the two domains side by side, colour and heightmap;
 * :func:`show_effects`: what each group of effects does to the image, the heightmap and, given a masker and a
-  command, to the masks it predicts.
+  command, to the masks it predicts;
+* :func:`spotq_transfer_markdown` and :func:`guided_transfer_markdown`: SPOT-Q, then the guided agent (App. B.4),
+  through the shifted camera, read from their results files.
 """
 
 from __future__ import annotations
@@ -127,4 +129,49 @@ def spotq_transfer_markdown(results_dir) -> str:
     lines = ["| SPOT-Q | stacks | rows |", "|---|---|---|"]
     for label, pattern in rows:
         lines.append(f"| {label} | {cell(pattern.format(t='stack'))} | {cell(pattern.format(t='row'))} |")
+    return "\n".join(lines)
+
+
+GUIDED_TRANSFER_BARS = {"stacks": 0.80, "rows": 0.85}
+"""App. B.4's bars for the TFMR-guided task success through the shifted camera (issue 28)."""
+
+
+def _guided_cell(record: dict | None) -> str:
+    if record is None:
+        return "not run"
+    m = record["metrics"]
+    commit = record["git_commit"][:7]
+    return f"{m['task_success']:.2f} ({m['trials']} trials, {m['mean_actions']:.1f} actions, {commit})"
+
+
+def guided_transfer_markdown(results_dir) -> str:
+    """Table 2's protocol through the shifted camera (``guide --domain shifted``) beside the same agent in
+    simulation, read from ``guide_shifted_{task}_transformer.json`` and ``table2_{task}_transformer.json``, then
+    the demo's stack (``demo --domain shifted``, ``demo_shifted.json``). A missing file shows as "not run"."""
+    import json
+    from pathlib import Path
+
+    results_dir = Path(results_dir)
+
+    def read(name: str) -> dict | None:
+        path = results_dir / f"{name}.json"
+        return json.loads(path.read_text()) if path.is_file() else None
+
+    lines = ["| task | TFMR-guided, simulation (Table 2) | TFMR-guided, shifted camera | bar | failures (shifted) |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for task in ("stacks", "rows"):
+        sim, shifted = read(f"table2_{task}_transformer"), read(f"guide_shifted_{task}_transformer")
+        bar, met, causes = GUIDED_TRANSFER_BARS[task], "-", "-"
+        if shifted is not None:
+            m = shifted["metrics"]
+            met = "met" if m["task_success"] >= bar else "not met"
+            causes = ", ".join(f"{k} {v}" for k, v in m["failure_causes"].items() if v) or "none"
+        lines.append(f"| {task} | {_guided_cell(sim)} | {_guided_cell(shifted)} | ≥ {bar:.2f}: {met} | {causes} |")
+    demo = read("demo_shifted")
+    if demo is not None:
+        m = demo["metrics"]
+        verdict = "built" if m["success"] else f"not built ({m['failure']})"
+        lines += ["", f"The demo's stack through the shifted camera, {', '.join(m['goal'])} from the bottom "
+                  f"(scene seed {m['seed']}): {verdict} in {m['actions']} actions; final stack "
+                  f"{', '.join(m['final_stack'])} ({demo['git_commit'][:7]})."]  # fmt: skip
     return "\n".join(lines)

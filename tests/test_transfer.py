@@ -147,3 +147,12 @@ def test_a_point_is_reused_only_under_the_same_recipe(tmp_path, monkeypatch):
     assert transfer.finished(tmp_path, point, PRETRAINED) is None
     monkeypatch.setattr(transfer, "RECIPE", dict(transfer.LEGACY_RECIPE))
     assert transfer.finished(tmp_path, point, PRETRAINED) is not None
+
+
+def test_a_fine_tune_keeps_the_checkpoints_minilm_layer_and_language(shifted, tmp_path):
+    from lgm_lite.masker.model import read_masker_card
+
+    language = REPO_ROOT / "data" / "checkpoints" / "masker_transformer_language.safetensors"
+    finetune(language, shifted, Point("finetune", 0.5, 0, 2), tmp_path / "lang")
+    card, start = read_masker_card(tmp_path / "lang"), read_masker_card(language)
+    assert card["minilm_layer"] == start["minilm_layer"] == 3 and card["language"] == start["language"] == "mixed"

@@ -10,7 +10,8 @@ that domain as simulated.
   train split (``mode="finetune"``), or the same network trained from scratch on that share alone
   (``mode="scratch"``, the control), or evaluated untouched (share 0, ``mode="zero-shot"``); then tested on the
   shifted test split of each task. A fine-tune keeps the checkpoint's vocabulary, so each word keeps its row
-  of the embedding table.
+  of the embedding table; both keep its MiniLM layer and training language (a contextual, mixed-language masker
+  goes on reading MiniLM's layer it was trained on, and paraphrases).
 * :func:`transfer_runs` is the figure's grid of points, and :func:`run_transfer` runs it two at a time, each
   point's result in a file of its own as soon as it is done, so an interrupted sweep resumes where it stopped.
 * :func:`transfer_cells` averages the seeds of each point: mean and standard deviation.
@@ -91,6 +92,7 @@ def finetune(checkpoint: str | Path, folders: dict[str, Path], point: Point, out
     import torch
 
     from lgm_lite.commands.dataset import load_split
+    from lgm_lite.masker.embeddings import MINILM_LAYERS
     from lgm_lite.masker.model import load_masker, read_masker_card
     from lgm_lite.masker.train import MaskerConfig, evaluate_masker, train_masker
 
@@ -105,7 +107,8 @@ def finetune(checkpoint: str | Path, folders: dict[str, Path], point: Point, out
         config = MaskerConfig(model=card["model"], embed=card["embed"], config=card["config"], seed=point.seed,
                               threads=threads, max_steps=point.steps, epochs=10**6, minutes=FINETUNE_MINUTES,
                               warmup=FINETUNE_WARMUP, noam_factor=NOAM_FACTOR, train_fraction=point.fraction,
-                              dropout=card["shape"].get("dropout"),
+                              dropout=card["shape"].get("dropout"), language=card.get("language", "template"),
+                              minilm_layer=card.get("minilm_layer", MINILM_LAYERS),
                               init=None if point.mode == "scratch" else str(checkpoint))  # fmt: skip
         vocabulary = card.get("vocabulary") if point.mode == "finetune" else None
         summary = train_masker([folders[t] for t in folders], out, config, progress=progress, vocabulary=vocabulary)

@@ -76,10 +76,11 @@ def test_the_b4_table_reads_the_results_files_and_judges_each_bar(tmp_path):
     (tmp_path / "guide_shifted_stacks_transformer.json").write_text(record(0.81, {"toppled": 19, "timeout": 0}))
     (tmp_path / "guide_shifted_rows_transformer.json").write_text(record(0.84, {"timeout": 16}))
     table = guided_transfer_markdown(tmp_path)
-    stacks, rows = (next(line for line in table.splitlines() if line.startswith(f"| {t} ")) for t in ("stacks", "rows"))
+    stacks, rows = (next(line for line in table.splitlines() if line.startswith(f"| {t} | TFMR, shifted"))
+                    for t in ("stacks", "rows"))  # fmt: skip
     assert "0.81 (100 trials" in stacks and "≥ 0.80: met" in stacks and "toppled 19" in stacks
-    assert "timeout 0" not in stacks and "not run" in stacks  # no simulation file in this folder
-    assert "≥ 0.85: not met" in rows and "timeout 16" in rows
+    assert "timeout 0" not in stacks and "| stacks | TFMR, simulation camera (Table 2) | not run |" in table
+    assert "≥ 0.85: not met" in rows and "timeout 16" in rows and "superseded" not in table
     assert "demo" not in table
     demo = {"success": False, "failure": "toppled", "goal": ["green", "yellow"], "seed": 7, "actions": 9,
             "final_stack": ["green"]}  # fmt: skip

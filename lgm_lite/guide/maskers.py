@@ -38,10 +38,12 @@ with seen paraphrases and side commands, on MiniLM's contextual features, so tha
 Table 1's template-only maskers (``masker_transformer``, ``masker_unet``) stay beside them; each card's
 ``language`` says which is which."""
 SHIFTED_MASKERS = {"transformer": "masker_transformer_shifted.safetensors"}
-"""The masker shipped for the shifted (simulated) camera (App. B.4): Table 1's template-only Transformer
-(``masker_transformer``), fine-tuned on all of the shifted train split, Figure 3's 100% point with seed 0
-(``masker transfer``; docs/masker.md). It reads template commands, as the paper's fine-tuned masker did; no
-UNet is shipped for that camera."""
+"""The masker shipped for the shifted (simulated) camera (App. B.4): the guided agent's own Transformer
+(``masker_transformer_language``, as in Table 2), fine-tuned for 300 steps on all of the shifted train split
+under its mixed language, seed 0, Figure 3's recipe (``masker finetune --fraction 1.0 --ship``; docs/guide.md).
+Figure 3 itself starts from Table 1's template-only TFMR; fine-tuned the same way, that one chose the named
+block in 0.90 of the first commands of 60 shifted 8-block scenes, and this one in 0.98. No UNet is shipped
+for that camera."""
 
 
 def shipped_masker(model: str, domain: str = "sim") -> Path:

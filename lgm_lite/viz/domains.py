@@ -136,18 +136,26 @@ GUIDED_TRANSFER_BARS = {"stacks": 0.80, "rows": 0.85}
 """App. B.4's bars for the TFMR-guided task success through the shifted camera (issue 28)."""
 
 
-def _guided_cell(record: dict | None) -> str:
-    if record is None:
-        return "not run"
+def _guided_cell(record: dict) -> str:
     m = record["metrics"]
     commit = record["git_commit"][:7]
     return f"{m['task_success']:.2f} ({m['trials']} trials, {m['mean_actions']:.1f} actions, {commit})"
 
 
+GUIDED_TRANSFER_ROWS = (
+    ("TFMR, simulation camera (Table 2)", "table2_{task}_transformer", False),
+    ("TFMR, shifted camera, the shipped shifted masker", "guide_shifted_{task}_transformer", True),
+    ("TFMR, shifted camera, Table 1's TFMR fine-tuned instead (superseded)",
+     "guide_shifted_{task}_transformer_table1_masker", False),
+)
+"""The rows of :func:`guided_transfer_markdown`: a label, the results file's name and whether the bar applies."""
+
+
 def guided_transfer_markdown(results_dir) -> str:
     """Table 2's protocol through the shifted camera (``guide --domain shifted``) beside the same agent in
-    simulation, read from ``guide_shifted_{task}_transformer.json`` and ``table2_{task}_transformer.json``, then
-    the demo's stack (``demo --domain shifted``, ``demo_shifted.json``). A missing file shows as "not run"."""
+    simulation, read from the files of :data:`GUIDED_TRANSFER_ROWS`, then the demo's stack
+    (``demo --domain shifted``, ``demo_shifted.json``). A missing file shows as "not run" (the superseded
+    row is left out)."""
     import json
     from pathlib import Path
 
@@ -157,16 +165,21 @@ def guided_transfer_markdown(results_dir) -> str:
         path = results_dir / f"{name}.json"
         return json.loads(path.read_text()) if path.is_file() else None
 
-    lines = ["| task | TFMR-guided, simulation (Table 2) | TFMR-guided, shifted camera | bar | failures (shifted) |",
-             "|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| task | agent | task success | bar | failures |", "|---|---|---|---|---|"]
     for task in ("stacks", "rows"):
-        sim, shifted = read(f"table2_{task}_transformer"), read(f"guide_shifted_{task}_transformer")
-        bar, met, causes = GUIDED_TRANSFER_BARS[task], "-", "-"
-        if shifted is not None:
-            m = shifted["metrics"]
-            met = "met" if m["task_success"] >= bar else "not met"
+        for label, name, judged in GUIDED_TRANSFER_ROWS:
+            record = read(name.format(task=task))
+            if record is None and "superseded" in label:
+                continue
+            bar = f"≥ {GUIDED_TRANSFER_BARS[task]:.2f}" if judged else "-"
+            if record is None:
+                lines.append(f"| {task} | {label} | not run | {bar} | - |")
+                continue
+            m = record["metrics"]
+            if judged:
+                bar += ": met" if m["task_success"] >= GUIDED_TRANSFER_BARS[task] else ": not met"
             causes = ", ".join(f"{k} {v}" for k, v in m["failure_causes"].items() if v) or "none"
-        lines.append(f"| {task} | {_guided_cell(sim)} | {_guided_cell(shifted)} | ≥ {bar:.2f}: {met} | {causes} |")
+            lines.append(f"| {task} | {label} | {_guided_cell(record)} | {bar} | {causes} |")
     demo = read("demo_shifted")
     if demo is not None:
         m = demo["metrics"]

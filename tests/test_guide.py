@@ -48,6 +48,22 @@ def test_segments_split_touching_blocks_of_different_colours_and_join_one_face()
     assert len(np.unique(seg[40:65, 40:65])) == 1 and seg[50, 50] != seg[50, 70] != seg[160, 160]
 
 
+def test_a_blurred_edge_is_a_fringe_of_its_block_and_a_lone_speck_no_block():
+    from lgm_lite.world.domain import _blur
+
+    color, depth = scene((40, 40, 25, RED, 0.05), (40, 65, 25, BLUE, 0.05), (150, 150, 25, RED, 0.05))
+    blurred = np.clip(_blur(color.astype(np.float32), 0.7) + 0.5, 0, 255).astype(np.uint8)  # the shifted camera's
+    seg = segment_blocks(blurred, depth)
+    assert seg.max() == 2 and (seg >= 0).sum() == 3 * 625  # the blended bands joined their blocks
+    assert len(np.unique(seg[40:65, 40:65])) == 1 and seg[50, 50] != seg[50, 70] != seg[160, 160]
+    depth[100, 100] = 0.05  # a pixel of range noise alone on the table
+    assert segment_blocks(blurred, depth)[100, 100] == -1
+    # a sliver of the block under a stack is a block's side lower: not a fringe, still its own segment
+    color, depth = scene((100, 100, 25, BLUE, 0.15), (125, 100, 2, RED, 0.10))
+    seg = segment_blocks(color, depth)
+    assert seg.max() == 1 and seg[125, 105] != seg[110, 110]
+
+
 def test_block_selection_keeps_the_whole_block_under_the_argmax_patch():
     color, depth = scene((40, 40, 25, RED, 0.05), (40, 65, 25, BLUE, 0.05))
     seg = segment_blocks(color, depth)

@@ -17,6 +17,18 @@ SEGMENT_COLOR_TOLERANCE = 24
 """Neighbouring block pixels belong to one block when no RGB channel differs by more than this (of 255) ..."""
 SEGMENT_HEIGHT_TOLERANCE = 0.01
 """... and their heights differ by less than this (m): a top face is flat and of one colour."""
+FRINGE_PIXELS = 30
+"""A segment smaller than this (a block's top is about 625 pixels) that lies at the height of a neighbouring
+larger segment (:data:`FRINGE_HEIGHT_TOLERANCE`) is a fringe, not a block: the band of blended colours that a
+camera's blur leaves along a block's edge (the shifted camera's ``blur``, lgm_lite/world/domain.py).
+:func:`segment_blocks` merges it into that neighbour. A sliver of a lower block under a stack is at another height
+and stays a segment of its own."""
+FRINGE_HEIGHT_TOLERANCE = 0.025
+"""A fringe and the segment it joins differ in height by less than this (m): half a block, so that a sensor's
+range noise at an edge does not keep a fringe apart, while a block under a stack (a block's side lower) stays
+apart."""
+FRINGE_PASSES = 4
+"""Merge passes: a fringe two or three pixels wide reaches its block through the fringe pixels inside it."""
 
 
 def _neighbour_links(color: np.ndarray, depth: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -58,10 +70,67 @@ def segment_blocks(color: np.ndarray, depth: np.ndarray) -> np.ndarray:
         if np.array_equal(new, labels):
             break
         labels = new
+    labels = _merge_fringes(labels, present, np.asarray(depth, dtype=np.float32))
+    present = present & ~_specks(labels, present)
     out = np.full((h, w), -1, dtype=np.int32)
     roots = np.unique(labels[present])
     out[present] = np.searchsorted(roots, labels[present])
     return out
+
+
+def _merge_fringes(labels: np.ndarray, present: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``labels`` with each fringe (:data:`FRINGE_PIXELS`) relabelled as the larger neighbouring segment at its
+    height with which it shares the most pixel borders; without a fringe (a sharp image), ``labels`` unchanged."""
+    big = labels.size + 1
+    for _ in range(FRINGE_PASSES):
+        sizes = np.bincount(labels[present], minlength=big)
+        if not ((sizes > 0) & (sizes < FRINGE_PIXELS)).any():
+            break
+        a, b = _borders(labels, present, depth)
+        a, b = np.concatenate([a, b]), np.concatenate([b, a])  # each border, seen from both sides
+        into = (sizes[a] < FRINGE_PIXELS) & (sizes[b] > sizes[a])
+        if not into.any():
+            break
+        pairs, counts = np.unique(a[into].astype(np.int64) * big + b[into], return_counts=True)
+        source, target = pairs // big, pairs % big
+        order = np.lexsort((sizes[target], counts, source))  # per source, the most borders (then the larger) last
+        last = np.r_[source[order][1:] != source[order][:-1], True]
+        keys, values = source[order][last], target[order][last]
+        flat = labels.ravel()
+        hit = np.isin(flat, keys)
+        flat[hit] = values[np.searchsorted(keys, flat[hit])]
+    return labels
+
+
+def _specks(labels: np.ndarray, present: np.ndarray) -> np.ndarray:
+    """Pixels of segments smaller than :data:`FRINGE_PIXELS` that touch no other block pixel: range noise left
+    alone by the sensor's holes around it (the shifted camera), not a block. A sharp render has none."""
+    sizes = np.bincount(labels[present], minlength=labels.size + 1)
+    small = present & (sizes[np.where(present, labels, 0)] < FRINGE_PIXELS)
+    if not small.any():
+        return small
+    touches = np.zeros(labels.shape, bool)
+    for first, second in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                          ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):  # fmt: skip
+        other = present[first] & present[second] & (labels[first] != labels[second])
+        touches[first] |= other
+        touches[second] |= other
+    touched = np.zeros(labels.size + 1, bool)
+    touched[labels[touches]] = True
+    return small & ~touched[np.where(present, labels, 0)]
+
+
+def _borders(labels: np.ndarray, present: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The labels on either side of every 4-neighbour border between two segments at one height (within
+    :data:`FRINGE_HEIGHT_TOLERANCE`): right neighbours, then lower ones."""
+    sides = []
+    for first, second in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                          ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):  # fmt: skip
+        la, lb = labels[first], labels[second]
+        pair = present[first] & present[second] & (la != lb)
+        pair &= np.abs(depth[first] - depth[second]) < FRINGE_HEIGHT_TOLERANCE
+        sides.append((la[pair], lb[pair]))
+    return np.concatenate([s[0] for s in sides]), np.concatenate([s[1] for s in sides])
 
 
 def segment_means(segments: np.ndarray, values: np.ndarray) -> np.ndarray:

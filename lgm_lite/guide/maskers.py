@@ -41,9 +41,8 @@ SHIFTED_MASKERS = {"transformer": "masker_transformer_shifted.safetensors"}
 """The masker shipped for the shifted (simulated) camera (App. B.4): the guided agent's own Transformer
 (``masker_transformer_language``, as in Table 2), fine-tuned for 300 steps on all of the shifted train split
 under its mixed language, seed 0, Figure 3's recipe (``masker finetune --fraction 1.0 --ship``; docs/guide.md).
-Figure 3 itself starts from Table 1's template-only TFMR; fine-tuned the same way, that one chose the named
-block in 0.90 of the first commands of 60 shifted 8-block scenes, and this one in 0.98. No UNet is shipped
-for that camera."""
+Figure 3 itself starts from Table 1's template-only TFMR; fine-tuned the same way, that one guided the shifted
+stacks worse (``data/results/guide_shifted_*_table1_masker.json``). No UNet is shipped for that camera."""
 
 
 def shipped_masker(model: str, domain: str = "sim") -> Path:

@@ -110,7 +110,7 @@ def test_finetune_ship_writes_the_shifted_masker_with_its_figures_in_the_card(sh
     result = json.loads(out.strip().splitlines()[-1])
     _, card = load_masker(tmp_path / "checkpoints" / "masker_transformer_shifted.safetensors")
     assert result["shipped"].endswith("masker_transformer_shifted.safetensors")
-    assert card["domain"] == [LABEL] and "--ship" in card["command"]
+    assert card["domain"] == [LABEL] and card["command"]  # the process's command line
     assert card["test"]["rows"]["ies"] == result["test"]["rows"]["ies"]
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from lgm_lite.commands.targets import footprint, square_mask
 from lgm_lite.guide import GUIDE_MODELS
 from lgm_lite.guide.commands import parse_guide_command
+from lgm_lite.masker.transfer import SHIFTED_MASKERS  # the masker shipped for the shifted camera (App. B.4)
 from lgm_lite.world import tasks
 from lgm_lite.world.camera import Observation
 from lgm_lite.world.oracle import ROW_SPACING
@@ -37,12 +38,6 @@ DEFAULT_MASKERS = {"transformer": "masker_transformer_language.safetensors",
 with seen paraphrases and side commands, on MiniLM's contextual features, so that they read free-form commands.
 Table 1's template-only maskers (``masker_transformer``, ``masker_unet``) stay beside them; each card's
 ``language`` says which is which."""
-SHIFTED_MASKERS = {"transformer": "masker_transformer_shifted.safetensors"}
-"""The masker shipped for the shifted (simulated) camera (App. B.4): the guided agent's own Transformer
-(``masker_transformer_language``, as in Table 2), fine-tuned for 300 steps on all of the shifted train split
-under its mixed language, seed 0, Figure 3's recipe (``masker finetune --fraction 1.0 --ship``; docs/guide.md).
-Figure 3 itself starts from Table 1's template-only TFMR; fine-tuned the same way, that one guided the shifted
-stacks worse (``data/results/guide_shifted_*_table1_masker.json``). No UNet is shipped for that camera."""
 
 
 def shipped_masker(model: str, domain: str = "sim") -> Path:

@@ -49,6 +49,13 @@ RECIPE = {"warmup": FINETUNE_WARMUP, "noam_factor": NOAM_FACTOR, "minutes": FINE
 under the same recipe."""
 LEGACY_RECIPE = {"warmup": 100, "noam_factor": 0.6, "minutes": 5.0}
 """The recipe of the points stored before results recorded theirs (commit 916b29b's sweep)."""
+SHIFTED_MASKERS = {"transformer": "masker_transformer_shifted.safetensors"}
+"""The masker shipped for the shifted (simulated) camera (App. B.4), which ``guide --domain shifted`` uses by
+default (``lgm_lite.guide.maskers``) and ``masker finetune --ship`` writes: the guided agent's own Transformer
+(``masker_transformer_language``, as in Table 2), fine-tuned for 300 steps on all of the shifted train split
+under its mixed language, seed 0, Figure 3's recipe (``masker finetune --fraction 1.0 --ship``; docs/guide.md).
+Figure 3 itself starts from Table 1's template-only TFMR; fine-tuned the same way, that one guided the shifted
+stacks worse (``data/results/guide_shifted_*_table1_masker.json``). No UNet is shipped for that camera."""
 
 
 @dataclass(frozen=True)

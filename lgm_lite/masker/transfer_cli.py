@@ -72,8 +72,8 @@ def cmd_masker_finetune(args: argparse.Namespace) -> int:
 
 
 def _check_shippable(checkpoint: str) -> None:
-    from lgm_lite.guide.maskers import SHIFTED_MASKERS
     from lgm_lite.masker.model import read_masker_card
+    from lgm_lite.masker.transfer import SHIFTED_MASKERS
 
     model = read_masker_card(checkpoint).get("model")
     if model not in SHIFTED_MASKERS:
@@ -83,9 +83,9 @@ def _check_shippable(checkpoint: str) -> None:
 
 def _ship(tuned: str, result: dict):
     """Copy the tuned checkpoint to the masker shipped for the shifted camera
-    (:data:`lgm_lite.guide.maskers.SHIFTED_MASKERS`), its shifted test figures, domain and command in the card."""
-    from lgm_lite.guide.maskers import SHIFTED_MASKERS
+    (:data:`lgm_lite.masker.transfer.SHIFTED_MASKERS`), its shifted test figures, domain and command in the card."""
     from lgm_lite.masker.model import copy_masker
+    from lgm_lite.masker.transfer import SHIFTED_MASKERS
     from lgm_lite.provenance import CHECKPOINTS_DIR, command_line
 
     test = {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in result["test"].items()}

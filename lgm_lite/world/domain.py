@@ -28,6 +28,7 @@ the same seeds give the same images. It costs a few milliseconds on top of a ren
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -156,14 +157,19 @@ class ShiftedDomain:
         cols, rows = np.meshgrid(span, -span)
         plane = (np.tan(tilt[0]) * cols + np.tan(tilt[1]) * rows + offset).astype(np.float32)
         texture = _table_grain(rng, n)[..., None] * (self.table_texture * np.array(TABLE_TINT, np.float32))
+        arm_maps = _arm_maps(arm, n)
         gain_map = self._vignette(n)[..., None] * gains.astype(np.float32)
+        if arm_maps is not None and arm_maps[2] is not None:  # the gripper's shadow: a fixed darkening, like the lens's
+            gain_map = gain_map * arm_maps[2]
+        gain_map = np.ascontiguousarray(gain_map * np.float32(_blur_taps(self.blur_sigma)[0] ** 2))
         # the sensor's noise: fields per scene, a bit larger than the image; each frame reads them from its own
-        # random offset and sign, far cheaper than a fresh draw: colour (in 8-bit levels), range, and holes
+        # random offset and sign, far cheaper than a fresh draw: colour (in 8-bit levels, with +0.5 for rounding
+        # folded in, one field per sign), range, and holes
         m = n + NOISE_MARGIN
         colour_noise = rng.standard_normal((m, m, 3), dtype=np.float32) * np.float32(self.sensor_noise)
         depth_noise = rng.standard_normal((2, m, m), dtype=np.float32)
-        noise = (colour_noise, depth_noise[0], depth_noise[1])
-        return SceneShift(gain_map, tilt, float(offset), shift, turn, plane, texture, arm, _arm_maps(arm, n), noise)
+        noise = (colour_noise + np.float32(0.5), np.float32(0.5) - colour_noise, depth_noise[0], depth_noise[1])
+        return SceneShift(gain_map, tilt, float(offset), shift, turn, plane, texture, arm, arm_maps, noise)
 
     def rig_error(self) -> tuple[np.ndarray, np.ndarray]:
         """The rig's fixed pose error, drawn from ``seed`` alone: position across the table (m) and rotation about
@@ -201,47 +207,70 @@ class ShiftedDomain:
     # -- per frame ------------------------------------------------------------------------------------------------
     def apply(self, obs: Observation, shift: SceneShift, frame: int, scene_seed: int) -> Observation:
         """``obs`` as the shifted camera sees it, frame ``frame`` of the scene: its depth and colour effects, the
-        frame's noise drawn from ``(seed, scene_seed, frame)``. The block ids stay the truth (the labels)."""
+        frame's noise drawn from ``(seed, scene_seed, frame)``. The block ids stay the truth (the labels).
+
+        It is cheap (the issue's bar is 5 ms on top of a render, ``python -m lgm_lite world domain --json``): the
+        per-scene factors (light, vignetting, the arm's shadow, the blur's scale) are one gain map, the noise is
+        read from per-scene fields, and the colour is worked on in place in scratch buffers kept between frames
+        (a fresh image-sized array costs as much as an operation on it)."""
         rng = np.random.default_rng([self.seed, int(scene_seed), int(frame), 29])
         n = obs.depth.shape[0]
         dy, dx = rng.integers(0, NOISE_MARGIN + 1, 2)
-        sign = np.float32(1 if rng.random() < 0.5 else -1)
-        colour_noise, range_noise, hole_noise = (field[dy : dy + n, dx : dx + n] for field in shift.noise)
+        positive = rng.random() < 0.5  # the frame reads the noise fields with this sign
+        plus, minus, range_noise, hole_noise = (field[dy : dy + n, dx : dx + n] for field in shift.noise)
         height = obs.depth.astype(np.float32)
-        holes = self._holes(height, sign * hole_noise)
-        colour = obs.color.astype(np.float32)
-        table = (obs.ids < 0) & (height < TABLE_HEIGHT)
-        colour += shift.texture * table[..., None]
+        holes = self._holes(height, hole_noise, positive)
+        colour = self._colour(obs, height, shift, plus if positive else minus)
         height += shift.plane
-        if shift.arm_maps is not None:
-            body, tone, fall = shift.arm_maps
-            if body is not None:  # the gripper: dark, and tall in the heightmap
-                colour[body] = tone
-                height[body] = GRIPPER_HEIGHT
-            else:  # its shadow
-                colour *= fall
-        colour *= shift.gain_map
-        colour = _blur(colour, self.blur_sigma)
-        colour += colour_noise if sign > 0 else -colour_noise
-        colour += 0.5
-        height = self._sensor_depth(height, sign * range_noise)
-        height[holes] = 0.0
-        np.clip(colour, 0, 255, out=colour)
-        return Observation(color=colour.astype(np.uint8), depth=np.maximum(height, 0.0), ids=obs.ids)
+        if shift.arm_maps is not None and shift.arm_maps[0] is not None:  # the gripper: tall in the heightmap
+            height.reshape(-1)[shift.arm_maps[0]] = GRIPPER_HEIGHT
+        height = self._sensor_depth(height, range_noise, positive)
+        np.putmask(height, holes, 0.0)
+        return Observation(color=colour, depth=np.maximum(height, 0.0, out=height), ids=obs.ids)
 
-    def _holes(self, height: np.ndarray, normal: np.ndarray) -> np.ndarray:
-        """Pixels with no depth: some at edges (the pattern breaks up) and the projector's shadow beside them."""
+    def _colour(self, obs: Observation, height: np.ndarray, shift: SceneShift, noise: np.ndarray) -> np.ndarray:
+        """The colour image through the shifted camera: the table's grain, the gripper's dark body, the scene's
+        light and the lens (one gain map), defocus blur, then the sensor's noise (``noise``, with the +0.5 that
+        rounds to 8 bits) and the 8-bit clip."""
+        colour, spare, mask = self._scratch(obs.color.shape)
+        np.copyto(colour, obs.color)
+        if self.table_texture > 0:
+            table = (obs.ids < 0) & (height < TABLE_HEIGHT)
+            np.stack((table, table, table), axis=-1, out=mask)  # a 3-channel mask: no slow broadcast
+            colour += np.multiply(shift.texture, mask, out=spare)
+        if shift.arm_maps is not None and shift.arm_maps[0] is not None:
+            body, tone, _ = shift.arm_maps
+            colour.reshape(-1, 3)[body] = tone  # flat indices: far cheaper than a boolean mask
+        colour *= shift.gain_map
+        colour = _blur_unscaled(colour, self.blur_sigma, spare)
+        colour += noise
+        np.clip(colour, 0, 255, out=colour)
+        return colour.astype(np.uint8)
+
+    def _scratch(self, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Two float32 colour buffers and a 3-channel mask of ``shape``, made once and reused by every frame."""
+        key = ("scratch", shape)
+        if key not in self.cache:
+            self.cache[key] = (np.empty(shape, np.float32), np.empty(shape, np.float32), np.empty(shape, bool))
+        return self.cache[key]
+
+    def _holes(self, height: np.ndarray, normal: np.ndarray, positive: bool = True) -> np.ndarray:
+        """Pixels with no depth: some at edges (the pattern breaks up) and the projector's shadow beside them.
+        ``normal`` is unit normal noise per pixel, read with its sign flipped unless ``positive``."""
+        jump = self.edge_jump
+        step_x = height[:, 1:] - height[:, :-1]  # the rise from each pixel to its right-hand neighbour
+        dx = np.abs(step_x) > jump
+        dy = np.abs(height[1:] - height[:-1]) > jump
         edges = np.zeros(height.shape, bool)
-        dx = np.abs(np.diff(height, axis=1)) > self.edge_jump
-        dy = np.abs(np.diff(height, axis=0)) > self.edge_jump
         edges[:, 1:] |= dx
         edges[:, :-1] |= dx
         edges[1:, :] |= dy
         edges[:-1, :] |= dy
-        holes = edges & (normal < _normal_quantile(self.edge_hole_rate))  # each edge pixel at that rate
+        rate = _normal_quantile(self.edge_hole_rate)
+        holes = edges & ((normal < rate) if positive else (normal > -rate))  # each edge pixel at that rate
         # the projector sits to the camera's +x (image right): the band just right of a drop in height is unlit
         drop = np.zeros(height.shape, bool)
-        drop[:, 1:] = (height[:, :-1] - height[:, 1:]) > self.edge_jump
+        np.less(step_x, -jump, out=drop[:, 1:])
         for k in range(int(self.shadow_pixels)):
             holes[:, k:] |= drop[:, : height.shape[1] - k]
         return holes
@@ -253,24 +282,32 @@ class ShiftedDomain:
             self.cache[key] = 1 - self.vignetting * (r[None, :] ** 2 + r[:, None] ** 2) / 2
         return self.cache[key]
 
-    def _sensor_depth(self, height: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    def _sensor_depth(self, height: np.ndarray, normal: np.ndarray, positive: bool = True) -> np.ndarray:
         """The heightmap through a structured-light range measurement: speckle (``normal``: unit normal noise per
-        pixel), then quantisation."""
-        rng_m = CAMERA_HEIGHT - height  # range from the camera
-        rng_m = rng_m + np.float32(self.speckle_at_1m) * rng_m**2 * normal
+        pixel, its sign flipped unless ``positive``), then quantisation. ``height`` is overwritten: the result."""
+        rng_m = np.subtract(CAMERA_HEIGHT, height, out=height)  # range from the camera, in place (as below)
+        speckle = np.square(rng_m)
+        speckle *= np.float32(self.speckle_at_1m if positive else -self.speckle_at_1m)
+        speckle *= normal
+        rng_m += speckle
         if self.depth_step_at_1m > 0:  # disparity (inverse range) is what is quantised: range steps grow as range²
             step = np.float32(self.depth_step_at_1m)  # 1/m: a step of 2 mm at 1 m, 0.5 mm at 0.5 m
-            rng_m = 1.0 / (np.round(1.0 / np.maximum(rng_m, 0.05) / step) * step)
-        return CAMERA_HEIGHT - rng_m
+            disparity = np.reciprocal(np.maximum(rng_m, 0.05, out=rng_m), out=rng_m)
+            disparity /= step
+            np.round(disparity, out=disparity)
+            disparity *= step
+            rng_m = np.reciprocal(disparity, out=disparity)
+        return np.subtract(CAMERA_HEIGHT, rng_m, out=rng_m)
 
 
 @dataclass(frozen=True)
 class SceneShift:
     """One scene's draw of :class:`ShiftedDomain`: plane tilt (x, y, radians) and offset (m), camera shift (m)
     and turn (yaw, tilt about x and y, radians), the arm (``(kind, edge 0-3, place along it)`` or None), and
-    the maps they make: colour gain per pixel (light and vignetting), plane height, table texture, and the
-    arm's ``(mask, colour, shadow factor)``; and the scene's noise fields (colour noise in 8-bit levels, then unit
-    normal range and hole noise), from which each frame reads its own window."""
+    the maps they make: colour gain per pixel (light, vignetting, the arm's shadow and the blur's scale), plane
+    height, table texture, and the arm's ``(pixels as flat indices, colour, shadow factor)``; and the scene's
+    noise fields (colour noise in 8-bit levels plus 0.5, and its negative plus 0.5; then unit normal range and
+    hole noise), from which each frame reads its own window."""
 
     gain_map: np.ndarray
     tilt: np.ndarray
@@ -298,36 +335,61 @@ def _table_grain(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.clip(grain / max(float(np.abs(grain).max()), 1e-6), -1, 1)
 
 
-def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
-    """A separable Gaussian blur of an ``(n, n, c)`` float32 image, taps to about 1.5 sigma (``round(1.5 sigma)``
-    pixels each side, at least 1), edges repeated."""
+@functools.lru_cache(maxsize=8)
+def _blur_taps(sigma: float) -> np.ndarray:
+    """The normalised taps of :func:`_blur`, centre first: ``round(1.5 sigma)`` pixels each side (at least 1);
+    ``[1.0]`` for no blur."""
     if sigma <= 0:
-        return image
+        taps = np.ones(1, np.float32)
+        taps.flags.writeable = False
+        return taps
     radius = max(1, int(round(1.5 * sigma)))
-    taps = np.exp(-np.arange(radius + 1) ** 2 / (2 * sigma**2)).astype(np.float32)
+    taps = np.exp(-(np.arange(radius + 1) ** 2) / (2 * sigma**2)).astype(np.float32)
     taps /= taps[0] + 2 * taps[1:].sum()
-    for axis in (0, 1):
-        image = _blur_axis(image, taps, axis)
+    taps.flags.writeable = False  # cached: shared by every caller
+    return taps
+
+
+def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
+    """A separable Gaussian blur of an ``(n, n, c)`` float32 image with :func:`_blur_taps`, edges repeated."""
+    blurred = _blur_unscaled(np.array(image, np.float32), sigma, np.empty(image.shape, np.float32))
+    return blurred * np.float32(_blur_taps(sigma)[0] ** 2)
+
+
+def _blur_unscaled(image: np.ndarray, sigma: float, spare: np.ndarray) -> np.ndarray:
+    """:func:`_blur` **up to the factor** ``taps[0]²``, in place: the hot path of :meth:`ShiftedDomain.apply`.
+    Each pass adds a pixel's neighbours scaled by ``taps[k] / taps[0]`` to it, three array operations per axis at
+    the usual radius of 1; :meth:`ShiftedDomain.scene` folds the factor into the gain map that comes before the
+    blur, so that the image leaves the two at its true brightness. ``image`` (C-contiguous) and ``spare``, of its
+    shape, are both overwritten; the result is ``image``."""
+    taps = _blur_taps(sigma)
+    if len(taps) > 1:
+        _blur_axis(image, taps[1:] / taps[0], 0, out=spare)
+        _blur_axis(spare, taps[1:] / taps[0], 1, out=image)
     return image
 
 
-def _blur_axis(image: np.ndarray, taps: np.ndarray, axis: int) -> np.ndarray:
-    """One pass of :func:`_blur` along ``axis`` (0: rows, 1: columns), with symmetric ``taps`` (centre first)."""
-    out = image * taps[0]
-    n = image.shape[axis]
-    for k in range(1, len(taps)):
-        ahead = [slice(None)] * image.ndim
-        behind = [slice(None)] * image.ndim
-        ahead[axis], behind[axis] = slice(k, None), slice(None, n - k)
-        out[tuple(behind)] += image[tuple(ahead)] * taps[k]  # the neighbour k ahead
-        out[tuple(ahead)] += image[tuple(behind)] * taps[k]  # and k behind
-        for edge, source in ((slice(n - k, None), n - 1), (slice(None, k), 0)):  # beyond the border: the edge pixel
-            index = [slice(None)] * image.ndim
-            index[axis] = edge
-            fill = [slice(None)] * image.ndim
-            fill[axis] = slice(source, source + 1)
-            out[tuple(index)] += image[tuple(fill)] * taps[k]
-    return out
+def _blur_axis(image: np.ndarray, ratios: np.ndarray, axis: int, out: np.ndarray) -> None:
+    """One pass of :func:`_blur_unscaled` along ``axis`` (0: rows, 1: columns) of a C-contiguous image, into
+    ``out``: ``x[i] + sum_k ratios[k-1] (x[i-k] + x[i+k])``, a neighbour beyond the border read as the edge pixel.
+
+    The neighbours' sum is one operation on the flat buffer (a neighbour along ``axis`` is a fixed number of
+    elements away), far faster than on 2-D slices; the ``k`` pixels at each border, where the flat sum reads
+    across a row's end, are then written again from the edge pixel."""
+    n, size = image.shape[axis], image.size
+    step = image.strides[axis] // image.itemsize  # elements between neighbours along the axis
+    flat, x = image.reshape(-1), np.moveaxis(image, axis, 0)
+    for k, ratio in enumerate(ratios, 1):
+        pair = out if k == 1 else np.empty_like(image)
+        if n > 2 * k:
+            np.add(flat[: size - 2 * k * step], flat[2 * k * step :], out=pair.reshape(-1)[k * step : size - k * step])
+        p, edge = np.moveaxis(pair, axis, 0), min(k, n)
+        p[:edge] = x[:1] + x[np.minimum(np.arange(edge) + k, n - 1)]
+        p[n - edge :] = x[np.maximum(np.arange(n - edge, n) - k, 0)] + x[n - 1 :]
+        pair *= np.float32(ratio)
+        if k > 1:
+            out += pair
+    out += image
 
 
 GRIPPER_HEIGHT = 0.30
@@ -350,7 +412,8 @@ TABLE_TINT = (1.0, 0.8, 0.55)
 
 
 def _arm_maps(arm: tuple[str, int, float] | None, n: int) -> tuple | None:
-    """The gripper's mask and colour, or its shadow's brightness factor, coming in from one edge of the image."""
+    """The gripper's pixels (flat indices) and colour, or its shadow's brightness factor, coming in from one edge
+    of the image."""
     if arm is None:
         return None
     kind, edge, where = arm
@@ -362,7 +425,7 @@ def _arm_maps(arm: tuple[str, int, float] | None, n: int) -> tuple | None:
         fingers = (depth_in < 0.16 * n) & (np.abs(np.abs(across) - 0.055 * n) < 0.018 * n)
         body = wrist | fingers
         tone = np.array([62.0, 64.0, 68.0], np.float32) + 20.0 * (across[body] / n)[:, None]
-        return body, tone, None
+        return np.flatnonzero(body), tone, None
     fall = 1 - 0.45 * np.exp(-((depth_in / (0.12 * n)) ** 2) - (across / (0.12 * n)) ** 2)
     return None, None, fall.astype(np.float32)[..., None]
 

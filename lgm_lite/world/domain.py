@@ -256,24 +256,38 @@ class ShiftedDomain:
 
     def _holes(self, height: np.ndarray, normal: np.ndarray, positive: bool = True) -> np.ndarray:
         """Pixels with no depth: some at edges (the pattern breaks up) and the projector's shadow beside them.
-        ``normal`` is unit normal noise per pixel, read with its sign flipped unless ``positive``."""
-        jump = self.edge_jump
-        step_x = height[:, 1:] - height[:, :-1]  # the rise from each pixel to its right-hand neighbour
+        ``normal`` is unit normal noise per pixel, read with its sign flipped unless ``positive``.
+
+        The neighbour tests run on the flat image (one array operation each, not one per row); where a flat
+        neighbour lies across a row's end, :meth:`_row_ends` masks it out."""
+        n_rows, n = height.shape
+        jump, flat = self.edge_jump, height.reshape(-1)
+        step_x = flat[1:] - flat[:-1]  # the rise from each pixel to its right-hand neighbour
+        step_x[n - 1 :: n] = 0.0  # ... which the last pixel of a row does not have
+        edges = np.zeros(flat.shape, bool)
         dx = np.abs(step_x) > jump
-        dy = np.abs(height[1:] - height[:-1]) > jump
-        edges = np.zeros(height.shape, bool)
-        edges[:, 1:] |= dx
-        edges[:, :-1] |= dx
-        edges[1:, :] |= dy
-        edges[:-1, :] |= dy
+        edges[1:] |= dx
+        edges[:-1] |= dx
+        dy = np.abs(flat[n:] - flat[:-n]) > jump
+        edges[n:] |= dy
+        edges[:-n] |= dy
         rate = _normal_quantile(self.edge_hole_rate)
-        holes = edges & ((normal < rate) if positive else (normal > -rate))  # each edge pixel at that rate
+        noise = normal.reshape(-1) if normal.flags.c_contiguous else normal.ravel()
+        holes = edges & ((noise < rate) if positive else (noise > -rate))  # each edge pixel at that rate
         # the projector sits to the camera's +x (image right): the band just right of a drop in height is unlit
-        drop = np.zeros(height.shape, bool)
-        np.less(step_x, -jump, out=drop[:, 1:])
+        drop = np.zeros(flat.shape, bool)
+        np.less(step_x, -jump, out=drop[1:])
         for k in range(int(self.shadow_pixels)):
-            holes[:, k:] |= drop[:, : height.shape[1] - k]
-        return holes
+            holes[k:] |= drop[: flat.size - k] & self._row_ends(n_rows, n, k) if k else drop
+        return holes.reshape(height.shape)
+
+    def _row_ends(self, n_rows: int, n: int, k: int) -> np.ndarray:
+        """For a shift of ``k`` pixels along the flat image: True where the source pixel, ``k`` before, is in the
+        same row (cached per shape)."""
+        key = ("row ends", n_rows, n, k)
+        if key not in self.cache:
+            self.cache[key] = (np.arange(k, n_rows * n) % n) >= k
+        return self.cache[key]
 
     def _vignette(self, n: int) -> np.ndarray:
         key = ("vignette", n)

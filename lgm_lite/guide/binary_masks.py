@@ -45,35 +45,50 @@ def argmax_patch(mask: np.ndarray, allowed: np.ndarray | None = None, atol: floa
     return scores >= best - atol
 
 
-def select_block(mask: np.ndarray, segments: np.ndarray, allowed: np.ndarray) -> int | None:
+def select_block(mask: np.ndarray, segments: np.ndarray, allowed: np.ndarray, fallback: str = "peak") -> int | None:
     """App. B.1's block selection: the one block under ``argmax M`` ∩ common-sense with the highest mask value.
 
-    The argmax patch is taken over the whole image; when it covers no allowed
-    pixel (the model pointed at empty table), over the allowed pixels instead.
-    Within a patch every pixel ties, so a block's value is the mask's *total*
-    over the block's own pixels (its mean would favour a sliver of a lower
+    Within the argmax patch every pixel ties, so a block's value is the mask's
+    *total* over the block's own pixels (its mean would favour a sliver of a lower
     block that peeks out from under a stack's top and lies wholly inside the
-    patch); ties go to the block with most pixels in the patch. Returns the
-    segment label, or None when no allowed block pixel exists.
+    patch); ties go to the block with most pixels in the patch. When the patch,
+    taken over the whole image, covers no allowed block pixel (the model pointed
+    at the table, or at the robot), ``fallback`` says which block it meant:
+
+    * ``"peak"``: the block under the argmax over the allowed pixels, the one
+      nearest to where it pointed (a row place, which points at the table beside
+      its reference block);
+    * ``"total"``: the block with the largest total of the mask, for a mask that
+      marks the block itself (grasps and stack places): a blob the model put on
+      the robot spills onto its neighbour's edge, but most of the mask that is on
+      a block lies on the block it means.
+
+    Returns the segment label, or None when no allowed block pixel exists.
     """
+    if fallback not in ("peak", "total"):
+        raise ValueError(f"block-selection fallback {fallback!r} is unknown; expected 'peak' or 'total'")
     candidates_at = allowed & (segments >= 0)
     if not candidates_at.any():
         return None
     patch = argmax_patch(mask) & candidates_at
-    if not patch.any():
-        patch = argmax_patch(mask, candidates_at)
-    labels = np.unique(segments[patch])
     flat_mask = np.asarray(mask, dtype=np.float64).ravel()
     flat_seg = segments.ravel()
     sums = np.bincount(flat_seg[flat_seg >= 0], weights=flat_mask[flat_seg >= 0], minlength=segments.max() + 1)
+    if not patch.any() and fallback == "total":
+        labels = np.unique(segments[candidates_at])
+        return int(labels[int(np.argmax(sums[labels]))])
+    if not patch.any():
+        patch = argmax_patch(mask, candidates_at)
+    labels = np.unique(segments[patch])
     in_patch = np.bincount(segments[patch], minlength=segments.max() + 1)
     key = [(sums[k], in_patch[k]) for k in labels]
     return int(labels[max(range(len(labels)), key=lambda i: key[i])])
 
 
 def block_mask(mask: np.ndarray, segments: np.ndarray, allowed: np.ndarray) -> np.ndarray:
-    """Binary M filled over the selected block's pixels (all false if there is no block)."""
-    label = select_block(mask, segments, allowed)
+    """Binary M filled over the selected block's pixels (all false if there is no block); the mask marks the
+    block itself, so a patch on no block falls back to the block with most of the mask (:func:`select_block`)."""
+    label = select_block(mask, segments, allowed, fallback="total")
     if label is None:
         return np.zeros(segments.shape, dtype=bool)
     return (segments == label) & allowed

@@ -112,7 +112,7 @@ def row_place_candidates(
         yield region & band
     if segments is None:
         segments = segment_blocks(color, depth)
-    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
+    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT  # blocks, and the robot, which a row place avoids too
     label = select_block(mask, segments, present)
     if label is not None:
         to_b = block_distance(segments == label)

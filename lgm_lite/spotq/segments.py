@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lgm_lite.spotq.masks import BLOCK_PRESENT_HEIGHT
+from lgm_lite.spotq.masks import block_mask
 
 SEGMENT_COLOR_TOLERANCE = 24
 """Neighbouring block pixels belong to one block when no RGB channel differs by more than this (of 255) ..."""
@@ -47,13 +47,14 @@ def segment_blocks(color: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """Label the visible blocks of an observation: ``(H, W)`` int, -1 off blocks, 0..K-1 per block.
 
     Connected components (4-neighbour) of the block-present pixels (height above
-    :data:`BLOCK_PRESENT_HEIGHT`, SPOT-Q's common-sense test), where two
+    :data:`BLOCK_PRESENT_HEIGHT` and not the robot, SPOT-Q's common-sense test,
+    :func:`~lgm_lite.spotq.masks.block_mask`), where two
     neighbours connect only if they look alike (:data:`SEGMENT_COLOR_TOLERANCE`,
     :data:`SEGMENT_HEIGHT_TOLERANCE`), so two touching blocks of different colours
     stay apart. Seen from above a stack shows only its top block. Computed by
     min-label propagation with pointer jumping, in numpy.
     """
-    present = np.asarray(depth) > BLOCK_PRESENT_HEIGHT
+    present = block_mask(np.asarray(depth))
     h, w = present.shape
     right, down = _neighbour_links(np.asarray(color), np.asarray(depth, dtype=np.float32), present)
     big = h * w

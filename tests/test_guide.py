@@ -96,6 +96,26 @@ def test_argmax_on_empty_table_falls_back_to_the_best_block():
     assert m[160, 160] and not m[50, 50]
 
 
+def test_the_robot_in_view_is_no_block_and_a_blob_on_it_means_the_block_with_most_mask():
+    from lgm_lite.spotq.masks import ROBOT_HEIGHT
+
+    # the gripper (dark, tall) at the top edge, a brown-ish block touching it, and the gray block far off
+    color, depth = scene((0, 100, 30, (62, 64, 68), ROBOT_HEIGHT + 0.05), (30, 100, 25, RED, 0.05),
+                         (150, 40, 25, BLUE, 0.05))  # fmt: skip
+    seg = segment_blocks(color, depth)
+    assert seg[10, 110] == -1 and seg.max() == 1  # two blocks; the gripper is not one
+    mask = np.zeros((224, 224))
+    mask[0:30, 96:134] = 0.8  # the model's blob on the gripper ...
+    mask[30:34, 96:134] = 0.4  # ... spilling over the touching block's edge
+    mask[150:175, 40:65] = 0.3  # and most of what lies on a block, on the far one
+    for primitive in ("grasp", "place"):
+        m = language_mask(mask, color, depth, primitive, "stack")
+        assert m[160, 50] and not m[40, 110] and not m[10, 110]
+    assert select_block(mask, seg, depth > 0.02, fallback="peak") == seg[40, 110]  # a row's: nearest to the peak
+    with pytest.raises(ValueError, match="fallback 'mean' is unknown"):
+        select_block(mask, seg, depth > 0.02, fallback="mean")
+
+
 def test_grasps_and_stack_places_keep_clear_of_the_block_edge():
     color, depth = scene((100, 100, 25, RED, 0.05))
     mask = np.zeros((224, 224))

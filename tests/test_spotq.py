@@ -14,7 +14,7 @@ import torch
 from lgm_lite.checkpoints import write_checkpoint
 from lgm_lite.spotq import rewards
 from lgm_lite.spotq.checkpoint import CheckpointError, load_checkpoint, load_policy, save_checkpoint
-from lgm_lite.spotq.masks import action_mask, grasp_mask, place_mask
+from lgm_lite.spotq.masks import ROBOT_HEIGHT, action_mask, grasp_mask, place_mask
 from lgm_lite.spotq.network import (
     NUM_ROTATIONS,
     QNet,
@@ -62,6 +62,9 @@ def test_masks_follow_the_common_sense_rules():
     assert action_mask(depth, "grasp", "row").sum() == 625
     with pytest.raises(ValueError, match="unknown task 'tower'"):
         place_mask(depth, "tower")
+    depth[0:20, 0:30] = ROBOT_HEIGHT + 0.01  # the gripper in view: not a block, and no room for a row either
+    assert grasp_mask(depth).sum() == place_mask(depth, "stack").sum() == 625
+    assert not place_mask(depth, "row")[0:20, 0:30].any()
 
 
 # -- network ---------------------------------------------------------------------------------

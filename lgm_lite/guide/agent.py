@@ -115,6 +115,31 @@ def placed_on(world: BlockWorld, task: str, color: str) -> str:
     return name if distance <= NEXT_TO else "table"
 
 
+@dataclass
+class Choice:
+    """An action :meth:`GuidedAgent.choose` decided on, before the world moves (a :class:`Step` once carried out)."""
+
+    command: str
+    reading: object
+    """The reader's :class:`~lgm_lite.guide.reader.Reading` of ``command``."""
+    obs: Observation
+    masks: PredictedMasks | None
+    fusion: Fusion | None
+    """None for a put-back, which follows no masks."""
+    pixel: tuple[int, int]
+    """The heightmap pixel (224 x 224) the arm goes to: a cell centre of SPOT-Q's 56 x 56 grid."""
+    angle: float
+    anchor: str | None
+    """For a SPOT-Q place, what the policy puts over the pixel (``BlockWorld.place``); None for a put-back (the
+    world's own anchor) and a grasp."""
+    note: str = ""
+    """A put-back's note."""
+
+    @property
+    def primitive(self) -> str:
+        return "place" if self.fusion is None else self.fusion.primitive
+
+
 class GuidedAgent:
     """SPOT-Q policies plus a mask source, acting in a :class:`BlockWorld` on template commands.
 
@@ -198,31 +223,58 @@ class GuidedAgent:
         """Take one action (a grasp, or with a block in hand a place) towards ``command``.
 
         Holding a block that ``command`` does not move, the agent puts it back instead (:meth:`put_back`).
+        The action is :meth:`choose`'s, carried out by :meth:`carry_out`.
+        """
+        return self.carry_out(self.choose(command, row_goal))
+
+    def choose(self, command: str, row_goal: int | None = None) -> Choice:
+        """Decide :meth:`step`'s action without taking it, and remember it as taken (the revisit memory).
+
+        The choice the Gymnasium environments' :class:`~lgm_lite.envs.GuidedPolicy` hands to ``env.step``; a
+        command the reader refuses raises :class:`~lgm_lite.guide.commands.GuideError` before anything happens.
         """
         reading = self.understand(command)
         held = self.world.held
         if held is not None and held.color != reading.a:
-            return self.put_back(command, reading)
+            return self._put_back_choice(command, reading)
         obs, masks, fusion = self._plan(reading, command, None, row_goal)
         action = fusion.action
         self.memory.record(obs, (command, fusion.primitive), action.row, action.col)
-        result = self.policies[reading.task].act(self.world, action)
-        if fusion.primitive == "grasp" and result.success:
-            self._grasped_at = (action.pixel, action.angle)
-        on = placed_on(self.world, reading.task, result.color) if fusion.primitive == "place" else None
-        return Step(command, reading.task, fusion.primitive, obs, masks, fusion, result, on,
+        anchor = self.policies[reading.task].place_anchor if fusion.primitive == "place" else None
+        return Choice(command, reading, obs, masks, fusion, action.pixel, action.angle, anchor)
+
+    def grasped(self, choice: Choice, success: bool) -> None:
+        """Note how a chosen grasp went: a successful one is where :meth:`put_back` returns its block."""
+        if choice.fusion is not None and choice.fusion.primitive == "grasp" and success:
+            self._grasped_at = (choice.pixel, choice.angle)
+
+    def carry_out(self, choice: Choice) -> Step:
+        """Carry out an action from :meth:`choose` in the world: SPOT-Q's grasp or place, or a put-back."""
+        reading, command = choice.reading, choice.command
+        if choice.fusion is None:
+            result = self.world.place(choice.pixel, choice.angle)
+            held = result.color
+            return Step(command, reading.task, "place", choice.obs, None, None, result,
+                        placed_on(self.world, reading.task, held),
+                        {"understood": reading.describe(), "put_back": choice.note})  # fmt: skip
+        result = self.policies[reading.task].act(self.world, choice.fusion.action)
+        self.grasped(choice, result.success)
+        primitive = choice.fusion.primitive
+        on = placed_on(self.world, reading.task, result.color) if primitive == "place" else None
+        return Step(command, reading.task, primitive, choice.obs, choice.masks, choice.fusion, result, on,
                     {"understood": reading.describe()})  # fmt: skip
 
     def put_back(self, command: str, reading) -> Step:
         """Set the held block down where it was grasped (the command moves another block); a place step."""
+        return self.carry_out(self._put_back_choice(command, reading))
+
+    def _put_back_choice(self, command: str, reading) -> Choice:
         held = self.world.held.color
         obs = self.world.observe()
         pixel, angle = self._grasped_at or (self.world.block_pixel(held), 0.0)
-        result = self.world.place(pixel, angle)
         note = f"holding the {held} block, but {command!r} moves the {reading.a} block: put the {held} block back"
         self._prediction = None
-        return Step(command, reading.task, "place", obs, None, None, result, placed_on(self.world, reading.task, held),
-                    {"understood": reading.describe(), "put_back": note})  # fmt: skip
+        return Choice(command, reading, obs, None, None, pixel, angle, None, note)
 
 
 def scene_colors_for(commands: list[str], num_blocks: int, seed: int) -> list[str]:

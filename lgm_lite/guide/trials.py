@@ -49,7 +49,7 @@ from lgm_lite.guide.agent import GuidedAgent, Step
 from lgm_lite.guide.commands import goal_commands
 from lgm_lite.world import tasks
 from lgm_lite.world.geometry import BLOCK_SIZE
-from lgm_lite.world.scene import BlockState, BlockWorld
+from lgm_lite.world.scene import ActionResult, BlockState, BlockWorld
 
 TASK_BLOCKS = {"stacks": 8, "rows": 4}
 """§5.1: "Stacking tasks use 8 colors and row-making tasks use 4"."""
@@ -182,6 +182,107 @@ def stack_reversal(level: int, standing: Standing, step: Step, lifting: bool, go
     return "toppled"
 
 
+@dataclass
+class Turn:
+    """What :func:`stack_reversal` reads of one action: its primitive and the world's result."""
+
+    primitive: str
+    result: ActionResult
+
+
+@dataclass
+class TrialTracker:
+    """Where one guided trial stands, turn by turn, and when it ends (§5.1, App. B.2; the module notes).
+
+    The rules of :func:`run_guided_trial`, kept here so that the Gymnasium environments
+    (:mod:`lgm_lite.envs`) end their episodes by the same ones: each turn :meth:`give` says the command,
+    then :meth:`record` (an action taken), :meth:`refuse` (the command refused) or :meth:`idle` (an action that
+    moved nothing); :meth:`going_on` says whether another turn comes, and :meth:`result` how it ended.
+    """
+
+    task: str
+    seed: int
+    goal: list[str]
+    language: str = "template"
+    max_actions: int = MAX_ACTIONS
+    level: int = 1
+    """The goal step under way: ``goal[level]`` is the block to move next."""
+    actions: int = 0
+    grasps: int = 0
+    correct: int = 0
+    failure: str | None = None
+    given: int = 0
+    refused: int = 0
+    lifting: bool = False
+    templates: list[str] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.templates = goal_commands(self.task, self.goal)
+
+    def going_on(self, world: BlockWorld) -> bool:
+        """Whether another turn comes: no failure, under :attr:`max_actions`, the goal not built, and no goal block
+        out of view (App. B.2; the last sets :attr:`failure` to ``out_of_view``)."""
+        if self.failure is not None or self.actions >= self.max_actions or self.level >= len(self.goal):
+            return False
+        if out_of_view(world, self.goal):
+            self.failure = "out_of_view"
+            return False
+        return True
+
+    def command(self) -> str:
+        """The command of this turn (:func:`trial_command`)."""
+        return trial_command(self.task, self.goal, self.level, self.language, self.seed, self.given, self.templates)
+
+    def give(self) -> str:
+        """Say this turn's command (it counts as given)."""
+        command = self.command()
+        self.given += 1
+        return command
+
+    def refuse(self) -> None:
+        """The agent refused the command: nothing moved, and the turn counts as an action."""
+        self.refused += 1
+        self.actions += 1
+
+    def idle(self) -> None:
+        """An action that moved nothing (a grasp with a block in hand, say): the turn counts."""
+        self.actions += 1
+
+    def record(self, world: BlockWorld, turn: Turn) -> None:
+        """An action taken: count it and its grasp, and read how much of the goal stands (stacks: whether it
+        still can, App. B.2)."""
+        self.actions += 1
+        goal = self.goal
+        if turn.primitive == "grasp" and turn.result.success:
+            self.grasps += 1
+            self.correct += turn.result.color == goal[self.level]
+        states = world.block_states()
+        if self.task == "rows":
+            self.level = max(row_built(states, goal), 1)
+            return
+        held = world.held.color if world.held is not None else None
+        standing = stack_standing(states, goal, held)
+        self.failure = standing.failure or stack_reversal(self.level, standing, turn, self.lifting, goal)
+        if self.failure is not None:
+            return
+        self.lifting = standing.built < self.level
+        self.level = max(self.level, standing.built)
+
+    def result(self, world: BlockWorld) -> TrialResult:
+        """The trial as it ended: success (stacks: the goal built with no failure; rows: :func:`row_success`), or
+        why not (``timeout`` when no rule ended it)."""
+        states = world.block_states()
+        if self.task == "stacks":
+            final = tasks.stack_colors(states)
+            success = self.failure is None and self.level >= len(self.goal)
+        else:
+            final = tasks.row_colors(states)
+            success = row_success(states, self.goal)
+        failure = "timeout" if not success and self.failure is None else self.failure
+        return TrialResult(self.seed, self.task, list(self.goal), success, self.actions, failure, self.grasps,
+                           self.correct, final, self.given, self.refused)  # fmt: skip
+
+
 def run_guided_trial(
     agent: GuidedAgent,
     task: str,
@@ -193,7 +294,7 @@ def run_guided_trial(
     language: str = "template",
 ) -> TrialResult:
     """One language-guided trial in the scene of ``seed`` (fresh unless ``reset`` is False), its commands in
-    ``language`` (module notes)."""
+    ``language`` (module notes), ended by the rules of :class:`TrialTracker`."""
     from lgm_lite.guide.commands import GuideError
 
     world = agent.world
@@ -201,49 +302,18 @@ def run_guided_trial(
         world.reset(seed, TASK_BLOCKS[task])
     agent.forget()
     goal = list(goal or trial_goal(world, task, seed))
-    templates = goal_commands(task, goal)
-    level, actions, grasps, correct, failure = 1, 0, 0, 0, None
-    given = refused = 0
-    lifting = False
-    while actions < max_actions and level < len(goal):
-        if out_of_view(world, goal):
-            failure = "out_of_view"
-            break
-        command = trial_command(task, goal, level, language, seed, given, templates)
-        given += 1
+    trial = TrialTracker(task, seed, goal, language, max_actions)
+    while trial.going_on(world):
+        command = trial.give()
         try:
             step = agent.step(command, row_goal=len(goal) if task == "rows" else None)
         except GuideError:
-            refused += 1
-            actions += 1
+            trial.refuse()
             continue
-        actions += 1
         if on_step is not None:
             on_step(step)
-        if step.primitive == "grasp" and step.result.success:
-            grasps += 1
-            correct += step.result.color == goal[level]
-        states = world.block_states()
-        if task == "rows":
-            level = max(row_built(states, goal), 1)
-            continue
-        held = world.held.color if world.held is not None else None
-        standing = stack_standing(states, goal, held)
-        failure = standing.failure or stack_reversal(level, standing, step, lifting, goal)
-        if failure is not None:
-            break
-        lifting = standing.built < level
-        level = max(level, standing.built)
-    states = world.block_states()
-    if task == "stacks":
-        final = tasks.stack_colors(states)
-        success = failure is None and level >= len(goal)
-    else:
-        final = tasks.row_colors(states)
-        success = row_success(states, goal)
-    if not success and failure is None:
-        failure = "timeout"
-    return TrialResult(seed, task, goal, success, actions, failure, grasps, correct, final, given, refused)
+        trial.record(world, Turn(step.primitive, step.result))
+    return trial.result(world)
 
 
 def trial_command(task: str, goal: Sequence[str], level: int, language: str, seed: int, turn: int,

@@ -10,7 +10,7 @@ turns a refusal into that one line and gives the claims back when the verb ends.
 
 Each stage owns its verbs in its own ``cli.py`` (``lgm_lite/world/cli.py``, ``lgm_lite/spotq/cli.py``,
 ``lgm_lite/commands/cli.py``, ``lgm_lite/masker/cli.py``, ``lgm_lite/guide/cli.py`` and
-``lgm_lite/guide/reader_cli.py``, ``lgm_lite/bisk/cli.py``), built from the helpers of
+``lgm_lite/guide/reader_cli.py``, ``lgm_lite/bisk/cli.py``, ``lgm_lite/envs/cli.py``), built from the helpers of
 :mod:`lgm_lite.cli_support`; this module only registers them, beside the commands that are no stage
 (``demo``, ``tables``, ``reproduce``). Nothing in lgm_lite imports this module but ``lgm_lite/__main__.py``.
 """
@@ -31,6 +31,7 @@ from lgm_lite.cli_support import _Parser as _Parser
 from lgm_lite.cli_support import _positive_int as _positive_int
 from lgm_lite.cli_support import error_line, progress_bars, seed_number
 from lgm_lite.commands.cli import add_parser as add_commands_parser
+from lgm_lite.envs.cli import add_parser as add_envs_parser
 from lgm_lite.guide.cli import add_parser as add_guide_parser
 from lgm_lite.guide.reader_cli import add_parser as add_reader_parser
 from lgm_lite.masker.cli import add_parser as add_masker_parser
@@ -163,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_guide_parser(stages)
     add_reader_parser(stages)
     add_bisk_parser(stages)
+    add_envs_parser(stages)
 
     tables = stages.add_parser("tables", help="print every measured table from data/results")
     tables.add_argument("--update-readme", action="store_true", help="rewrite the README's tables from the results")

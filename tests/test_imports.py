@@ -5,7 +5,8 @@ Every module under ``lgm_lite/`` is parsed with :mod:`ast`, nothing imported: ea
 ``from ... import`` counts, at the top of a module or inside a function (a lazy import is still a dependency),
 as does ``importlib.import_module`` of a literal name.
 
-* The stages, in pipeline order: world, spotq, commands, masker, guide, bisk. A stage's module may import
+* The stages, in pipeline order: world, spotq, commands, masker, guide, bisk, envs (the Gymnasium environments,
+  which wrap the guided trials). A stage's module may import
   its own stage, an earlier one, :data:`VIZ`, and the base modules (:data:`BASE`).
 * :data:`VIZ` draws any stage and imports only world and the base modules.
 * :data:`BASE` (the package root, the checkpoint format, provenance, the paper's numbers, the record names,
@@ -24,7 +25,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "lgm_lite"
-STAGES = ("world", "spotq", "commands", "masker", "guide", "bisk")
+STAGES = ("world", "spotq", "commands", "masker", "guide", "bisk", "envs")
 """The stage packages in pipeline order (``lgm_lite.reproduce.STAGES`` adds language, which is no package)."""
 VIZ = "viz"
 BASE = ("", "checkpoints", "provenance", "paper", "records", "cli_support", "run_folders")
@@ -156,6 +157,7 @@ def test_no_stage_imports_a_later_stage_and_masker_never_imports_bisk():
         ("lgm_lite.viz.plots", "from lgm_lite.masker.model import Masker", "viz may not import masker"),
         ("lgm_lite.masker.plots", "from ..bisk import training", "masker never imports bisk"),
         ("lgm_lite.guide.report", "import_module(f'lgm_lite.bisk.{name}')", "later stage bisk"),
+        ("lgm_lite.guide.trials", "from lgm_lite.envs.guided import GuidedEnv", "guide imports the later stage envs"),
     ],
 )
 def test_a_backward_import_is_flagged(module, source, flagged):
@@ -173,6 +175,7 @@ def test_a_backward_import_is_flagged(module, source, flagged):
         ("lgm_lite.reproduce", "from lgm_lite.records import row_start_record"),
         ("lgm_lite.commands.sources", "from lgm_lite import run_level\nfrom lgm_lite.spotq import policy"),
         ("lgm_lite.world.cli", "from lgm_lite.cli_support import _Parser"),
+        ("lgm_lite.envs.policy", "from lgm_lite.guide.agent import GuidedAgent\nfrom lgm_lite.viz import plots"),
         ("lgm_lite.cli", "from lgm_lite.bisk.cli import add_parser\nfrom lgm_lite.tables import print_tables"),
     ],
 )

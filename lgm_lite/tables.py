@@ -916,6 +916,13 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+def _envs_match() -> str:
+    """``envs check``'s match of the guided agent through the Gymnasium environments (docs/envs.md)."""
+    from lgm_lite.envs.report import envs_match_markdown
+
+    return envs_match_markdown(RESULTS_DIR)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "summary": summary_table,
     "world_bench": world_bench_table,
@@ -942,6 +949,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "language_masker": language_masker_table,
     "language_guide": language_guide_table,
     "language_speed": language_speed_table,
+    "envs_match": lambda: _envs_match(),
 }
 
 

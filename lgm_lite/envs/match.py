@@ -67,7 +67,12 @@ def compare_trial(guide: dict, env: dict) -> dict:
     return {"seed": guide["seed"], "matched": not differ and same_actions, "same_actions": same_actions,
             "differ": differ, "guide": {k: guide[k] for k in keep},
             "env": {**{k: env[k] for k in keep}, "return": round(env["return"], 4), "terminated": env["terminated"],
-                    "truncated": env["truncated"]}}  # fmt: skip
+                    "truncated": env["truncated"], "commands": _in_turn(env.get("observed_commands", []))}}  # fmt: skip
+
+
+def _in_turn(commands: Sequence[str]) -> list[str]:
+    """The commands in the order they came, each once per run of turns."""
+    return [c for i, c in enumerate(commands) if i == 0 or commands[i - 1] != c]
 
 
 def check_envs(tasks: Sequence[str] = ("stacks", "rows"), trials: int = 10, seed: int = 0,

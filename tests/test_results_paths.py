@@ -128,6 +128,7 @@ def verbs(bad: str, tmp: Path) -> list[list[str]]:
         ["bisk", "grid", "--only", CELL, "--data", none, "--out", out, "--results", bad],
         ["bisk", "probe", "--data", none, "--results", bad],
         ["notebooks", "time", "--only", "01", "--results", bad],
+        ["envs", "check", "--trials", "1", "--results", bad],
     ]
 
 

@@ -10,8 +10,9 @@ as does ``importlib.import_module`` of a literal name.
   its own stage, an earlier one, :data:`VIZ`, and the base modules (:data:`BASE`).
 * :data:`VIZ` draws any stage and imports only world and the base modules.
 * :data:`BASE` (the package root, the checkpoint format, provenance, the paper's numbers, the record names,
-  ``cli_support``, whose helpers every stage's ``cli.py`` uses, and ``run_folders``, the run-folder rule of every
-  verb that writes one) imports only other base modules.
+  ``cli_support``, whose helpers every stage's ``cli.py`` uses, ``run_folders``, the run-folder rule of every
+  verb that writes one, and ``parallel``, the backends that run independent tasks) imports only other base
+  modules.
 * :data:`TOP` (the command line, the runner, the tables and figures, the demo, and the teaching aids: the
   exercise checkers and the notebooks' measured times) may import anything, except that
   ``reproduce`` must not import ``tables``.
@@ -28,7 +29,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "lgm_lite"
 STAGES = ("world", "spotq", "commands", "masker", "guide", "bisk", "envs")
 """The stage packages in pipeline order (``lgm_lite.reproduce.STAGES`` adds language, which is no package)."""
 VIZ = "viz"
-BASE = ("", "checkpoints", "provenance", "paper", "records", "cli_support", "run_folders")
+BASE = ("", "checkpoints", "provenance", "paper", "records", "cli_support", "run_folders", "parallel")
 """Top-level modules below every stage ("" is the package root, ``lgm_lite/__init__.py``)."""
 TOP = ("cli", "reproduce", "tables", "figures", "demo", "exercises", "notebook_times", "__main__")
 FORBIDDEN = {("reproduce", "tables"), ("masker", "bisk")}

@@ -4,6 +4,9 @@
   [--results PATH]`` runs the guided trials and prints ``task_success``, ``color_success``,
   ``mean_actions`` and ``failure_causes``. ``--domain shifted`` runs them through the shifted (simulated) camera of
   :mod:`lgm_lite.world.domain` (App. B.4), with the checkpoints shipped for it by default.
+* ``guide --task T ... --jobs J`` or ``--ray ADDRESS`` (or ``$LGM_RAY_ADDRESS``) runs the same trials as tasks
+  in a local process pool or on Ray (:mod:`lgm_lite.guide.trial_tasks`, docs/cluster.md): the same metrics and
+  trials, with the backend and each task's node added to the results file.
 * ``guide --task T --model M --language {template,seen,heldout} ...``: the same trials with each
   command drawn (seeded) from that language split (:mod:`lgm_lite.commands.paraphrase`); ``refused``
   is the share of commands the agent refused.
@@ -67,20 +70,25 @@ def _colors(text: str) -> list[str]:
 def _errors() -> tuple[type[Exception], ...]:
     from lgm_lite.guide.commands import GuideError
     from lgm_lite.masker.model import MaskerError
+    from lgm_lite.parallel import ParallelError
     from lgm_lite.spotq.checkpoint import CheckpointError
     from lgm_lite.world.errors import WorldError
 
-    return GuideError, MaskerError, CheckpointError, WorldError, FileNotFoundError
+    return GuideError, MaskerError, CheckpointError, WorldError, FileNotFoundError, ParallelError
+
+
+def _spec(args: argparse.Namespace, task: str | None = None):
+    """The run's :class:`~lgm_lite.guide.trial_tasks.AgentSpec`: what a worker needs to build its agent."""
+    from lgm_lite.guide.trial_tasks import AgentSpec
+
+    return AgentSpec(task or args.task, args.model, args.domain, args.masker, args.spotq_stack, args.spotq_row,
+                     tuple(getattr(args, "without", None) or ()), args.threads)  # fmt: skip
 
 
 def _build_agent(args: argparse.Namespace, world, tasks_needed: tuple[str, ...]):
-    from lgm_lite.guide.agent import GuidedAgent, load_policies
-    from lgm_lite.guide.maskers import load_mask_source
+    from lgm_lite.guide.trial_tasks import build_agent
 
-    policies = load_policies({"stacks": args.spotq_stack, "rows": args.spotq_row}, tasks_needed, args.domain)
-    without = tuple(getattr(args, "without", None) or ())
-    return GuidedAgent(world, policies, load_mask_source(args.model, world, args.masker, args.domain), without)
-
+    return build_agent(_spec(args, task=getattr(args, "task", None) or "stacks"), world, tasks_needed)
 
 
 def cmd_guide_trials(args: argparse.Namespace) -> int:
@@ -88,32 +96,57 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
 
     import torch
 
-    from lgm_lite.guide.trials import TASK_BLOCKS, evaluate_guided
+    from lgm_lite.parallel import backend
     from lgm_lite.provenance import results_record, write_results
     from lgm_lite.world.domain import domain_label
-    from lgm_lite.world.scene import BlockWorld
 
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
-    world = BlockWorld(seed=args.seed, num_blocks=TASK_BLOCKS[args.task], domain=args.domain)
     try:
-        agent = _build_agent(args, world, GUIDE_TASKS)  # the reader may read a command as the other task
+        where = backend(args.jobs, args.threads, args.ray)
+        metrics, spread = _run_trials(args, where)
     except _errors() as exc:
-        world.close()
         return fail(exc)
-    metrics = evaluate_guided(agent, args.task, args.trials, args.seed, progress=not args.no_progress,
-                              label=f"{args.model} {args.language}", language=args.language)  # fmt: skip
-    world.close()
     metrics = {"model": args.model, "without": sorted(args.without or []), **metrics,
                "domain": domain_label(args.domain), "checkpoints": _checkpoints(args, args.task)}  # fmt: skip
     if args.results is not None:
-        write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
+        record = results_record(metrics, args.seed, time.perf_counter() - start)
+        write_results(args.results, record if spread is None else {**record, **spread})
         print(f"wrote {args.results}", file=sys.stderr)
     shown = {k: metrics[k] for k in ("model", "without", "task", "language", "domain", "trials", "task_success",
                                      "color_success", "mean_actions", "refused", "failure_causes",
                                      "seconds_per_action")}  # fmt: skip
     _emit_metrics(shown, args.json, width=20)
     return 0
+
+
+def _run_trials(args: argparse.Namespace, where) -> tuple[dict, dict | None]:
+    """The trials' metrics: in this process as before (``where`` serial), or as tasks on ``where``
+    (:mod:`lgm_lite.guide.trial_tasks`), with their provenance (the backend, each task's node)."""
+    from lgm_lite.guide.trials import TASK_BLOCKS, evaluate_guided
+    from lgm_lite.world.scene import BlockWorld
+
+    if not where.serial:
+        from lgm_lite.guide.trial_tasks import evaluate_guided_tasks
+
+        _check_checkpoints(args)  # here, in one line, rather than in every worker
+        return evaluate_guided_tasks(_spec(args), args.trials, args.seed, where, language=args.language,
+                                     progress=not args.no_progress)  # fmt: skip
+    world = BlockWorld(seed=args.seed, num_blocks=TASK_BLOCKS[args.task], domain=args.domain)
+    try:
+        agent = _build_agent(args, world, GUIDE_TASKS)  # the reader may read a command as the other task
+        return evaluate_guided(agent, args.task, args.trials, args.seed, progress=not args.no_progress,
+                               label=f"{args.model} {args.language}", language=args.language), None  # fmt: skip
+    finally:
+        world.close()
+
+
+def _check_checkpoints(args: argparse.Namespace) -> None:
+    """Load the run's checkpoints once here, so that a missing or corrupt one is one line before any task runs."""
+    from lgm_lite.world.scene import BlockWorld
+
+    with BlockWorld(seed=args.seed, num_blocks=4, domain=args.domain) as world:
+        _build_agent(args, world, GUIDE_TASKS)
 
 
 def _checkpoints(args: argparse.Namespace, *tasks: str) -> dict:
@@ -246,6 +279,12 @@ def _agent_options(parser: argparse.ArgumentParser, default) -> None:
 
 def _trial_options(parser: argparse.ArgumentParser, default) -> None:
     parser.add_argument("--trials", type=_positive_int, default=default(100), help="default: 100")
+    parser.add_argument("--jobs", type=_positive_int, default=default(1),
+                        help="trials run in this many local processes (default 1: in this one, one after another)")
+    parser.add_argument("--ray", default=default(None), metavar="ADDRESS",
+                        help="run the trials as Ray tasks: local (a Ray on this machine, --jobs CPUs), auto (the "
+                             "cluster `ray start` joined) or a cluster address; default: $LGM_RAY_ADDRESS, else "
+                             "no Ray (lgm_lite/parallel.py, docs/cluster.md)")  # fmt: skip
     parser.add_argument("--language", choices=LANGUAGES, default=default("template"),
                         help="trials: the words of each command (lgm_lite/commands/paraphrase.py; default: template)")
     parser.add_argument("--without", action="append", choices=RULES, default=default(None), metavar="RULE",

@@ -369,7 +369,13 @@ def evaluate_guided(
     for i in bar:
         results.append(run_guided_trial(agent, task, seed + i, max_actions=max_actions, language=language))
         bar.set_postfix(success=f"{sum(r.success for r in results)}/{len(results)}")
-    wall = time.perf_counter() - start
+    return trials_metrics(results, task, seed, max_actions, language, time.perf_counter() - start)
+
+
+def trials_metrics(results: Sequence[TrialResult], task: str, seed: int, max_actions: int, language: str,
+                   wall: float) -> dict:  # fmt: skip
+    """A run of trials as its results file holds it: :func:`summarize`, the run's settings, the time per action
+    and each trial, in seed order (the same whichever process or machine ran each trial)."""
     metrics = summarize(results)
     metrics.update(task=task, seed=seed, max_actions=max_actions, blocks=TASK_BLOCKS[task], language=language,
                    seconds_per_action=round(wall / max(metrics["actions"], 1), 4),

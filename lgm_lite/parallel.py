@@ -1,0 +1,153 @@
+"""Independent pieces of work side by side: in this process, in a local process pool, or on Ray (issue 29).
+
+Much of a reproduction is embarrassingly parallel: Table 2 is 600 independent guided trials (§5.1), and each
+trial depends only on its scene seed and the checkpoints. Such work is a list of *tasks*, each a picklable,
+module-level function applied to a picklable item. :func:`run_tasks` runs them and returns their results in
+the items' order whichever backend ran them, so a results file does not depend on the backend; only its
+provenance does: the node that ran each task (:func:`node_name`).
+
+The backend (:class:`Backend`, :func:`backend`):
+
+* ``jobs`` 1 and no Ray: one task after another in this process, the default and exactly the behaviour before
+  this module;
+* ``jobs`` > 1: a pool of ``jobs`` spawned local processes;
+* Ray, the distributed engine, picked by ``--ray ADDRESS`` or the environment variable :data:`RAY_ENV`:
+  ``local`` starts a Ray on this machine with ``jobs × threads`` CPUs; ``auto`` joins the cluster that
+  ``ray start`` made on this machine; any other value is a cluster's address (``ray://host:10001`` or
+  ``host:6379``). Each task declares the CPUs it needs (``threads``), so that Ray never packs more of them on
+  a node than it has cores. docs/cluster.md says how to run a cluster.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from typing import Any
+
+from tqdm.auto import tqdm
+
+RAY_ENV = "LGM_RAY_ADDRESS"
+"""The environment variable that picks Ray when ``--ray`` is not given (``local``, ``auto`` or an address)."""
+RAY_LOCAL = "local"
+"""``--ray local``: start a Ray on this machine."""
+
+
+class ParallelError(RuntimeError):
+    """A backend that cannot be used: Ray not installed, or no cluster at the address given."""
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where tasks run: ``jobs`` at a time with ``threads`` torch threads each, on Ray at ``ray`` if given."""
+
+    jobs: int = 1
+    threads: int = 1
+    ray: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("jobs", "threads"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ParallelError(f"{name}={value!r}; expected a positive integer")
+        if self.ray is not None and not str(self.ray).strip():
+            raise ParallelError("--ray ''; expected local, auto or a Ray cluster address")
+
+    @property
+    def serial(self) -> bool:
+        """True for the default: every task in this process, one after another."""
+        return self.ray is None and self.jobs == 1
+
+    def describe(self) -> str:
+        """The backend in words, for provenance: ``serial``, ``pool of 2 processes`` or ``ray (local)``."""
+        if self.ray is not None:
+            return f"ray ({self.ray}), {self.threads} CPU(s) per task"
+        return "serial" if self.jobs == 1 else f"pool of {self.jobs} processes, {self.threads} thread(s) each"
+
+
+def backend(jobs: int = 1, threads: int = 1, ray: str | None = None) -> Backend:
+    """The :class:`Backend` of a command line: Ray at ``ray``, else at :data:`RAY_ENV` if set, else local."""
+    address = ray if ray is not None else (os.environ.get(RAY_ENV) or None)
+    return Backend(jobs=jobs, threads=threads, ray=address)
+
+
+def node_name() -> str:
+    """The machine a task runs on: its host name, with its Ray node id when it runs on Ray."""
+    host = socket.gethostname()
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
+        return f"{host} (ray node {ray.get_runtime_context().get_node_id()[:12]})"
+    return host
+
+
+def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, progress: bool = True,
+              desc: str = "tasks") -> list[tuple[Any, str]]:  # fmt: skip
+    """``fn(item)`` for every item on ``where``, as ``(result, node)`` pairs in the items' order."""
+    bar = tqdm(total=len(items), desc=desc, unit="task", disable=not progress, file=sys.stderr)
+    try:
+        if where.ray is not None:
+            return _on_ray(fn, items, where, bar)
+        if where.jobs > 1:
+            return _in_pool(fn, items, where, bar)
+        out = []
+        for item in items:
+            out.append(_run_one(fn, item))
+            bar.update()
+        return out
+    finally:
+        bar.close()
+
+
+def _run_one(fn: Callable[[Any], Any], item: Any) -> tuple[Any, str]:
+    return fn(item), node_name()
+
+
+def _in_pool(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar) -> list[tuple[Any, str]]:
+    results: list[Any] = [None] * len(items)
+    with ProcessPoolExecutor(max_workers=where.jobs, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(_run_one, fn, item): i for i, item in enumerate(items)}
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            bar.update()
+    return results
+
+
+def _on_ray(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar) -> list[tuple[Any, str]]:
+    ray = ray_session(where)
+    remote = ray.remote(num_cpus=where.threads)(_run_one)
+    pending = {remote.remote(fn, item): i for i, item in enumerate(items)}
+    results: list[Any] = [None] * len(items)
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        for ref in done:
+            results[pending.pop(ref)] = ray.get(ref)
+            bar.update()
+    return results
+
+
+def ray_session(where: Backend):
+    """The ``ray`` module, connected as ``where`` says (once per process; a connection already made is kept)."""
+    try:
+        import ray
+    except ImportError:
+        raise ParallelError("--ray needs Ray; expected it installed (pip install -r requirements.txt)") from None
+    if ray.is_initialized():
+        return ray
+    try:
+        if where.ray == RAY_LOCAL:
+            # Ray starts its workers at nice 15 unless told: they would lose the cores to any other process,
+            # and a run's time would depend on what else the machine does (a pool's processes are not niced)
+            os.environ.setdefault("RAY_worker_niceness", "0")
+            ray.init(num_cpus=where.jobs * where.threads, include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": {"OMP_NUM_THREADS": str(where.threads)}})  # fmt: skip
+        else:
+            ray.init(address=where.ray, log_to_driver=False)
+    except ConnectionError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ParallelError(f"no Ray cluster at --ray {where.ray!r} ({first}); expected local, auto (after "
+                            "`ray start --head`) or a running cluster's address") from None  # fmt: skip
+    return ray

@@ -5,21 +5,33 @@ constructed and annotated, resulting in some physically infeasible
 structures" (§4.4); the paper removes the moves whose states could not stand,
 "typically due to unstable structures toppling or blocks being placed in
 overlapping areas" (App. C.2). Here every state of a configuration is put into
-the PyBullet world (:mod:`~lgm_lite.bisk.port`) and checked in two steps:
+the PyBullet world (:mod:`~lgm_lite.bisk.port`) and checked in steps:
 
 1. **Interpenetration**, before any physics: the deepest overlap between two
-   blocks, or between a block and the table, must not exceed
-   :data:`PENETRATION_TOLERANCE` of a block side.
+   blocks, or between a block and the table, must not exceed a fraction of a
+   block side (:attr:`Criteria.penetration`).
 2. **Stability**, after :data:`SETTLE_STEPS` steps of physics (1 s): no block
-   may turn by more than :data:`TOPPLE_DEGREES` (it *topples*), sink by more
-   than :data:`DRIFT_TOLERANCE` of a side (it *falls*: it floated or lost its
-   support) or move sideways by more than that (it *drifts*).
+   may turn by more than :attr:`Criteria.topple_degrees` (it *topples*), sink
+   by more than :attr:`Criteria.drift` of a side (it *falls*: it floated or
+   lost its support) or move sideways by more than that (it *drifts*); and,
+   where the criteria say so, the blocks together may not move by more than
+   :attr:`Criteria.settle_motion` sides (the structure is *unsettled*).
+3. **Structure**, where the criteria say so: no more than
+   :attr:`Criteria.stacked_limit` blocks may rest on other blocks (*stacked*),
+   and a configuration's final state is left out (*final*).
 
 A move is feasible when the states before and after it both are. The first
 failing check names the state's reason (:data:`REASONS`). Each configuration
 is simulated in a world of its own, and every state of it with freshly made
 blocks, so a verdict depends only on its configuration, not on which others
 were checked before (the quick run level checks a few).
+
+**Calibrations** (:data:`CALIBRATIONS`). ``lgm`` is the filter as first built,
+its tolerances fixed from the paper's words before any comparison; it removes
+far fewer moves than the paper does. ``paper`` (:data:`DEFAULT_CALIBRATION`)
+has criteria and tolerances fitted on the *train* split only, against the
+authors' own train subset (:mod:`lgm_lite.bisk.calibration`); dev and test
+were not looked at. Each calibration's verdicts are cached apart.
 """
 
 from __future__ import annotations
@@ -40,16 +52,75 @@ from lgm_lite.bisk.port import PORT_BLOCK_SIZE, data_digest, load_configuration
 from lgm_lite.provenance import cache_dir
 
 PENETRATION_TOLERANCE = 0.10
-"""Largest overlap allowed between two blocks, or a block and the table, as a fraction of a side (2.8 mm)."""
+"""``lgm``: largest overlap allowed between two blocks, or a block and the table, as a fraction of a side (2.8 mm)."""
 DRIFT_TOLERANCE = 0.25
-"""Largest movement of a block's centre while settling, as a fraction of a side (7 mm), down or sideways."""
+"""``lgm`` and ``paper``: largest movement of a block's centre while settling, as a fraction of a side (7 mm), down or
+sideways."""
 TOPPLE_DEGREES = 20.0
-"""Largest rotation of a block while settling."""
+"""``lgm``: largest rotation of a block while settling."""
 SETTLE_STEPS = 240
-"""Physics steps (1/240 s each) a state gets to show that it stands."""
-REASONS = ("feasible", "interpenetrates", "topples", "falls", "drifts")
-FEASIBILITY_VERSION = 1
-"""Bumped whenever the filter changes; part of the cache's key, with the tolerances."""
+"""Physics steps (1/240 s each) a state gets to show that it stands (both calibrations)."""
+
+PAPER_PENETRATION = 0.25
+"""``paper``: largest overlap allowed, as a fraction of a side (7 mm): "blocks being placed in overlapping areas"
+(App. C.2) means a block a quarter of a side or more inside another. Set, not fitted: on train any value from 0.15
+up gives the same agreement with the authors' subset, so the loosest round value of that range was taken."""
+PAPER_TOPPLE_DEGREES = 3.0
+"""``paper``: largest rotation of any block while settling (degrees). A block that tips by more than 3° has started
+to topple: it is no longer face down on its support. Fitted on train (:data:`lgm_lite.bisk.calibration.GRID`)."""
+PAPER_SETTLE_MOTION = 1.0
+"""``paper``: largest summed movement of all blocks while settling, in block sides (centre displacement, sideways plus
+vertical, added over the blocks). A structure whose blocks together shift by a block side did not stand as drawn,
+even when no single block moved far. Fitted on train."""
+PAPER_STACKED_LIMIT = 2
+"""``paper``: most blocks that may rest on other blocks (centre more than one side above the table). The authors'
+subset drops states with taller or wider stacked structures far more often than their physics alone would say
+here: in their simulator the unstable structures of App. C.2 begin at three stacked blocks. Fitted on train."""
+PAPER_EXCLUDE_FINAL = True
+"""``paper``: a configuration's final state (its finished shape) is left out. Not physics: the authors' train subset
+keeps no move into the last state of any of the 70 train configurations, flat ones included, so the calibration
+copies that (train only; the cause in their pipeline is not stated in the paper)."""
+
+REASONS = ("feasible", "interpenetrates", "topples", "falls", "drifts", "unsettled", "stacked", "final")
+FEASIBILITY_VERSION = 2
+"""Bumped whenever the filter changes; part of the cache's key, with the calibration and its criteria."""
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """One calibration of the filter: its checks and tolerances (lengths in block sides, angles in degrees).
+
+    ``settle_motion`` and ``stacked_limit`` are off when None; ``exclude_final`` leaves out a configuration's
+    final state (:data:`PAPER_EXCLUDE_FINAL`).
+    """
+
+    name: str
+    penetration: float
+    drift: float
+    topple_degrees: float
+    settle_motion: float | None = None
+    stacked_limit: int | None = None
+    exclude_final: bool = False
+    settle_steps: int = SETTLE_STEPS
+
+
+CALIBRATIONS: dict[str, Criteria] = {
+    "lgm": Criteria("lgm", PENETRATION_TOLERANCE, DRIFT_TOLERANCE, TOPPLE_DEGREES),
+    "paper": Criteria("paper", PAPER_PENETRATION, DRIFT_TOLERANCE, PAPER_TOPPLE_DEGREES, PAPER_SETTLE_MOTION,
+                      PAPER_STACKED_LIMIT, PAPER_EXCLUDE_FINAL),  # fmt: skip
+}
+"""``lgm``: the tolerances fixed before any comparison; ``paper``: calibrated on train against the authors' subset."""
+DEFAULT_CALIBRATION = "paper"
+"""The calibration every use of the filter gets unless told otherwise (``--feasible``, Table 6, ``load_bisk``)."""
+
+
+def criteria(calibration: str | Criteria = DEFAULT_CALIBRATION) -> Criteria:
+    """The :class:`Criteria` of a calibration by name; a one-line ``ValueError`` for an unknown one."""
+    if isinstance(calibration, Criteria):
+        return calibration
+    if calibration not in CALIBRATIONS:
+        raise ValueError(f"calibration {calibration!r} is unknown; expected one of {', '.join(CALIBRATIONS)}")
+    return CALIBRATIONS[calibration]
 
 
 @dataclass(frozen=True)
@@ -63,6 +134,10 @@ class StateVerdict:
     rotation: float
     block: int
     """The block that failed the check that failed (the deepest overlap's first block), or -1."""
+    motion: float = 0.0
+    """The blocks' summed movement while settling (sideways plus vertical), in sides."""
+    stacked: int = 0
+    """How many blocks rest on others as given (centre more than one side above the table)."""
 
     @property
     def feasible(self) -> bool:
@@ -101,14 +176,29 @@ def deepest_overlap(world) -> tuple[float, int]:
     return depth, culprit
 
 
-def check_state(world, positions: np.ndarray, orientations: np.ndarray, names: Sequence[str]) -> StateVerdict:
-    """The verdict for one state, given its poses in ``world`` (fresh blocks are made for it)."""
+STACK_HEIGHT = 1.0
+"""A block *rests on others* when its centre is more than this many sides above the table (a block on the table has
+its centre half a side up): the count of :attr:`Criteria.stacked_limit`."""
+
+
+def stacked_blocks(positions: np.ndarray, side: float = PORT_BLOCK_SIZE) -> int:
+    """How many blocks of a state rest on other blocks (centre above :data:`STACK_HEIGHT` sides; world z up)."""
+    return int(np.sum(np.asarray(positions, float).reshape(-1, 3)[:, 2] > STACK_HEIGHT * side))
+
+
+def state_figures(world, positions: np.ndarray, orientations: np.ndarray, names: Sequence[str],
+                  steps: int = SETTLE_STEPS) -> tuple[dict, dict]:  # fmt: skip
+    """Put a state into ``world`` (fresh blocks), measure it, let it settle; its figures and each figure's block.
+
+    The figures (:class:`StateVerdict`'s fields, in sides and degrees) depend on the physics only, not on any
+    tolerance, so one simulation serves every calibration with the same ``steps``.
+    """
     from lgm_lite.bisk.port import block_rgba
 
     world.place_blocks(positions, orientations, list(names), block_rgba(len(names)), PORT_BLOCK_SIZE)
     side = PORT_BLOCK_SIZE
     depth, culprit = deepest_overlap(world)
-    world.step_physics(SETTLE_STEPS)
+    world.step_physics(steps)
     states = world.block_states()
     final = np.array([s.position for s in states])
     final_q = np.array([s.orientation for s in states])
@@ -121,20 +211,47 @@ def check_state(world, positions: np.ndarray, orientations: np.ndarray, names: S
         "drift": round(float(sideways.max(initial=0)), 4),
         "drop": round(float(drop.max(initial=0)), 4),
         "rotation": round(float(rotation.max(initial=0)), 3),
+        "motion": round(float(np.sum(sideways + np.abs(moved[:, 2]) / side)), 4),
+        "stacked": stacked_blocks(positions, side),
     }
+
+    def worst(values: np.ndarray) -> int:
+        return int(np.argmax(values)) if len(values) else -1
+
+    blocks = {"penetration": culprit, "rotation": worst(rotation), "drop": worst(drop), "drift": worst(sideways),
+              "motion": worst(sideways + np.abs(moved[:, 2]) / side), "stacked": -1}  # fmt: skip
+    return figures, blocks
+
+
+def judge(figures: dict, blocks: dict, rules: Criteria, final: bool = False) -> StateVerdict:
+    """The verdict of a state's figures under ``rules``: the first check that fails names the reason."""
+    motion_limit = math.inf if rules.settle_motion is None else rules.settle_motion
+    stacked_limit = math.inf if rules.stacked_limit is None else rules.stacked_limit
     checks = (
-        ("interpenetrates", depth / side > PENETRATION_TOLERANCE, culprit),
-        ("topples", rotation.max(initial=0) > TOPPLE_DEGREES, int(np.argmax(rotation)) if len(rotation) else -1),
-        ("falls", drop.max(initial=0) > DRIFT_TOLERANCE, int(np.argmax(drop)) if len(drop) else -1),
-        ("drifts", sideways.max(initial=0) > DRIFT_TOLERANCE, int(np.argmax(sideways)) if len(sideways) else -1),
+        ("interpenetrates", figures["penetration"] > rules.penetration, "penetration"),
+        ("topples", figures["rotation"] > rules.topple_degrees, "rotation"),
+        ("falls", figures["drop"] > rules.drift, "drop"),
+        ("drifts", figures["drift"] > rules.drift, "drift"),
+        ("unsettled", figures.get("motion", 0.0) > motion_limit, "motion"),
+        ("stacked", figures.get("stacked", 0) > stacked_limit, "stacked"),
+        ("final", final and rules.exclude_final, "stacked"),
     )
-    for reason, failed, block in checks:
+    for reason, failed, figure in checks:
         if failed:
-            return StateVerdict(reason=reason, block=block, **figures)
+            return StateVerdict(reason=reason, block=blocks.get(figure, -1) if reason != "final" else -1, **figures)
     return StateVerdict(reason="feasible", block=-1, **figures)
 
 
-def check_configuration(config: Configuration) -> list[StateVerdict]:
+def check_state(world, positions: np.ndarray, orientations: np.ndarray, names: Sequence[str],
+                calibration: str | Criteria = DEFAULT_CALIBRATION, final: bool = False) -> StateVerdict:  # fmt: skip
+    """The verdict for one state, given its poses in ``world`` (fresh blocks are made for it); ``final`` when it
+    is its configuration's last state."""
+    rules = criteria(calibration)
+    figures, blocks = state_figures(world, positions, orientations, names, rules.settle_steps)
+    return judge(figures, blocks, rules, final)
+
+
+def check_configuration(config: Configuration, calibration: str | Criteria = DEFAULT_CALIBRATION) -> list[StateVerdict]:
     """The verdict for every state of one configuration, in a world of its own."""
     from lgm_lite.bisk.port import state_poses
     from lgm_lite.world.scene import BlockWorld
@@ -143,13 +260,14 @@ def check_configuration(config: Configuration) -> list[StateVerdict]:
         load_configuration(world, config)
         names = [b.color for b in world.blocks]
         verdicts = []
+        last = len(config.states) - 1
         for s in range(len(config.states)):
             poses = state_poses(config, s, world.workspace)
-            verdicts.append(check_state(world, poses.positions, poses.orientations, names))
+            verdicts.append(check_state(world, poses.positions, poses.orientations, names, calibration, s == last))
     return verdicts
 
 
-def simulate_state(config: Configuration, state: int):
+def simulate_state(config: Configuration, state: int, calibration: str | Criteria = DEFAULT_CALIBRATION):
     """One state rendered as annotated and again after the filter's physics: ``(verdict, given, settled)``.
 
     For pictures; it runs in a world of its own, so a borderline verdict may
@@ -163,44 +281,61 @@ def simulate_state(config: Configuration, state: int):
         names = [f"block{i}" for i in range(config.num_blocks)]
         world.place_blocks(poses.positions, poses.orientations, names, block_rgba(len(names)), PORT_BLOCK_SIZE)
         given = world.observe()
-        verdict = check_state(world, poses.positions, poses.orientations, names)
+        final = state == len(config.states) - 1
+        verdict = check_state(world, poses.positions, poses.orientations, names, calibration, final)
         return verdict, given, world.observe()
 
 
-def tolerances() -> dict:
-    """The filter's constants, as recorded in its cache and results."""
+def tolerances(calibration: str | Criteria = DEFAULT_CALIBRATION) -> dict:
+    """A calibration's constants, as recorded in its cache and results."""
+    rules = criteria(calibration)
     return {
-        "penetration_tolerance_sides": PENETRATION_TOLERANCE,
-        "drift_tolerance_sides": DRIFT_TOLERANCE,
-        "topple_degrees": TOPPLE_DEGREES,
-        "settle_steps": SETTLE_STEPS,
+        "calibration": rules.name,
+        "penetration_tolerance_sides": rules.penetration,
+        "drift_tolerance_sides": rules.drift,
+        "topple_degrees": rules.topple_degrees,
+        "settle_motion_sides": rules.settle_motion,
+        "stacked_limit": rules.stacked_limit,
+        "exclude_final_state": rules.exclude_final,
+        "settle_steps": rules.settle_steps,
         "block_size_m": PORT_BLOCK_SIZE,
         "version": FEASIBILITY_VERSION,
     }
 
 
-def verdict_cache_path(split: str, configs: Sequence[Configuration]) -> Path:
-    """``<cache>/bisk/feasibility/{split}_{data digest}_{tolerance digest}.json``."""
-    key = hashlib.sha256(json.dumps(tolerances(), sort_keys=True).encode()).hexdigest()[:8]
-    return cache_dir() / "bisk" / "feasibility" / f"{split}_{data_digest(configs)}_{key}.json"
+def verdict_cache_path(split: str, configs: Sequence[Configuration],
+                       calibration: str | Criteria = DEFAULT_CALIBRATION) -> Path:  # fmt: skip
+    """``<cache>/bisk/feasibility/{split}_{data digest}_{calibration}_{criteria digest}.json``: one file per
+    calibration, so that the verdicts of two calibrations never mix."""
+    settings = tolerances(calibration)
+    key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
+    name = f"{split}_{data_digest(configs)}_{settings['calibration']}_{key}.json"
+    return cache_dir() / "bisk" / "feasibility" / name
 
 
 def state_verdicts(
-    split: str, configs: Sequence[Configuration], progress: bool = True, use_cache: bool = True
+    split: str,
+    configs: Sequence[Configuration],
+    progress: bool = True,
+    use_cache: bool = True,
+    calibration: str | Criteria = DEFAULT_CALIBRATION,
 ) -> list[list[StateVerdict]]:
-    """The verdict of every state of every configuration (``[config][state]``), from the cache or simulated once."""
+    """The verdict of every state of every configuration (``[config][state]``), from the calibration's cache or
+    simulated once."""
     from tqdm.auto import tqdm
 
     from lgm_lite.provenance import atomic_write_text
 
-    path = verdict_cache_path(split, configs)
+    rules = criteria(calibration)
+    path = verdict_cache_path(split, configs, rules)
     if use_cache and path.is_file():
         stored = json.loads(path.read_text())
         return [[StateVerdict(**v) for v in states] for states in stored["verdicts"]]
-    bar = tqdm(configs, desc=f"filter {split}", unit="config", disable=not progress, file=sys.stderr)
-    verdicts = [check_configuration(config) for config in bar]
+    bar = tqdm(configs, desc=f"filter {split} ({rules.name})", unit="config", disable=not progress, file=sys.stderr)
+    verdicts = [check_configuration(config, rules) for config in bar]
     if use_cache:
-        payload = {"split": split, "tolerances": tolerances(), "verdicts": [[asdict(v) for v in s] for s in verdicts]}
+        stored = [[asdict(v) for v in s] for s in verdicts]
+        payload = {"split": split, "tolerances": tolerances(rules), "verdicts": stored}
         atomic_write_text(path, json.dumps(payload) + "\n")
     return verdicts
 
@@ -252,6 +387,7 @@ class SplitFilter:
     configs: list[Configuration]
     counts: object
     judged: list[MoveVerdict]
+    calibration: str = DEFAULT_CALIBRATION
 
     @property
     def kept(self) -> list[Move]:
@@ -261,6 +397,7 @@ class SplitFilter:
         """Kept and total usable moves and utterances, the reasons, and the App. C.1 counts."""
         kept = self.kept
         return {
+            "calibration": self.calibration,
             "kept": len(kept),
             "total": len(self.judged),
             "kept_utterances": sum(len(m.instructions) for m in kept),
@@ -271,26 +408,40 @@ class SplitFilter:
         }
 
 
-def filter_split(split: str, configs: Sequence[Configuration], progress: bool = True) -> SplitFilter:
-    """Judge every usable move of a split (states simulated once per configuration, then cached)."""
+def filter_split(split: str, configs: Sequence[Configuration], progress: bool = True,
+                 calibration: str | Criteria = DEFAULT_CALIBRATION) -> SplitFilter:  # fmt: skip
+    """Judge every usable move of a split (states simulated once per configuration and calibration, then cached)."""
     from lgm_lite.bisk.examples import usable_moves
 
+    rules = criteria(calibration)
     moves, counts = usable_moves(configs)
-    verdicts = state_verdicts(split, configs, progress=progress)
-    return SplitFilter(split, list(configs), counts, move_verdicts(moves, verdicts))
+    verdicts = state_verdicts(split, configs, progress=progress, calibration=rules)
+    return SplitFilter(split, list(configs), counts, move_verdicts(moves, verdicts), rules.name)
 
 
 __all__ = [
+    "CALIBRATIONS",
+    "DEFAULT_CALIBRATION",
     "DRIFT_TOLERANCE",
+    "PAPER_EXCLUDE_FINAL",
+    "PAPER_PENETRATION",
+    "PAPER_SETTLE_MOTION",
+    "PAPER_STACKED_LIMIT",
+    "PAPER_TOPPLE_DEGREES",
     "PENETRATION_TOLERANCE",
     "REASONS",
     "SETTLE_STEPS",
     "TOPPLE_DEGREES",
+    "Criteria",
     "MoveVerdict",
     "StateVerdict",
     "check_configuration",
     "check_state",
+    "criteria",
+    "judge",
     "simulate_state",
+    "stacked_blocks",
+    "state_figures",
     "move_verdicts",
     "reason_counts",
     "SplitFilter",

@@ -45,12 +45,15 @@ def table6(sets: dict[str, Sequence[Move]]) -> dict[str, dict]:
     return {name: table6_row(moves) for name, moves in sets.items()}
 
 
-def filter_all(directory=None, configs: int | None = None, progress: bool = True) -> dict:
-    """Every split filtered (:func:`lgm_lite.bisk.feasibility.filter_split`), by split; ``configs`` limits each."""
-    from lgm_lite.bisk.feasibility import filter_split
+def filter_all(directory=None, configs: int | None = None, progress: bool = True,
+               calibration: str | None = None) -> dict:  # fmt: skip
+    """Every split filtered (:func:`lgm_lite.bisk.feasibility.filter_split`) with ``calibration`` (default: the
+    calibrated ``paper`` criteria), by split; ``configs`` limits each."""
+    from lgm_lite.bisk.feasibility import DEFAULT_CALIBRATION, criteria, filter_split
     from lgm_lite.bisk.loader import SPLITS, load_split
 
-    return {split: filter_split(split, load_split(split, directory)[:configs], progress) for split in SPLITS}
+    rules = criteria(calibration or DEFAULT_CALIBRATION)
+    return {split: filter_split(split, load_split(split, directory)[:configs], progress, rules) for split in SPLITS}
 
 
 def table6_metrics(filtered: dict) -> dict:
@@ -58,13 +61,15 @@ def table6_metrics(filtered: dict) -> dict:
     from lgm_lite.bisk.examples import all_moves
     from lgm_lite.bisk.feasibility import tolerances
 
+    calibration = next((f.calibration for f in filtered.values()), None)
     every = [m for f in filtered.values() for m in all_moves(f.configs)]
     single = [v.move for f in filtered.values() for v in f.judged]
     kept = [m for f in filtered.values() for m in f.kept]
     return {
         "table6": table6({"all": every, "single_block": single, "feasible": kept}),
         "filter": {split: f.summary() for split, f in filtered.items()},
-        "tolerances": tolerances(),
+        "calibration": calibration,
+        "tolerances": tolerances(calibration) if calibration else tolerances(),
         "configurations_per_split": {split: len(f.configs) for split, f in filtered.items()},
         "tokeniser": TOKEN_PATTERN.pattern + " on lowercased text",
     }

@@ -1,12 +1,17 @@
 """``python -m lgm_lite bisk filter|stats|port|train|eval|grid|probe``: the Bisk et al. data (§4.4, §5.2, App. C).
 
-* ``bisk filter --out FILE [--json]``: the physical-feasibility filter; writes the kept
-  moves as JSON lines ``{"filename", "start", "finish"}`` and prints kept/total per split.
+* ``bisk filter --out FILE [--calibration {paper,lgm}] [--subset paper-train] [--results PATH] [--json]``: the
+  physical-feasibility filter; writes the kept moves as JSON lines ``{"filename", "start", "finish"}`` and prints
+  kept/total per split; ``--calibration`` picks its criteria (``paper``, the default, calibrated on train against
+  the authors' subset; ``lgm``, the first tolerances); ``--subset paper-train`` also compares train with the
+  authors' subset (precision, recall, Jaccard, the disagreements by reason, the calibration's grid search).
 * ``bisk stats [--json] [--results PATH]``: Table 6 for all, single-block and feasible moves;
   with ``--results``, a results file with provenance (``data/results/bisk_table6.json``).
 * ``bisk port``: renders every state into the cache (colour, heightmap, block ids).
-* ``bisk train --model M --embed E --input I --k K [--no-recon] [--feasible] --out DIR``: one cell
-  of Tables 7/8; ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] --json``: its metrics;
+* ``bisk train --model M --embed E --input I --k K [--no-recon] [--feasible] [--calibration C] [--subset paper-train]
+  --out DIR``: one cell of Tables 7/8 (``--subset paper-train``: trained on the authors' own train subset, dev and
+  test from the ``paper`` calibration); ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] [--calibration
+  C] --json``: its metrics;
   ``bisk grid [--feasible] [--only CELL ...] [--jobs J] [--threads T] [--ship | --ship-cell CELL]``: cells
   into ``data/results/bisk_table{7,8}.json``; ``--ship`` copies the best TFMR per input on dev to
   ``data/checkpoints/bisk_tfmr_{input}``, ``--ship-cell`` the one named, as trained by this call.
@@ -53,32 +58,78 @@ def _kept_lines(filtered: dict) -> str:
     return "".join(line + "\n" for line in lines)
 
 
+def _calibration_report(filtered: dict, directory) -> dict:
+    """``bisk filter --subset paper-train``: the train split's agreement with the authors' subset, its
+    disagreements and feature histograms, and the grid search of the calibration on the same figures."""
+    from lgm_lite.bisk.calibration import calibration_report, fit, read_paper_subset
+    from lgm_lite.bisk.feasibility import state_verdicts
+
+    paper = read_paper_subset(directory)
+    train = filtered["train"]
+    report = calibration_report(train, paper)
+    verdicts = state_verdicts("train", train.configs, progress=False, calibration=train.calibration)
+    names = {c.filename for c in train.configs}
+    report["fit"] = fit([v.move for v in train.judged], verdicts, {k for k in paper if k[0] in names})
+    return report
+
+
+def _print_report(report: dict) -> None:
+    a = report["agreement"]
+    print(f"train against the authors' subset ({report['calibration']}): precision {a['precision']:.3f}, "
+          f"recall {a['recall']:.3f}, Jaccard {a['jaccard']:.3f} ({a['both_kept']} both kept, {a['kept']} kept here, "
+          f"{a['paper_kept']} by the authors, of {a['usable']})")  # fmt: skip
+    for side, counts in report["disagreements"].items():
+        print(f"  {side.replace('_', ' ')}: " + (", ".join(f"{k} {v}" for k, v in counts.items()) or "none"))
+    fit = report["fit"]
+    print(f"  grid of {fit['combinations']}: best {fit['best']} (Jaccard {fit['best_agreement']['jaccard']:.3f}); "
+          f"the committed criteria rank {fit['committed_rank']}")  # fmt: skip
+
+
 def cmd_bisk_filter(args: argparse.Namespace) -> int:
+    claim_results_option(args.results)  # first: before the simulation
+
     from lgm_lite.bisk.loader import BiskError
     from lgm_lite.bisk.statistics import filter_all
-    from lgm_lite.provenance import atomic_write_text
+    from lgm_lite.provenance import atomic_write_text, results_record, write_results
     from lgm_lite.run_folders import check_output_path
 
     check_output_path(args.out)  # before the filter's simulation
     start = time.perf_counter()
     try:
-        filtered = filter_all(args.data, args.configs, progress=not args.no_progress)
+        if args.subset:  # the authors' file first: a missing one is said before minutes of physics
+            from lgm_lite.bisk.calibration import read_paper_subset
+
+            read_paper_subset(args.data)
+        filtered = filter_all(args.data, args.configs, progress=not args.no_progress, calibration=args.calibration)
         atomic_write_text(args.out, _kept_lines(filtered))
+        report = _calibration_report(filtered, args.data) if args.subset else None
     except (BiskError, OSError) as exc:
         return fail(exc)
     summary = {split: f.summary() for split, f in filtered.items()}
     for split, s in summary.items():
         print(
             f"{split:5s} kept {s['kept']}/{s['total']} moves ({s['kept_utterances']}/{s['total_utterances']} "
-            f"utterances); removed: {', '.join(f'{k} {v}' for k, v in s['reasons'].items() if k != 'feasible')}"
+            f"utterances, {s['removed_fraction']:.1%} removed, {args.calibration}); removed: "
+            f"{', '.join(f'{k} {v}' for k, v in s['reasons'].items() if k != 'feasible')}"
         )
+    if report is not None:
+        _print_report(report)
     print(f"wrote {args.out}", file=sys.stderr)
+    wall = time.perf_counter() - start
+    payload = {split: {k: s[k] for k in ("kept", "total", "kept_utterances", "total_utterances", "removed_fraction",
+                                         "reasons")} for split, s in summary.items()}  # fmt: skip
+    payload["calibration"] = args.calibration
+    payload["kept"] = sum(s["kept"] for s in summary.values())
+    payload["total"] = sum(s["total"] for s in summary.values())
+    payload["wall_seconds"] = round(wall, 1)
+    if report is not None:
+        payload["paper_train"] = report
+    if args.results is not None:
+        from lgm_lite.bisk.feasibility import tolerances
+
+        write_results(args.results, results_record({**payload, "tolerances": tolerances(args.calibration)}, None, wall))
+        print(f"wrote {args.results}", file=sys.stderr)
     if args.json:
-        payload = {split: {k: s[k] for k in ("kept", "total", "kept_utterances", "total_utterances", "reasons")}
-                   for split, s in summary.items()}  # fmt: skip
-        payload["kept"] = sum(s["kept"] for s in summary.values())
-        payload["total"] = sum(s["total"] for s in summary.values())
-        payload["wall_seconds"] = round(time.perf_counter() - start, 1)
         _emit_json(payload)
     return 0
 
@@ -93,7 +144,8 @@ def cmd_bisk_stats(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         folder = bisk_dir(args.data)
-        metrics = table6_metrics(filter_all(folder, args.configs, progress=not args.no_progress))
+        filtered = filter_all(folder, args.configs, progress=not args.no_progress, calibration=args.calibration)
+        metrics = table6_metrics(filtered)
     except (BiskError, OSError) as exc:
         return fail(exc)
     metrics["published_files"] = all(verify(folder).values())
@@ -144,7 +196,22 @@ def _bisk_run(args: argparse.Namespace):
         raise ValueError(f"--k {args.k} with --model unet; the UNet has no patches, expected --k 1")
     if args.model == "transformer" and args.k not in (2, 4):
         raise ValueError(f"--k {args.k}; expected 2 or 4 for the Transformer (§5.2)")
-    return BiskRun(args.model, args.embed, args.input, args.k, not args.no_recon, args.feasible, args.recipe)
+    feasible, subset = _feasible_set(args)
+    return BiskRun(args.model, args.embed, args.input, args.k, not args.no_recon, feasible, args.recipe, subset)
+
+
+def _feasible_set(args: argparse.Namespace) -> tuple[bool, str]:
+    """``--feasible``, ``--calibration`` and ``--subset`` as (feasible, the subset of
+    :data:`lgm_lite.bisk.training.FEASIBLE_SETS`); ``--subset paper-train`` implies ``--feasible``."""
+    if args.subset and args.calibration != "paper":
+        raise ValueError(f"--subset {args.subset} with --calibration {args.calibration}: the authors' train subset "
+                         "pairs with the paper calibration for dev and test; expected --calibration paper")  # fmt: skip
+    if args.subset:
+        return True, args.subset
+    if not args.feasible and args.calibration != "paper":
+        raise ValueError(f"--calibration {args.calibration} without --feasible: the calibration picks the feasible "
+                         "moves; expected --feasible with it")  # fmt: skip
+    return bool(args.feasible), args.calibration
 
 
 def _cell_file(name: str, seed: int) -> str:
@@ -187,6 +254,9 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
     from lgm_lite.masker.cli import read_card_first
     from lgm_lite.masker.model import MaskerError
 
+    if not args.feasible and args.calibration != "paper":
+        return fail(ValueError(f"--calibration {args.calibration} without --feasible: the calibration picks the "
+                                "feasible moves; expected --feasible with it"))  # fmt: skip
     try:  # the card and the data first: MiniLM loads only for a checkpoint and data that can be used
         card = read_card_first(args.checkpoint)
         if "bisk_run" not in card:
@@ -194,7 +264,7 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
                               "expected one from `bisk train`")  # fmt: skip
         load_split(args.split, args.data)
         metrics = evaluate_checkpoint(args.checkpoint, args.split, True if args.feasible else None, args.configs,
-                                      args.data)  # fmt: skip
+                                      args.data, args.calibration if args.feasible else None)  # fmt: skip
     except (BiskError, MaskerError, ValueError, OSError) as exc:
         return fail(exc)
     _emit_json(metrics) if args.json else print(json.dumps(metrics))
@@ -207,14 +277,18 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     from lgm_lite.bisk.training import grid_runs, merge_cells, run_grid
     from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, claim_results, results_record, write_results
 
+    try:
+        feasible, subset = _feasible_set(args)
+    except ValueError as exc:
+        return fail(exc)
     ship = "--ship" if args.ship else "--ship-cell" if args.ship_cell else None
-    if ship and args.feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
+    if ship and feasible:  # the shipped checkpoints are chosen on the full data's dev split (Table 7)
         return fail(ValueError(f"{ship} with --feasible: the shipped TFMRs are cells of Table 7, the full data; "
                                 f"expected {ship} without --feasible"))  # fmt: skip
     if args.ship and args.ship_cell:
         return fail(ValueError("--ship with --ship-cell; expected one: the best TFMR per input on dev, or the "
                                 "TFMR cell named"))  # fmt: skip
-    runs = grid_runs(args.feasible, args.recipe)
+    runs = grid_runs(feasible, args.recipe, subset)
     names = [r.name for r in runs]
     if args.only:
         unknown = [n for n in args.only if n not in names]
@@ -227,7 +301,7 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
             return fail(ValueError(f"--ship-cell {shorten(args.ship_cell)} is not a TFMR cell this call runs; "
                                     f"expected one of {', '.join(tfmrs) or 'none (add it to --only)'}"))  # fmt: skip
     # the arguments checked, the results file is claimed and read before any cell trains (issue 27, point 2)
-    path = str(claim_results(args.results or RESULTS_DIR / f"bisk_table{8 if args.feasible else 7}.json"))
+    path = str(claim_results(args.results or RESULTS_DIR / f"bisk_table{8 if feasible else 7}.json"))
     try:  # the record the new cells merge into (each cell reads its data before its model)
         old = _grid_cells(path)
     except (ValueError, OSError) as exc:
@@ -345,6 +419,22 @@ def _cell_options(parser: argparse.ArgumentParser) -> None:
                         "others in the results file; the tables average over them")  # fmt: skip
 
 
+CALIBRATION_NAMES = ("paper", "lgm")
+"""The keys of :data:`lgm_lite.bisk.feasibility.CALIBRATIONS` (named here so that ``--help`` needs no pybullet)."""
+SUBSET_NAMES = ("paper-train",)
+"""The values of ``--subset`` (:data:`lgm_lite.bisk.calibration.SUBSETS`)."""
+
+
+def _calibration_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--calibration", choices=CALIBRATION_NAMES, default="paper",
+                        help="the feasibility filter's criteria: paper (default), calibrated on train against the "
+                        "authors' subset; lgm, the first tolerances, fixed before any comparison")  # fmt: skip
+
+
+def _subset_option(parser: argparse.ArgumentParser, help: str) -> None:
+    parser.add_argument("--subset", choices=SUBSET_NAMES, default=None, help=help)
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     add_data_argument(parser, "--dir", default=None,
                       help="folder with the three v2 files (default: LGM_BISK_DIR or cache); --dir is the same")
@@ -360,11 +450,16 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
     filt = verbs.add_parser("filter", help="the physical-feasibility filter; write the kept moves as JSON lines")
     filt.add_argument("--out", required=True, help="file for the kept moves ({filename, start, finish} per line)")
+    _calibration_option(filt)
+    _subset_option(filt, "paper-train: also compare the train verdicts with the authors' train subset "
+                   "(paper_feasible_train.jsonl in the data folder): agreement, disagreements, the calibration's grid")
+    filt.add_argument("--results", default=None, help="also write a results file with provenance here")
     _common(filt)
     filt.set_defaults(func=cmd_bisk_filter)
 
     stats = verbs.add_parser("stats", help="Table 6: configurations, types, tokens, utterances, mean length")
     stats.add_argument("--results", default=None, help="also write a results file with provenance here")
+    _calibration_option(stats)
     _common(stats)
     stats.set_defaults(func=cmd_bisk_stats)
 
@@ -381,6 +476,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     train.add_argument("--k", type=int, default=4, help="patch side: 2 or 4 for the Transformer, 1 for the UNet")
     train.add_argument("--no-recon", action="store_true", help="train without the reconstruction loss")
     train.add_argument("--feasible", action="store_true", help="only the physically feasible moves")
+    _calibration_option(train)
+    _subset_option(train, "paper-train: train on the authors' own train subset (dev and test: the paper calibration)")
     train.add_argument("--out", required=True, help="folder for the checkpoint (named after the cell)")
     train.add_argument("--force", action="store_true", help="replace the cell's checkpoint if --out holds one")
     train.add_argument("--threads", type=_positive_int, default=2)
@@ -393,11 +490,15 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     ev.add_argument("--checkpoint", required=True)
     ev.add_argument("--split", choices=("dev", "test"), default="test")
     ev.add_argument("--feasible", action="store_true", help="evaluate on the physically feasible moves only")
+    _calibration_option(ev)
     _common(ev)
     ev.set_defaults(func=cmd_bisk_eval)
 
     grid = verbs.add_parser("grid", help="run cells of Table 7 (or Table 8 with --feasible) into their results file")
     grid.add_argument("--feasible", action="store_true")
+    _calibration_option(grid)
+    _subset_option(grid, "paper-train: Table 8's cells on the authors' own train subset (dev and test: the paper "
+                   "calibration); implies --feasible")
     grid.add_argument("--only", nargs="+", default=None, help="cell names to run (default: the whole grid)")
     grid.add_argument("--jobs", type=_positive_int, default=2,
                       help="cells trained at once, one thread each (1: one cell with every core, which gives a "

@@ -277,18 +277,54 @@ def gather(stacked: dict, indices: Sequence[int] | torch.Tensor) -> dict:
     return batch
 
 
-def feasible_moves(split: str, configs: Sequence[Configuration], moves: Sequence[Move], progress: bool) -> list[Move]:
-    """The moves whose states before and after both pass the filter (:mod:`~lgm_lite.bisk.feasibility`)."""
-    from lgm_lite.bisk.feasibility import move_verdicts, state_verdicts
+FEASIBLE_SUBSETS = ("paper", "lgm", "paper-train")
+"""What ``load_bisk(..., feasible=...)`` accepts besides True and False: a calibration of the filter
+(:data:`lgm_lite.bisk.feasibility.CALIBRATIONS`), or ``paper-train``, the authors' own train subset
+(:mod:`lgm_lite.bisk.calibration`), which exists for the train split only."""
 
-    verdicts = state_verdicts(split, configs, progress=progress)
+
+def feasible_moves(split: str, configs: Sequence[Configuration], moves: Sequence[Move], progress: bool,
+                   calibration: str | None = None) -> list[Move]:  # fmt: skip
+    """The moves whose states before and after both pass the filter (:mod:`~lgm_lite.bisk.feasibility`) with
+    ``calibration`` (default: the calibrated ``paper`` criteria)."""
+    from lgm_lite.bisk.feasibility import DEFAULT_CALIBRATION, move_verdicts, state_verdicts
+
+    verdicts = state_verdicts(split, configs, progress=progress, calibration=calibration or DEFAULT_CALIBRATION)
     return [v.move for v in move_verdicts(moves, verdicts) if v.feasible]
+
+
+def feasible_subset(feasible: bool | str) -> str | None:
+    """``feasible`` as a subset name (None for all usable moves); a one-line :class:`BiskError` for a bad value."""
+    from lgm_lite.bisk.feasibility import DEFAULT_CALIBRATION
+
+    if feasible is False or feasible is None:
+        return None
+    if feasible is True:
+        return DEFAULT_CALIBRATION
+    if isinstance(feasible, str) and feasible in FEASIBLE_SUBSETS:
+        return feasible
+    raise BiskError(f"feasible={feasible!r}; expected True, False or one of {', '.join(FEASIBLE_SUBSETS)}")
+
+
+def select_moves(split: str, configs: Sequence[Configuration], moves: Sequence[Move], subset: str | None,
+                 directory: str | os.PathLike | None = None, progress: bool = True) -> list[Move]:  # fmt: skip
+    """The usable moves of ``subset``: all (None), a calibration's feasible ones, or the authors' train subset."""
+    if subset is None:
+        return list(moves)
+    if subset == "paper-train":
+        from lgm_lite.bisk.calibration import paper_train_moves
+
+        if split != "train":
+            raise BiskError(f"feasible='paper-train' with split {split!r}: the authors' subset is here for train "
+                            "only; expected split 'train', or feasible='paper' for dev and test")  # fmt: skip
+        return paper_train_moves(moves, directory)
+    return feasible_moves(split, configs, moves, progress, subset)
 
 
 def load_bisk(
     split: str,
     input: str = "state",
-    feasible: bool = False,
+    feasible: bool | str = False,
     directory: str | os.PathLike | None = None,
     configs: int | None = None,
     progress: bool = True,
@@ -296,7 +332,11 @@ def load_bisk(
     """The samples of ``split`` (``train``, ``dev`` or ``test``) with ``input`` ``"state"`` or ``"image"``.
 
     ``feasible`` keeps only the physically feasible moves (simulated once per
-    configuration and cached); ``directory`` is where the data is (default:
+    configuration and cached): True for the filter's default calibration
+    (``paper``, fitted on train against the authors' subset), ``"paper"`` or
+    ``"lgm"`` for a calibration by name (App. C.2), or ``"paper-train"`` for the
+    authors' own train subset (train only; the file named by
+    :func:`lgm_lite.bisk.calibration.paper_subset_path`). ``directory`` is where the data is (default:
     ``LGM_BISK_DIR`` or the cache, see :func:`lgm_lite.bisk.loader.bisk_dir`);
     ``configs`` keeps the first that many configurations (the quick run level
     uses a few). Image renders are made once and cached.
@@ -304,10 +344,10 @@ def load_bisk(
     check_split(split)
     if input not in INPUTS:
         raise BiskError(f"input {input!r} is unknown; expected one of {', '.join(INPUTS)}")
+    subset = feasible_subset(feasible)
     if configs is not None and (not isinstance(configs, int) or isinstance(configs, bool) or configs < 1):
         raise BiskError(f"configs={configs!r}; expected a positive number of configurations or None")
     loaded = load_split(split, directory)[:configs]
     moves, counts = usable_moves(loaded)
-    if feasible:
-        moves = feasible_moves(split, loaded, moves, progress)
+    moves = select_moves(split, loaded, moves, subset, directory, progress)
     return BiskDataset(split, input, loaded, moves, counts, progress=progress)

@@ -35,6 +35,8 @@ from lgm_lite.masker.train import MaskerConfig, evaluate_masker, fit_masker
 from lgm_lite.provenance import usable_cores
 
 NUM_CLASSES = 21
+FEASIBLE_SETS = {"paper": "", "lgm": "_lgmfilter", "paper-train": "_papertrain"}
+"""The feasible subsets a cell can train on, with the suffix each gives the cell's name (none for the default)."""
 IMAGE_SIDE = 56
 """The image model's input side: 224 pooled by 4."""
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
@@ -72,17 +74,30 @@ class BiskRun:
     feasible: bool = False
     recipe: str = "paper"
     """A key of :data:`RECIPES`."""
+    feasible_set: str = "paper"
+    """With ``feasible``, which subset (:data:`lgm_lite.bisk.dataset.FEASIBLE_SUBSETS`): ``paper``, the filter's
+    calibrated criteria; ``lgm``, its first tolerances; ``paper-train``, the authors' own train moves, with dev and
+    test from the ``paper`` criteria (the authors' dev and test are not here)."""
 
     def __post_init__(self) -> None:
         if self.recipe not in RECIPES:
             raise ValueError(f"unknown recipe {self.recipe!r}; expected one of {', '.join(RECIPES)}")
+        if self.feasible_set not in FEASIBLE_SETS:
+            raise ValueError(f"unknown feasible set {self.feasible_set!r}; expected one of {', '.join(FEASIBLE_SETS)}")
 
     @property
     def name(self) -> str:
         recon = "recon" if self.reconstruction else "norecon"
         data = "feasible" if self.feasible else "full"
+        subset = FEASIBLE_SETS[self.feasible_set] if self.feasible else ""
         suffix = "" if self.recipe == "paper" else f"_{self.recipe}"
-        return f"bisk_{data}_{self.model}_{self.embed}_{self.input}_k{self.patch}_{recon}{suffix}"
+        return f"bisk_{data}_{self.model}_{self.embed}_{self.input}_k{self.patch}_{recon}{suffix}{subset}"
+
+    def subset(self, split: str) -> bool | str:
+        """What :func:`~lgm_lite.bisk.dataset.load_bisk` gets as ``feasible`` for ``split``."""
+        if not self.feasible:
+            return False
+        return "paper" if self.feasible_set == "paper-train" and split != "train" else self.feasible_set
 
     def shape(self) -> dict:
         side = 64 if self.input == "state" else IMAGE_SIDE
@@ -91,16 +106,16 @@ class BiskRun:
         return {**shape, "patch": self.patch} if self.model == "transformer" else shape
 
 
-def grid_runs(feasible: bool, recipe: str = "paper") -> list[BiskRun]:
+def grid_runs(feasible: bool, recipe: str = "paper", feasible_set: str = "paper") -> list[BiskRun]:
     """Every cell of the paper's Table 7 (``feasible=False``) or Table 8: UNet + GloVe, and TFMR with both,
-    each trained with ``recipe``."""
-    runs = [BiskRun("unet", "static", inp, 1, rec, feasible, recipe) for inp in ("state", "image")
+    each trained with ``recipe`` (and, for Table 8, on ``feasible_set``)."""
+    runs = [BiskRun("unet", "static", inp, 1, rec, feasible, recipe, feasible_set) for inp in ("state", "image")
             for rec in (True, False)]  # fmt: skip
     for embed in ("static", "contextual"):
         for inp in ("state", "image"):
             for k in (4, 2):
                 for rec in (True, False):
-                    runs.append(BiskRun("transformer", embed, inp, k, rec, feasible, recipe))
+                    runs.append(BiskRun("transformer", embed, inp, k, rec, feasible, recipe, feasible_set))
     return runs
 
 
@@ -116,7 +131,7 @@ def load_run_data(run: BiskRun, split: str, configs: int | None = None, progress
                   directory: str | None = None):  # fmt: skip
     from lgm_lite.bisk.dataset import load_bisk
 
-    return load_bisk(split, run.input, run.feasible, directory=directory, configs=configs, progress=progress)
+    return load_bisk(split, run.input, run.subset(split), directory=directory, configs=configs, progress=progress)
 
 
 def train_bisk(run: BiskRun, out: str, config: MaskerConfig, configs: int | None = None,
@@ -184,14 +199,18 @@ def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
     """
     by_key = {(c["name"], cell_seed(c)): c for c in old}
     by_key.update({(c["name"], cell_seed(c)): c for c in new})
-    runs = [r for recipe in RECIPES for feasible in (False, True) for r in grid_runs(feasible, recipe)]
-    order = {r.name: i for i, r in enumerate(runs)}
+    runs = [r for recipe in RECIPES for feasible in (False, True) for subset in FEASIBLE_SETS
+            for r in grid_runs(feasible, recipe, subset)]  # fmt: skip
+    order: dict[str, int] = {}
+    for r in runs:
+        order.setdefault(r.name, len(order))
     return [by_key[k] for k in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[1]))]
 
 
 def evaluate_checkpoint(path: str, split: str, feasible: bool | None = None, configs: int | None = None,
-                        directory: str | None = None) -> dict:  # fmt: skip
-    """Block accuracy, IES and ms per example of a Bisk checkpoint on ``split`` (its input kind from the card)."""
+                        directory: str | None = None, calibration: str | None = None) -> dict:  # fmt: skip
+    """Block accuracy, IES and ms per example of a Bisk checkpoint on ``split`` (its input kind from the card);
+    ``feasible`` and ``calibration`` override the card's subset (the default calibration: ``paper``)."""
     from lgm_lite.masker.model import MaskerError, load_masker
 
     masker, card = load_masker(path)
@@ -200,5 +219,8 @@ def evaluate_checkpoint(path: str, split: str, feasible: bool | None = None, con
     run = BiskRun(**card["bisk_run"])
     if feasible is not None:
         run = BiskRun(**{**asdict(run), "feasible": feasible})
-    return {"checkpoint": str(path), "split": split, "feasible": run.feasible, "input": run.input,
+    if calibration is not None:
+        run = BiskRun(**{**asdict(run), "feasible_set": calibration})
+    return {"checkpoint": str(path), "split": split, "feasible": run.feasible, "subset": run.subset(split),
+            "input": run.input,
             **evaluate_masker(masker, load_run_data(run, split, configs, directory=directory))}  # fmt: skip

@@ -1,0 +1,278 @@
+"""The feasibility filter calibrated against the authors' own train subset (§4.4, App. C.2, issue 30).
+
+The paper removes 49.3%, 43.9% and 38.2% of train, dev and test as physically
+infeasible (§4.4) and describes its filter in one sentence: the removed
+examples are "typically due to unstable structures toppling or blocks being
+placed in overlapping areas" (App. C.2). The authors published the subset they
+kept; its train split is :data:`PAPER_SUBSET_FILE` beside the Bisk data (the
+dev and test splits are kept back, so the calibration sees train only).
+
+This module holds what the calibration needs:
+
+* :func:`read_paper_subset`: the authors' kept train moves, as
+  ``(filename, start, finish)`` keys; :func:`paper_train_moves` selects them;
+* :func:`agreement`: precision, recall and Jaccard of a filter's kept moves
+  against the authors' (over the usable single-block moves of App. C.1);
+* :func:`disagreements`: the moves where the two differ, by reason;
+* :func:`fit`: the small grid search (:data:`GRID`) over the ``paper``
+  criteria of :mod:`lgm_lite.bisk.feasibility`, on the figures that one
+  simulation of train gives (a state's figures do not depend on any
+  tolerance), deterministic: the best Jaccard, ties to the first in grid order;
+* :func:`feature_histograms`: each physical figure of the moves the authors
+  kept against those they removed, binned (notebook 07 draws them).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from lgm_lite.bisk.examples import Move
+from lgm_lite.bisk.feasibility import CALIBRATIONS, Criteria, MoveVerdict, StateVerdict, judge
+from lgm_lite.bisk.loader import BiskError, bisk_dir
+
+PAPER_SUBSET_FILE = "paper_feasible_train.jsonl"
+"""The authors' kept train moves, one ``{"split", "filename", "start", "finish"}`` object a line, in the Bisk data
+folder (derived from the filtered subset published with the paper's code, esteng/guiding-multi-step)."""
+SUBSETS = ("paper-train",)
+"""Values of the ``--subset`` option: ``paper-train``, the authors' own train moves."""
+Key = tuple[str, int, int]
+
+GRID: dict[str, tuple] = {
+    "stacked_limit": (1, 2, 3, 4, None),
+    "topple_degrees": (2.0, 2.5, 3.0, 4.0, 5.0, 20.0),
+    "settle_motion": (0.5, 1.0, 2.0, None),
+    "exclude_final": (True, False),
+}
+"""The calibration's search: every combination of these values of the ``paper`` :class:`Criteria` (None: the
+check off), the rest of the criteria as in ``paper``. Ranges run from stricter than any train state needs to off."""
+FEATURES: dict[str, tuple[str, tuple[float, ...]]] = {
+    "stacked": ("blocks resting on others", (-0.5, 0.5, 1.5, 2.5, 3.5, 4.5, 6.5, 9.5, 20.5)),
+    "rotation": ("largest turn while settling (°)", (0, 0.5, 1, 2, 3, 5, 10, 20, 90, 180)),
+    "motion": ("summed settling motion (sides)", (0, 0.1, 0.25, 0.5, 1, 2, 5, 100)),
+    "penetration": ("deepest overlap (sides)", (0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1)),
+    "drop": ("largest drop while settling (sides)", (-1, 0, 0.01, 0.05, 0.25, 1, 100)),
+    "drift": ("largest slide while settling (sides)", (0, 0.01, 0.05, 0.25, 1, 100)),
+}
+"""The figures :func:`feature_histograms` bins (a move's figure is the larger of its two states'), with their axis
+labels and bin edges (the last bin also takes anything beyond its edge)."""
+
+
+def paper_subset_path(directory: str | os.PathLike | None = None) -> Path:
+    """Where the authors' train subset is read: :data:`PAPER_SUBSET_FILE` in the Bisk data folder
+    (:func:`lgm_lite.bisk.loader.bisk_dir`)."""
+    return bisk_dir(directory, download_missing=False) / PAPER_SUBSET_FILE
+
+
+def read_paper_subset(directory: str | os.PathLike | None = None) -> set[Key]:
+    """The authors' kept train moves as ``(filename, start, finish)``; one-line :class:`BiskError` when the file is
+    absent (saying where to put it) or a line is malformed (naming it)."""
+    path = paper_subset_path(directory)
+    if not path.is_file():
+        raise BiskError(f"the authors' train subset {PAPER_SUBSET_FILE} is not in {path.parent}; put it there, "
+                        "beside trainset_v2.json.gz (one {split, filename, start, finish} object a line, from "
+                        "the filtered data of esteng/guiding-multi-step; docs/bisk.md)")  # fmt: skip
+    keys = set()
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            keys.add((str(row["filename"]), int(row["start"]), int(row["finish"])))
+        except (ValueError, KeyError, TypeError) as exc:
+            raise BiskError(f"{path.name} line {number} is not a {{filename, start, finish}} object ({exc}); "
+                            "expected one JSON object a line") from None  # fmt: skip
+    return keys
+
+
+def paper_train_moves(moves: Sequence[Move], directory: str | os.PathLike | None = None) -> list[Move]:
+    """The usable train moves (App. C.1) that the authors kept, in order."""
+    keys = read_paper_subset(directory)
+    return [m for m in moves if m.key in keys]
+
+
+def agreement(kept: Iterable[Key], paper: Iterable[Key], usable: Iterable[Key]) -> dict:
+    """Precision, recall and Jaccard of ``kept`` against ``paper``, both taken within ``usable`` (the single-block
+    moves of App. C.1, which are all a filter judges)."""
+    usable = set(usable)
+    ours, theirs = set(kept) & usable, set(paper) & usable
+    both = len(ours & theirs)
+    return {
+        "usable": len(usable),
+        "kept": len(ours),
+        "paper_kept": len(theirs),
+        "both_kept": both,
+        "precision": round(both / max(len(ours), 1), 4),
+        "recall": round(both / max(len(theirs), 1), 4),
+        "jaccard": round(both / max(len(ours | theirs), 1), 4),
+        "removed_fraction": round(1 - len(ours) / max(len(usable), 1), 4),
+        "paper_removed_fraction": round(1 - len(theirs) / max(len(usable), 1), 4),
+    }
+
+
+def _closest_check(verdict: MoveVerdict, rules: Criteria) -> str:
+    """For a move the filter keeps: the check whose figure came nearest its limit, over both states."""
+    limits = {"interpenetrates": ("penetration", rules.penetration), "topples": ("rotation", rules.topple_degrees),
+              "falls": ("drop", rules.drift), "drifts": ("drift", rules.drift),
+              "unsettled": ("motion", rules.settle_motion), "stacked": ("stacked", rules.stacked_limit)}  # fmt: skip
+    ratios = {name: max(getattr(v, figure) for v in (verdict.before, verdict.after)) / limit
+              for name, (figure, limit) in limits.items() if limit}  # fmt: skip
+    return max(ratios, key=ratios.get)
+
+
+def disagreements(judged: Sequence[MoveVerdict], paper: set[Key], rules: Criteria) -> dict:
+    """The moves the filter and the authors judge differently: those it removes and they keep, by its reason; those
+    it keeps and they remove, by the check that came nearest to removing them."""
+    removed = {}
+    kept = {}
+    for v in judged:
+        theirs = v.move.key in paper
+        if v.feasible and not theirs:
+            name = f"nearest {_closest_check(v, rules)}"
+            kept[name] = kept.get(name, 0) + 1
+        elif not v.feasible and theirs:
+            removed[v.reason] = removed.get(v.reason, 0) + 1
+    order = lambda d: dict(sorted(d.items(), key=lambda kv: (-kv[1], kv[0])))  # noqa: E731
+    return {"filter_removes_paper_keeps": order(removed), "filter_keeps_paper_removes": order(kept)}
+
+
+def rejudge(verdicts: list[list[StateVerdict]], rules: Criteria) -> list[list[StateVerdict]]:
+    """The same states judged under other criteria, from their figures (no simulation; same settle steps)."""
+    out = []
+    for states in verdicts:
+        last = len(states) - 1
+        figures = [{k: v for k, v in asdict(s).items() if k not in ("reason", "block")} for s in states]
+        out.append([judge(f, {}, rules, s == last) for s, f in enumerate(figures)])
+    return out
+
+
+def _kept(moves: Sequence[Move], verdicts: list[list[StateVerdict]]) -> set[Key]:
+    return {m.key for m in moves if verdicts[m.config][m.start].feasible and verdicts[m.config][m.finish].feasible}
+
+
+def _state_table(verdicts: list[list[StateVerdict]]) -> dict[str, np.ndarray]:
+    """Every state's figures as arrays, configuration after configuration (``final``: its configuration's last
+    state)."""
+    flat = [(v, s == len(states) - 1) for states in verdicts for s, v in enumerate(states)]
+    table = {name: np.array([getattr(v, name) for v, _ in flat], float)
+             for name in ("penetration", "drift", "drop", "rotation", "motion", "stacked")}  # fmt: skip
+    table["final"] = np.array([last for _, last in flat], bool)
+    return table
+
+
+def _passing(table: dict[str, np.ndarray], rules: Criteria) -> np.ndarray:
+    """Which states pass ``rules`` (:func:`lgm_lite.bisk.feasibility.judge`, vectorised over the states)."""
+    ok = (table["penetration"] <= rules.penetration) & (table["rotation"] <= rules.topple_degrees)
+    ok &= (table["drop"] <= rules.drift) & (table["drift"] <= rules.drift)
+    if rules.settle_motion is not None:
+        ok &= table["motion"] <= rules.settle_motion
+    if rules.stacked_limit is not None:
+        ok &= table["stacked"] <= rules.stacked_limit
+    if rules.exclude_final:
+        ok &= ~table["final"]
+    return ok
+
+
+def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
+        base: Criteria = CALIBRATIONS["paper"]) -> dict:  # fmt: skip
+    """The grid search of :data:`GRID` on the train figures: the best criteria (Jaccard with the authors' subset;
+    ties go to the first in grid order), its agreement, and where ``base`` (the committed criteria) stands."""
+    table = _state_table(verdicts)
+    offsets = np.cumsum([0] + [len(states) for states in verdicts])
+    start = np.array([offsets[m.config] + m.start for m in moves], int)
+    finish = np.array([offsets[m.config] + m.finish for m in moves], int)
+    usable = [m.key for m in moves]
+
+    def score(rules: Criteria) -> dict:
+        ok = _passing(table, rules)
+        return agreement((m.key for m, keep in zip(moves, ok[start] & ok[finish]) if keep), paper, usable)
+
+    names = list(GRID)
+    rows = []
+    for values in itertools.product(*(GRID[n] for n in names)):
+        result = score(replace(base, name="grid", **dict(zip(names, values))))
+        rows.append((result["jaccard"], dict(zip(names, values)), result))
+    best = max(range(len(rows)), key=lambda i: (rows[i][0], -i))
+    committed = score(base)
+    rank = 1 + sum(r[0] > committed["jaccard"] for r in rows)
+    return {"grid": {n: list(GRID[n]) for n in names}, "combinations": len(rows), "best": rows[best][1],
+            "best_agreement": rows[best][2], "committed": {n: getattr(base, n) for n in names},
+            "committed_agreement": committed, "committed_rank": rank}  # fmt: skip
+
+
+def feature_histograms(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:
+    """Each figure of :data:`FEATURES` for the moves the authors kept and those they removed: counts per bin (a move's
+    figure is the larger of its two states'). Binned counts only: no move is named."""
+    out = {}
+    for name, (label, edges) in FEATURES.items():
+        values = {True: [], False: []}
+        for v in judged:
+            values[v.move.key in paper].append(max(getattr(v.before, name), getattr(v.after, name)))
+        bins = np.asarray(edges, float)
+        counts = {}
+        for group, key in ((True, "paper_kept"), (False, "paper_removed")):
+            x = np.clip(np.asarray(values[group], float), bins[0], bins[-1])
+            counts[key] = np.histogram(x, bins=bins)[0].astype(int).tolist()
+        out[name] = {"label": label, "edges": list(edges), **counts}
+    return out
+
+
+def calibration_report(filtered, paper: set[Key]) -> dict:
+    """Agreement, disagreements and feature histograms of one split's filter (a
+    :class:`~lgm_lite.bisk.feasibility.SplitFilter`) against the authors' subset, restricted to its configurations."""
+    from lgm_lite.bisk.feasibility import criteria
+
+    rules = criteria(filtered.calibration)
+    names = {c.filename for c in filtered.configs}
+    theirs = {k for k in paper if k[0] in names}
+    usable = [v.move.key for v in filtered.judged]
+    return {
+        "calibration": rules.name,
+        "split": filtered.split,
+        "configurations": len(filtered.configs),
+        "agreement": agreement((m.key for m in filtered.kept), theirs, usable),
+        "disagreements": disagreements(filtered.judged, theirs, rules),
+        "features": feature_histograms(filtered.judged, theirs),
+        "configurations_with_a_final_move_kept_by_the_authors": sum(
+            any((c.filename, s, len(c.states) - 1) in theirs for s in range(len(c.states) - 1))
+            for c in filtered.configs),
+    }
+
+
+def live_agreement(filtered, directory: str | os.PathLike | None = None) -> str:
+    """One line for notebook 07: ``filtered`` (a train :class:`~lgm_lite.bisk.feasibility.SplitFilter`, often a few
+    configurations) against the authors' subset, or why that comparison is skipped (no file, or not train)."""
+    if filtered.split != "train":
+        return f"skipped: the authors' subset is here for train only, not {filtered.split}"
+    try:
+        paper = read_paper_subset(directory)
+    except BiskError as exc:
+        return f"skipped: {exc}"
+    a = calibration_report(filtered, paper)["agreement"]
+    return (f"{filtered.calibration} on the first {len(filtered.configs)} train configurations: precision "
+            f"{a['precision']:.3f}, recall {a['recall']:.3f}, Jaccard {a['jaccard']:.3f} ({a['kept']} kept here, "
+            f"{a['paper_kept']} by the authors, {a['both_kept']} by both, of {a['usable']})")
+
+
+__all__ = [
+    "FEATURES",
+    "GRID",
+    "PAPER_SUBSET_FILE",
+    "SUBSETS",
+    "agreement",
+    "calibration_report",
+    "disagreements",
+    "feature_histograms",
+    "fit",
+    "live_agreement",
+    "paper_subset_path",
+    "paper_train_moves",
+    "read_paper_subset",
+    "rejudge",
+]

@@ -514,6 +514,12 @@ def _bisk_table6() -> str:
     return table6_markdown(RESULTS_DIR)
 
 
+def _bisk_calibration() -> str:
+    from lgm_lite.bisk.report import calibration_markdown
+
+    return calibration_markdown(RESULTS_DIR)
+
+
 def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | None]:
     """The cells of a grid's results file over their seeds (:func:`~lgm_lite.bisk.seeds.seed_means`), and the
     file's record."""
@@ -933,6 +939,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "guide_b3": lambda: _guide("b3_markdown"),
     "guide_ablation": guide_ablation,
     "bisk_table6": lambda: _bisk_table6(),
+    "bisk_filter_calibration": lambda: _bisk_calibration(),
     "bisk_table4": bisk_table4,
     "bisk_table5": bisk_table5,
     "bisk_tfmr_vs_unet": bisk_tfmr_vs_unet,

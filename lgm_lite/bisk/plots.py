@@ -229,3 +229,36 @@ def show_dev_curves(cells: list[dict], title: str = "") -> Figure:
     if a.lines:
         fig.legend(*a.get_legend_handles_labels(), loc="outside right center", fontsize=7)
     return fig
+
+
+def _bin_labels(edges: Sequence[float]) -> list[str]:
+    def short(v: float) -> str:
+        return f"{v:g}"
+
+    return [f"{short(a)}–{short(b)}" for a, b in zip(edges[:-1], edges[1:])]
+
+
+def show_calibration_features(features: dict, title: str = "") -> Figure:
+    """The physical figures of the train moves the authors kept against those they removed (App. C.2, issue 30):
+    one panel per figure of :data:`lgm_lite.bisk.calibration.FEATURES`, the share of each group's moves per bin."""
+    plt = _pyplot()
+    names = list(features)
+    cols = 3
+    rows = -(-len(names) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    for ax, name in zip(axes.flat, names):
+        f = features[name]
+        x = np.arange(len(f["paper_kept"]))
+        for offset, key, colour, label in ((-0.2, "paper_kept", "tab:green", "kept by the authors"),
+                                           (0.2, "paper_removed", "tab:red", "removed by the authors")):  # fmt: skip
+            counts = np.asarray(f[key], float)
+            ax.bar(x + offset, counts / max(counts.sum(), 1), width=0.4, color=colour, label=label)
+        ax.set_xticks(x, _bin_labels(f["edges"]), rotation=45, ha="right", fontsize=7)
+        ax.set_xlabel(f["label"], fontsize=8)
+        ax.set_ylabel("share of moves", fontsize=8)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(title or "train moves: the figures of a move's two states (the larger), kept against removed")
+    fig.tight_layout()
+    return fig

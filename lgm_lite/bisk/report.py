@@ -42,3 +42,68 @@ def table6_markdown(results_dir: str | Path) -> str:
     wall = f"{record['wall_seconds']:.0f} s wall"
     lines += ["", f"From `{RESULTS_NAME}`: commit `{commit}`, {wall}, {record['machine']}."]
     return "\n".join(lines) + "\n"
+
+
+CALIBRATION_FILES = {"lgm": "bisk_filter_lgm.json", "paper": "bisk_filter_paper.json"}
+"""The results of ``bisk filter --calibration C --subset paper-train --results data/results/<file>``, by calibration."""
+
+
+def _calibration_records(results_dir: Path) -> dict:
+    from lgm_lite.provenance import read_results
+
+    records = {}
+    for name, file in CALIBRATION_FILES.items():
+        path = Path(results_dir) / file
+        if path.is_file():
+            records[name] = read_results(path)
+    return records
+
+
+def calibration_markdown(results_dir: str | Path) -> str:
+    """The filter's two calibrations side by side with the paper (App. C.2): the share of each split's single-block
+    moves removed, the train agreement with the authors' subset, and the disagreements by reason."""
+    from lgm_lite.provenance import short_commit
+
+    records = _calibration_records(Path(results_dir))
+    if not records:
+        names = " and ".join(CALIBRATION_FILES.values())
+        return f"(not yet run: no {names}; `python -m lgm_lite bisk filter --subset paper-train --results ...`)\n"
+    names = list(records)
+    metrics = {n: r["metrics"] for n, r in records.items()}
+    head = " | ".join(f"removed: {n}" for n in names)
+    lines = [f"| split | usable moves | {head} | removed: paper |", "|---|---|" + "---|" * len(names) + "---|"]
+    for split, paper in BISK_REMOVED.items():
+        first = metrics[names[0]].get(split, {})
+        cells = " | ".join(f"{metrics[n][split]['removed_fraction']:.2%}" if split in metrics[n] else "-"
+                           for n in names)  # fmt: skip
+        lines.append(f"| {split} | {first.get('total', '-')} | {cells} | {paper:.2%} |")
+    lines += ["", "| calibration | train precision | train recall | train Jaccard | kept / authors' kept / both |",
+              "|---|---|---|---|---|"]  # fmt: skip
+    for n in names:
+        a = metrics[n].get("paper_train", {}).get("agreement")
+        if a:
+            lines.append(f"| {n} | {a['precision']:.3f} | {a['recall']:.3f} | {a['jaccard']:.3f} | "
+                         f"{a['kept']} / {a['paper_kept']} / {a['both_kept']} of {a['usable']} |")  # fmt: skip
+    lines += ["", "| calibration | removed here, kept by the authors (our reason) | kept here, removed by the authors "
+              "(nearest check) |", "|---|---|---|"]  # fmt: skip
+    for n in names:
+        d = metrics[n].get("paper_train", {}).get("disagreements")
+        if d:
+            cells = [", ".join(f"{k} {v}" for k, v in d[side].items()) or "none"
+                     for side in ("filter_removes_paper_keeps", "filter_keeps_paper_removes")]  # fmt: skip
+            lines.append(f"| {n} | {cells[0]} | {cells[1]} |")
+    report = metrics.get("paper", {}).get("paper_train", {})
+    if "configurations_with_a_final_move_kept_by_the_authors" in report:
+        lines += ["", f"The authors keep a move into the final state in "
+                  f"{report['configurations_with_a_final_move_kept_by_the_authors']} of the {report['configurations']} "
+                  "train configurations."]  # fmt: skip
+    fit = report.get("fit")
+    if fit:
+        lines += ["", f"Grid search on train ({fit['combinations']} combinations of {', '.join(fit['grid'])}): best "
+                  f"{fit['best']} (Jaccard {fit['best_agreement']['jaccard']:.3f}); the committed `paper` criteria "
+                  f"rank {fit['committed_rank']}."]  # fmt: skip
+    lines.append("")
+    for n, r in records.items():
+        lines.append(f"* {n}: `{r['command']}`, commit `{short_commit(r.get('git_commit', ''))}`, "
+                     f"{r['wall_seconds']:.0f} s wall, {r['machine']}.")  # fmt: skip
+    return "\n".join(lines) + "\n"

@@ -278,18 +278,21 @@ def _cubes(*centres):
 )
 def test_the_filter_on_hand_made_states(world, centres, reason):
     positions, orientations = _cubes(*centres)
-    verdict = check_state(world, positions, orientations, ["a", "b"])
+    verdict = check_state(world, positions, orientations, ["a", "b"], calibration="lgm")
     assert verdict.reason == reason, verdict
     assert verdict.feasible == (reason == "feasible")
 
 
 def test_filter_is_deterministic_and_judges_moves_by_both_states(bisk_folder):
     config = load_split("dev", bisk_folder)[0]
-    first, second = check_configuration(config), check_configuration(config)
+    first, second = check_configuration(config, "lgm"), check_configuration(config, "lgm")
     assert first == second
     assert [v.reason for v in first] == ["feasible", "interpenetrates", "feasible"]
-    feasible = load_bisk("dev", "state", feasible=True, directory=bisk_folder, progress=False)
+    feasible = load_bisk("dev", "state", feasible="lgm", directory=bisk_folder, progress=False)
     assert [(m.start, m.finish) for m in feasible.moves] == [(0, 2)] and len(feasible) == 2
+    # the paper calibration leaves out the final state (state 2), so no move of this configuration is left
+    assert [v.reason for v in check_configuration(config, "paper")] == ["feasible", "interpenetrates", "final"]
+    assert load_bisk("dev", "state", feasible=True, directory=bisk_folder, progress=False).moves == []
 
 
 # -- the dataset ------------------------------------------------------------------------------
@@ -333,13 +336,15 @@ def test_cli_filter_and_stats(bisk_folder, tmp_path, capsys):
     from lgm_lite.cli import main
 
     out = tmp_path / "kept.jsonl"
-    assert main(["bisk", "filter", "--out", str(out), "--json", "--dir", str(bisk_folder), "--no-progress"]) == 0
+    assert main(["bisk", "filter", "--out", str(out), "--json", "--dir", str(bisk_folder), "--no-progress",
+                 "--calibration", "lgm"]) == 0  # fmt: skip
     last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert (last["dev"]["kept"], last["dev"]["total"]) == (1, 2) and last["train"]["total"] == 3
     kept = [json.loads(line) for line in out.read_text().splitlines()]
     assert {"filename": "cfg.dev", "start": 0, "finish": 2} in kept and all(len(k) == 3 for k in kept)
     results = tmp_path / "results" / "bisk_table6.json"
-    assert main(["bisk", "stats", "--json", "--dir", str(bisk_folder), "--results", str(results)]) == 0
+    assert main(["bisk", "stats", "--json", "--dir", str(bisk_folder), "--results", str(results),
+                 "--calibration", "lgm"]) == 0  # fmt: skip
     stats = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert stats["table6"]["all"]["utterances"] == 4 + 3 + 3 + 4
     assert stats["table6"]["single_block"]["utterances"] == 2 + 3 + 3 + 2

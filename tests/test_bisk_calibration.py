@@ -211,6 +211,10 @@ def test_cli_subset_and_calibration(bisk_folder, tmp_path, capsys):
     assert main([*argv, "--subset", "paper-train"]) == 2  # no authors' file yet: one line, before any physics
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and PAPER_SUBSET_FILE in err[0] and not out.exists()
+    grid = ["bisk", "grid", "--subset", "paper-train", "--dir", str(bisk_folder), "--out", str(tmp_path / "grid"),
+            "--results", str(tmp_path / "t8.json")]  # fmt: skip
+    code, _, err = run_main(grid, capsys)  # the same line before any cell trains
+    assert code == 2 and len(err) == 1 and PAPER_SUBSET_FILE in err[0] and not (tmp_path / "grid").exists()
     (bisk_folder / PAPER_SUBSET_FILE).write_text(
         json.dumps({"split": "train", "filename": "cfg.b", "start": 0, "finish": 2}) + "\n")
     results = tmp_path / "calibration.json"

@@ -214,6 +214,14 @@ def _feasible_set(args: argparse.Namespace) -> tuple[bool, str]:
     return bool(args.feasible), args.calibration
 
 
+def _check_subset_file(args: argparse.Namespace) -> None:
+    """With ``--subset paper-train``, the authors' file must be there before anything trains (a one-line error)."""
+    if getattr(args, "subset", None) == "paper-train":
+        from lgm_lite.bisk.calibration import read_paper_subset
+
+        read_paper_subset(args.data)
+
+
 def _cell_file(name: str, seed: int) -> str:
     """The checkpoint name a cell's run writes (:func:`lgm_lite.bisk.training.cell_path`), without the folder."""
     from lgm_lite.bisk.training import cell_path
@@ -232,6 +240,7 @@ def cmd_bisk_train(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         run = _bisk_run(args)
+        _check_subset_file(args)
         check_outputs(args.out, [f"{_cell_file(run.name, args.seed)}.safetensors"], args.force)
         result = run_cell(run, args.out, args.steps, args.minutes, args.seed, args.threads, args.configs, args.data)
     except (BiskError, ValueError, OSError) as exc:
@@ -288,6 +297,10 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     if args.ship and args.ship_cell:
         return fail(ValueError("--ship with --ship-cell; expected one: the best TFMR per input on dev, or the "
                                 "TFMR cell named"))  # fmt: skip
+    try:
+        _check_subset_file(args)
+    except BiskError as exc:
+        return fail(exc)
     runs = grid_runs(feasible, args.recipe, subset)
     names = [r.name for r in runs]
     if args.only:

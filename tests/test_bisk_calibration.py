@@ -150,6 +150,8 @@ def test_the_grid_search_finds_the_rule_and_is_deterministic():
     assert first == second
     assert first["best"]["stacked_limit"] == 2 and first["best"]["exclude_final"] is True
     assert first["best_agreement"]["jaccard"] == 1.0
+    assert first["profile"]["stacked_limit"][GRID["stacked_limit"].index(2)] == 1.0
+    assert max(first["profile"]["stacked_limit"][GRID["stacked_limit"].index(3):]) < 1.0
     assert first["combinations"] == int(np.prod([len(v) for v in GRID.values()]))
     assert rejudge(verdicts, CALIBRATIONS["paper"]) == rejudge(verdicts, CALIBRATIONS["paper"])
 

@@ -17,7 +17,9 @@ This module holds what the calibration needs:
 * :func:`fit`: the small grid search (:data:`GRID`) over the ``paper``
   criteria of :mod:`lgm_lite.bisk.feasibility`, on the figures that one
   simulation of train gives (a state's figures do not depend on any
-  tolerance), deterministic: the best Jaccard, ties to the first in grid order;
+  tolerance), deterministic: the best Jaccard, ties to the loosest criteria;
+  its ``profile`` gives, for each value of each criterion, the best Jaccard
+  over the rest of the grid;
 * :func:`feature_histograms`: each physical figure of the moves the authors
   kept against those they removed, binned (notebook 07 draws them).
 """
@@ -49,9 +51,11 @@ GRID: dict[str, tuple] = {
     "topple_degrees": (2.0, 2.5, 3.0, 4.0, 5.0, 20.0),
     "settle_motion": (0.5, 1.0, 2.0, None),
     "exclude_final": (True, False),
+    "penetration": (0.05, 0.1, 0.15, 0.25),
 }
 """The calibration's search: every combination of these values of the ``paper`` :class:`Criteria` (None: the
-check off), the rest of the criteria as in ``paper``. Ranges run from stricter than any train state needs to off."""
+check off), the rest as in ``paper`` (the drift tolerance is ``lgm``'s, not searched). Each range runs from strict to
+loose (the last value the loosest, None off)."""
 FEATURES: dict[str, tuple[str, tuple[float, ...]]] = {
     "stacked": ("blocks resting on others", (-0.5, 0.5, 1.5, 2.5, 3.5, 4.5, 6.5, 9.5, 20.5)),
     "rotation": ("largest turn while settling (°)", (0, 0.5, 1, 2, 3, 5, 10, 20, 90, 180)),
@@ -181,8 +185,9 @@ def _passing(table: dict[str, np.ndarray], rules: Criteria) -> np.ndarray:
 
 def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
         base: Criteria = CALIBRATIONS["paper"]) -> dict:  # fmt: skip
-    """The grid search of :data:`GRID` on the train figures: the best criteria (Jaccard with the authors' subset;
-    ties go to the first in grid order), its agreement, and where ``base`` (the committed criteria) stands."""
+    """The grid search of :data:`GRID` on the train figures: the best criteria (the highest Jaccard with the authors'
+    subset; among equals the one that keeps the most moves, then the loosest, the last in grid order), its agreement,
+    and where ``base`` (the committed criteria) stands."""
     table = _state_table(verdicts)
     offsets = np.cumsum([0] + [len(states) for states in verdicts])
     start = np.array([offsets[m.config] + m.start for m in moves], int)
@@ -198,12 +203,13 @@ def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Ke
     for values in itertools.product(*(GRID[n] for n in names)):
         result = score(replace(base, name="grid", **dict(zip(names, values))))
         rows.append((result["jaccard"], dict(zip(names, values)), result))
-    best = max(range(len(rows)), key=lambda i: (rows[i][0], -i))
+    best = max(range(len(rows)), key=lambda i: (rows[i][0], rows[i][2]["kept"], i))
     committed = score(base)
     rank = 1 + sum(r[0] > committed["jaccard"] for r in rows)
+    profile = {n: [max(r[0] for r in rows if r[1][n] == value) for value in GRID[n]] for n in names}
     return {"grid": {n: list(GRID[n]) for n in names}, "combinations": len(rows), "best": rows[best][1],
             "best_agreement": rows[best][2], "committed": {n: getattr(base, n) for n in names},
-            "committed_agreement": committed, "committed_rank": rank}  # fmt: skip
+            "committed_agreement": committed, "committed_rank": rank, "profile": profile}  # fmt: skip
 
 
 def feature_histograms(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:

@@ -55,7 +55,7 @@ PENETRATION_TOLERANCE = 0.10
 """``lgm``: largest overlap allowed between two blocks, or a block and the table, as a fraction of a side (2.8 mm)."""
 DRIFT_TOLERANCE = 0.25
 """``lgm`` and ``paper``: largest movement of a block's centre while settling, as a fraction of a side (7 mm), down or
-sideways."""
+sideways (``paper`` keeps it as set for ``lgm``: it is not part of the calibration's search)."""
 TOPPLE_DEGREES = 20.0
 """``lgm``: largest rotation of a block while settling."""
 SETTLE_STEPS = 240
@@ -63,8 +63,8 @@ SETTLE_STEPS = 240
 
 PAPER_PENETRATION = 0.25
 """``paper``: largest overlap allowed, as a fraction of a side (7 mm): "blocks being placed in overlapping areas"
-(App. C.2) means a block a quarter of a side or more inside another. Set, not fitted: on train any value from 0.15
-up gives the same agreement with the authors' subset, so the loosest round value of that range was taken."""
+(App. C.2) means a block a quarter of a side or more inside another. Fitted on train: every value of the grid from
+0.15 up gives the same agreement with the authors' subset, and the search takes the loosest of equals."""
 PAPER_TOPPLE_DEGREES = 3.0
 """``paper``: largest rotation of any block while settling (degrees). A block that tips by more than 3° has started
 to topple: it is no longer face down on its support. Fitted on train (:data:`lgm_lite.bisk.calibration.GRID`)."""

@@ -102,6 +102,13 @@ def calibration_markdown(results_dir: str | Path) -> str:
         lines += ["", f"Grid search on train ({fit['combinations']} combinations of {', '.join(fit['grid'])}): best "
                   f"{fit['best']} (Jaccard {fit['best_agreement']['jaccard']:.3f}); the committed `paper` criteria "
                   f"rank {fit['committed_rank']}."]  # fmt: skip
+        if "profile" in fit:
+            lines += ["", "| criterion | values | best train Jaccard at each value (the rest of the grid free) |",
+                      "|---|---|---|"]  # fmt: skip
+            for name, scores in fit["profile"].items():
+                values = ", ".join("off" if v is None else f"{v:g}" if not isinstance(v, bool) else str(v).lower()
+                                   for v in fit["grid"][name])  # fmt: skip
+                lines.append(f"| `{name}` | {values} | {', '.join(f'{j:.3f}' for j in scores)} |")
     lines.append("")
     for n, r in records.items():
         lines.append(f"* {n}: `{r['command']}`, commit `{short_commit(r.get('git_commit', ''))}`, "

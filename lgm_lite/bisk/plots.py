@@ -232,10 +232,11 @@ def show_dev_curves(cells: list[dict], title: str = "") -> Figure:
 
 
 def _bin_labels(edges: Sequence[float]) -> list[str]:
-    def short(v: float) -> str:
-        return f"{v:g}"
-
-    return [f"{short(a)}–{short(b)}" for a, b in zip(edges[:-1], edges[1:])]
+    """Bin labels: ``a–b``, or whole numbers for edges half-way between them (counts)."""
+    if all(float(e) % 1 == 0.5 for e in edges):
+        pairs = zip(edges[:-1], edges[1:])
+        return [f"{int(a + 0.5)}" if b - a == 1 else f"{int(a + 0.5)}–{int(b - 0.5)}" for a, b in pairs]
+    return [f"{a:g}–{b:g}" for a, b in zip(edges[:-1], edges[1:])]
 
 
 def show_calibration_features(features: dict, title: str = "") -> Figure:

@@ -70,8 +70,8 @@ def calibration_markdown(results_dir: str | Path) -> str:
         return f"(not yet run: no {names}; `python -m lgm_lite bisk filter --subset paper-train --results ...`)\n"
     names = list(records)
     metrics = {n: r["metrics"] for n, r in records.items()}
-    head = " | ".join(f"removed: {n}" for n in names)
-    lines = [f"| split | usable moves | {head} | removed: paper |", "|---|---|" + "---|" * len(names) + "---|"]
+    head = " | ".join(f"removed by `{n}`" for n in names)
+    lines = [f"| split | usable moves | {head} | removed by the paper |", "|---|---|" + "---|" * len(names) + "---|"]
     for split, paper in BISK_REMOVED.items():
         first = metrics[names[0]].get(split, {})
         cells = " | ".join(f"{metrics[n][split]['removed_fraction']:.2%}" if split in metrics[n] else "-"

@@ -530,6 +530,15 @@ def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | N
     return seed_means(rec["metrics"]["cells"]), rec
 
 
+def _feasible_subsets(rec: dict | None) -> str:
+    """Which calibrations of the feasibility filter a Table 8 file's cells were trained on (issue 30): a cell
+    records its ``feasible_set``; one without it predates the calibrated filter and used the first, ``lgm``."""
+    if rec is None:
+        return "-"
+    sets = sorted({cell.get("feasible_set", "lgm") for cell in rec["metrics"]["cells"]})
+    return ", ".join(f"`{name}`" for name in sets)
+
+
 def _bisk_footer(cells: list[dict], rec: dict) -> str:
     """Where a merged grid file's cells came from: each ``bisk grid`` run adds or replaces its own cells."""
     commits = sorted({short_commit(r["git_commit"]) for c in cells for r in c["seed_runs"]})
@@ -872,7 +881,8 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
                for m in ("transformer", "unet")], ".3f"),
         (rec7,), bisk_page)  # fmt: skip
     feas, rec8 = _bisk_cells(results_dir, True)
-    add("Table 5 (§5.2)", "feasible subset, image input: block accuracy of the best TFMR / the best UNet",
+    add("Table 5 (§5.2)", f"feasible subset (filter calibration {_feasible_subsets(rec8)}), image input: block "
+        "accuracy of the best TFMR / the best UNet",
         _pair([_test_acc(_best(feas, model=m, input="image")) for m in ("transformer", "unet")], ".3f"),
         _pair([max(v[1] for k, v in PAPER_TABLE5.items() if k[0] == m) for m in ("transformer", "unet")], ".3f"),
         (rec8,), bisk_page)  # fmt: skip
@@ -886,6 +896,7 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
 
     for number, feasible, data in ((7, False, "full data"), (8, True, "feasible subset")):
         run, ours, paper, rec = _grid_means(results_dir, feasible)
+        data = f"{data} ({_feasible_subsets(rec)})" if feasible else data
         add(f"Table {number} (App. C.5)", f"{data}: mean block accuracy over the {run} cells run (the paper's: "
             "the same cells)", ours, paper, (rec,), bisk_page)  # fmt: skip
 

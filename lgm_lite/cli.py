@@ -35,6 +35,7 @@ from lgm_lite.envs.cli import add_parser as add_envs_parser
 from lgm_lite.guide.cli import add_parser as add_guide_parser
 from lgm_lite.guide.reader_cli import add_parser as add_reader_parser
 from lgm_lite.masker.cli import add_parser as add_masker_parser
+from lgm_lite.parallel import ray_help
 from lgm_lite.provenance import ResultsPathError, release_results
 from lgm_lite.run_folders import RunFolderError
 from lgm_lite.spotq.cli import add_parser as add_spotq_parser
@@ -78,34 +79,62 @@ def cmd_tables(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    from lgm_lite.parallel import ParallelError, backend
+    from lgm_lite.provenance import claim_results_option
     from lgm_lite.reproduce import ReproduceError, plan, run_plan, select
     from lgm_lite.run_folders import check_output_path
 
+    claim_results_option(args.results)  # first: a bad --results is refused before anything else
+    if not args.dry_run and (args.results or args.machines):
+        print(f"error: {'--results' if args.results else '--machines'} is for --dry-run (the plan's times); expected "
+              "--dry-run with it", file=sys.stderr)  # fmt: skip
+        return 2
     level = "full" if args.full else "quick"
     out = Path(args.out or f"runs/reproduce_{level}")
     check_output_path(out, folder=True)  # a folder that cannot be made, even for a dry run
     try:
         steps = select(plan(level, out), args.only)
-    except ReproduceError as exc:
+        where = backend(1, 1, args.ray)
+    except (ReproduceError, ParallelError) as exc:
         print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
     if args.dry_run:
-        for step in steps:
-            print(f"{step.minutes:7.1f} min  {step.command}")
-        print(f"{sum(s.minutes for s in steps):7.1f} min in all ({len(steps)} steps, {level} level), into {out}")
-        if args.json:  # the same plan, as one JSON line after it
-            _emit_json({"level": level, "out": str(out), "minutes": round(sum(s.minutes for s in steps), 1),
-                        "steps": [{"stage": s.stage, "name": s.name, "minutes": s.minutes, "command": s.command}
-                                  for s in steps]})  # fmt: skip
-        return 0
+        return _dry_run(steps, level, out, args)
     try:
-        summary = run_plan(steps, out)  # refuses a bad folder, a bad record or a second run into it before any step
-    except ReproduceError as exc:
+        summary = run_plan(steps, out, where=where)  # refuses a bad folder, record or second run before any step
+    except (ReproduceError, ParallelError) as exc:
         print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
     table = {s["name"]: s["wall_seconds"] for s in summary["steps"]}
     _emit_metrics({"ok": summary["ok"], "wall_seconds": summary["wall_seconds"], "steps": table}, args.json)
     return 0 if summary["ok"] else 1
+
+
+def _dry_run(steps: list, level: str, out: Path, args: argparse.Namespace) -> int:
+    """``reproduce --dry-run``: the plan and its expected minutes, one machine after another and, with
+    ``--machines``, its critical path and its makespan on each number of machines (:mod:`lgm_lite.plan_graph`)."""
+    import time
+
+    from lgm_lite.plan_graph import plan_times
+    from lgm_lite.provenance import results_record, write_results
+
+    start = time.perf_counter()
+    for step in steps:
+        print(f"{step.minutes:7.1f} min  {step.command}")
+    print(f"{sum(s.minutes for s in steps):7.1f} min in all ({len(steps)} steps, {level} level), into {out}")
+    times = plan_times(steps, args.machines or [])
+    if args.machines:
+        print(f"{times['critical_path_minutes']:7.1f} min on the critical path: {' -> '.join(times['critical_path'])}")
+        for n, minutes in times["makespan_minutes"].items():
+            print(f"{minutes:7.1f} min on {n} machine(s) (one step at a time each, a step's needs first)")
+    if args.results:
+        write_results(args.results, results_record({"level": level, **times}, None, time.perf_counter() - start))
+    if args.json:  # the same plan, as one JSON line after it
+        _emit_json({"level": level, "out": str(out), "minutes": round(sum(s.minutes for s in steps), 1),
+                    **({k: v for k, v in times.items() if k != "steps"} if args.machines else {}),
+                    "steps": [{"stage": s.stage, "name": s.name, "minutes": s.minutes, "command": s.command,
+                               "needs": list(s.needs)} for s in steps]})  # fmt: skip
+    return 0
 
 
 def cmd_notebooks_time(args: argparse.Namespace) -> int:
@@ -192,6 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--dry-run", action="store_true", help="print the plan and its expected time, run nothing")
     reproduce.add_argument("--json", action="store_true",
                            help="the last stdout line is one JSON object: the steps' times, or with --dry-run the plan")
+    reproduce.add_argument("--ray", default=None, metavar="ADDRESS",
+                           help=ray_help("the steps", "2 CPUs per step") + "; each step starts once the steps "
+                           "whose files it reads are done, and --out must be a folder every node sees")  # fmt: skip
+    reproduce.add_argument("--machines", type=_positive_int, nargs="+", default=None, metavar="N",
+                           help="with --dry-run: the critical path, and the expected wall time on N machines")
+    reproduce.add_argument("--results", default=None,
+                           help="with --dry-run: write the plan's times there (data/results/reproduce_plan.json)")
     reproduce.set_defaults(func=cmd_reproduce)
     return parser
 

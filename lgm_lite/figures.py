@@ -276,12 +276,13 @@ def table4_figure(results_dir: Path = RESULTS_DIR) -> Shown:
     return _best_cells_figure(cells, rows, "Table 4")
 
 
-def table5_figure(results_dir: Path = RESULTS_DIR) -> Shown:
-    """Table 5 (§5.2): image input on the physically feasible subset, best on dev per model and embedding."""
-    cells, _ = _bisk_cells(results_dir, True)
+def table5_figure(results_dir: Path = RESULTS_DIR, feasible_set: str = "paper") -> Shown:
+    """Table 5 (§5.2): image input on the physically feasible subset ``feasible_set`` (the calibrated filter's by
+    default, :mod:`lgm_lite.bisk.subsets`), best on dev per model and embedding."""
+    cells, _ = _bisk_cells(results_dir, True, feasible_set)
     rows = [(f"{MODEL_LABELS[m]} {EMBED_LABEL[e].split(' → ')[-1]}", {"model": m, "embed": e, "input": "image"}, p)
             for (m, e), p in PAPER_TABLE5.items()]  # fmt: skip
-    return _best_cells_figure(cells, rows, "Table 5")
+    return _best_cells_figure(cells, rows, f"Table 5 ({feasible_set} subset)")
 
 
 def table6_figure(results_dir: Path = RESULTS_DIR) -> Shown:
@@ -307,13 +308,13 @@ def table6_figure(results_dir: Path = RESULTS_DIR) -> Shown:
                  "(notebook 07).")  # fmt: skip
 
 
-def grid_figure(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> Shown:
-    """Table 7 (full data) or 8 (``feasible``; App. C.5): every cell of the grid run with the paper's recipe,
-    our test figure against the paper's for the same cell (the diagonal: equal); error bars, a cell's range
-    over its seeds."""
+def grid_figure(results_dir: Path = RESULTS_DIR, feasible: bool = False, feasible_set: str = "paper") -> Shown:
+    """Table 7 (full data) or 8 (``feasible``, on ``feasible_set``; App. C.5): every cell of the grid run with the
+    paper's recipe, our test figure against the paper's for the same cell (the diagonal: equal); error bars, a
+    cell's range over its seeds."""
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
-    number = 8 if feasible else 7
-    cells, _ = _bisk_cells(results_dir, feasible)
+    number = f"8 ({feasible_set} subset)" if feasible else 7
+    cells, _ = _bisk_cells(results_dir, feasible, feasible_set)
     ours = [c for c in cells if _recipe(c) == "paper" and _cell_key(c) in paper]
     if not ours:
         return Shown(None, f"Table {number}: no cell run yet (`python -m lgm_lite bisk grid`).")
@@ -396,7 +397,7 @@ FIGURE_FILES: dict[str, tuple[str, ...]] = {
     "Table 2": tuple(f"table2_{t}_{m}" for t in ("stacks", "rows") for m in ("rl-only", "unet", "transformer")),
     "Table 3": ("masker_table3",),
     "Tables 4, 7": ("bisk_table7",),
-    "Tables 5, 8": ("bisk_table8",),
+    "Tables 5, 8": ("bisk_table8", "bisk_table8_lgmfilter"),
     "Table 6": ("bisk_table6",),
     "Fusion ablation": ("ablation_*",),
     "Data efficiency": ("masker_efficiency",),

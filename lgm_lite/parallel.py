@@ -75,6 +75,12 @@ def backend(jobs: int = 1, threads: int = 1, ray: str | None = None) -> Backend:
     return Backend(jobs=jobs, threads=threads, ray=address)
 
 
+def ray_help(what: str, cpus: str = "--jobs CPUs") -> str:
+    """The help of a verb's ``--ray ADDRESS`` option, which runs ``what`` as Ray tasks (one wording for all)."""
+    return (f"run {what} as Ray tasks: local (a Ray on this machine, {cpus}), auto (the cluster `ray start` "
+            f"joined) or a cluster address; default: ${RAY_ENV}, else no Ray (lgm_lite/parallel.py, docs/cluster.md)")
+
+
 def node_name() -> str:
     """The machine a task runs on: its host name, with its Ray node id when it runs on Ray."""
     host = socket.gethostname()
@@ -85,48 +91,68 @@ def node_name() -> str:
 
 
 def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, progress: bool = True,
-              desc: str = "tasks") -> list[tuple[Any, str]]:  # fmt: skip
-    """``fn(item)`` for every item on ``where``, as ``(result, node)`` pairs in the items' order."""
+              desc: str = "tasks", on_result: Callable[[int, Any, str], None] | None = None,
+              ) -> list[tuple[Any, str]]:  # fmt: skip
+    """``fn(item)`` for every item on ``where``, as ``(result, node)`` pairs in the items' order.
+
+    ``on_result(index, result, node)`` is called for each item in the items' order, as soon as its task and every
+    task before it are done, whichever finished first: a caller that saves as it goes (a table that checkpoints
+    its finished runs) sees the same sequence on every backend.
+    """
     bar = tqdm(total=len(items), desc=desc, unit="task", disable=not progress, file=sys.stderr)
+    ordered = _InOrder(len(items), on_result)
     try:
         if where.ray is not None:
-            return _on_ray(fn, items, where, bar)
-        if where.jobs > 1:
-            return _in_pool(fn, items, where, bar)
-        out = []
-        for item in items:
-            out.append(_run_one(fn, item))
-            bar.update()
-        return out
+            _on_ray(fn, items, where, bar, ordered)
+        elif where.jobs > 1:
+            _in_pool(fn, items, where, bar, ordered)
+        else:
+            for i, item in enumerate(items):
+                ordered.done(i, _run_one(fn, item))
+                bar.update()
+        return ordered.results
     finally:
         bar.close()
+
+
+class _InOrder:
+    """Results as tasks finish, handed to ``on_result`` in the items' order (the longest finished prefix)."""
+
+    def __init__(self, count: int, on_result: Callable[[int, Any, str], None] | None) -> None:
+        self.results: list[Any] = [None] * count
+        self._finished = [False] * count
+        self._next = 0
+        self._on_result = on_result
+
+    def done(self, index: int, pair: tuple[Any, str]) -> None:
+        self.results[index], self._finished[index] = pair, True
+        while self._next < len(self.results) and self._finished[self._next]:
+            if self._on_result is not None:
+                self._on_result(self._next, *self.results[self._next])
+            self._next += 1
 
 
 def _run_one(fn: Callable[[Any], Any], item: Any) -> tuple[Any, str]:
     return fn(item), node_name()
 
 
-def _in_pool(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar) -> list[tuple[Any, str]]:
-    results: list[Any] = [None] * len(items)
+def _in_pool(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar, ordered: _InOrder) -> None:
     with ProcessPoolExecutor(max_workers=where.jobs, mp_context=get_context("spawn")) as pool:
         futures = {pool.submit(_run_one, fn, item): i for i, item in enumerate(items)}
         for future in as_completed(futures):
-            results[futures[future]] = future.result()
+            ordered.done(futures[future], future.result())
             bar.update()
-    return results
 
 
-def _on_ray(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar) -> list[tuple[Any, str]]:
+def _on_ray(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar, ordered: _InOrder) -> None:
     ray = ray_session(where)
     remote = ray.remote(num_cpus=where.threads)(_run_one)
     pending = {remote.remote(fn, item): i for i, item in enumerate(items)}
-    results: list[Any] = [None] * len(items)
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1)
         for ref in done:
-            results[pending.pop(ref)] = ray.get(ref)
+            ordered.done(pending.pop(ref), ray.get(ref))
             bar.update()
-    return results
 
 
 def ray_session(where: Backend):

@@ -178,6 +178,40 @@ def write_results(path: str | os.PathLike, record: dict) -> Path:
         lock.release()
 
 
+MERGE_WAIT = 120.0
+"""Seconds :func:`merge_results` waits for another writer of the same file before it gives up."""
+
+
+def merge_results(path: str | os.PathLike, merge: Callable[[dict | None], dict]) -> dict:
+    """Write ``merge(the record now in path, or None)`` to ``path`` with the file's lock held from the read to the
+    write, and return it: for a verb whose runs each add their part to one shared file (``bisk grid``), so that
+    runs side by side, on one machine or on a cluster's shared disk, never drop each other's parts.
+
+    Such a verb checks the path before its work (:func:`check_results_path`) but does not claim it for its whole
+    run. If another run holds the file for longer than :data:`MERGE_WAIT`, the merged record goes beside it,
+    as ``NAME.unmerged-PID.json``, and the :class:`ResultsPathError` names both, so nothing is lost.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    held = _claim_key(path) in _CLAIMS
+    lock = None if held else _results_lock(path)
+    try:
+        if lock is not None:
+            _acquire(lock, path, MERGE_WAIT)
+    except ResultsPathError as exc:
+        aside = path.with_name(f"{path.stem}.unmerged-{os.getpid()}.json")
+        record = merge(read_results(path) if path.is_file() and path.stat().st_size else None)
+        atomic_write_text(aside, json.dumps(record, indent=2, sort_keys=False) + "\n")
+        raise ResultsPathError(f"{exc}; this run's record is kept as {_shown(aside)}") from None
+    try:
+        record = merge(read_results(path) if path.is_file() and path.stat().st_size else None)
+        atomic_write_text(path, json.dumps(record, indent=2, sort_keys=False) + "\n")
+        return record
+    finally:
+        if lock is not None:
+            lock.release()
+
+
 # -- results paths: checked and claimed before the work (issue 27, point 2) ---------------------------------------
 class ResultsPathError(ValueError):
     """A results path that cannot take a results file, or that another live run is writing; one line that names

@@ -35,6 +35,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from lgm_lite.bisk.subsets import FEASIBLE_SETS, results_stem
 from lgm_lite.records import language_guide_record, language_masker_record, row_start_record
 
 LEVELS = ("quick", "full")
@@ -52,6 +53,9 @@ class Step:
     """The arguments after ``python -m lgm_lite``."""
     minutes: float
     """Expected wall time at this level on a 2-core CPU."""
+    needs: tuple[str, ...] = ()
+    """The names of the earlier steps whose files this one reads (:mod:`lgm_lite.plan_graph`): it may start
+    once they are done, beside any other step whose needs are met."""
 
     @property
     def command(self) -> str:
@@ -128,8 +132,12 @@ def _spotq_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
             test = ("spotq", "eval", "--task", task, "--checkpoint", at.checkpoint(f"spotq_{task}.safetensors"),
                     "--trials", str(s["spotq_trials"]), "--seed", "0", "--blocks", str(blocks), *extra, "--json",
                     "--no-progress", "--results", at.results(name))  # fmt: skip
-            steps.append(Step("spotq", name, test, 8.0 if full else 0.2))
+            steps.append(Step("spotq", name, test, 8.0 if full else 0.2, (f"spotq_{task}_train",)))
     return steps
+
+
+_BUILDS = {"policy": ("commands_rows", "commands_stacks"), "centre": ("commands_rows_centre", "commands_stacks_centre")}
+"""The steps that record each row start's two template datasets (:func:`_commands_steps`)."""
 
 
 def _commands_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
@@ -141,7 +149,7 @@ def _commands_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     return [Step("commands", f"commands_{task}" + ("" if start == "policy" else f"_{start}"),
                  ("commands", "build", "--task", task, "--out", str(at.row_start_data(start) / task), "--seed", "0",
                   "--source", "spotq", *options, *pairs, "--force", "--json", "--no-progress"),
-                 (4.0 if task == "rows" else 3.0) if full else 0.3)
+                 (4.0 if task == "rows" else 3.0) if full else 0.3, (f"spotq_{task.removesuffix('s')}_train",))
             for start, task, options in builds]  # fmt: skip
 
 
@@ -153,7 +161,7 @@ def _masker_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
                   ("masker", verb, "--data", str(at.data), "--steps", str(steps), "--jobs", "2",
                    "--out", str(at.runs / f"masker_{verb}"), "--force", *extra,
                    "--results", at.results(f"masker_{verb}"),
-                   "--json", "--no-progress"), minutes if full else 0.5)
+                   "--json", "--no-progress"), minutes if full else 0.5, _BUILDS["policy"])
              for verb, steps, minutes, extra in tables]  # fmt: skip
     return steps + _row_sides_steps(s, at, full)
 
@@ -163,7 +171,7 @@ def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     on each row start's recording, once per seed (``masker row-sides``, :mod:`lgm_lite.masker.row_sides`)."""
     sides = ("masker", "row-sides", "--checkpoint", at.checkpoint("masker_transformer.safetensors"),
              "--data", str(at.data), "--results", at.results("masker_row_sides"), "--json")  # fmt: skip
-    steps = [Step("masker", "masker_row_sides", sides, 0.5 if full else 0.2)]
+    steps = [Step("masker", "masker_row_sides", sides, 0.5 if full else 0.2, ("masker_table1", *_BUILDS["policy"]))]
     for start in ("policy", "centre"):
         for seed in s["row_start_seeds"]:
             name = row_start_record(start, seed)
@@ -175,8 +183,9 @@ def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
                      "--no-progress")  # fmt: skip
             test = ("masker", "row-sides", "--checkpoint", model, "--data", data, "--results", at.results(name),
                     "--json")  # fmt: skip
-            steps += [Step("masker", f"{name}_train", train, s["row_start_minutes"] + 0.3 if full else 0.3),
-                      Step("masker", name, test, 0.5 if full else 0.2)]  # fmt: skip
+            steps += [Step("masker", f"{name}_train", train, s["row_start_minutes"] + 0.3 if full else 0.3,
+                           _BUILDS[start]),
+                      Step("masker", name, test, 0.5 if full else 0.2, (f"{name}_train", *_BUILDS[start]))]  # fmt: skip
     return steps
 
 
@@ -197,17 +206,26 @@ def _language_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
                  "--steps", str(s["language_steps"]), "--epochs", "100", "--minutes", str(s["language_minutes"]),
                  "--threads", "1", "--seed", "0", "--results", at.results(f"{name}_train"), "--json",
                  "--no-progress")  # fmt: skip
-        steps.append(Step("language", f"{name}_train", train, s["language_minutes"] + 0.5 if full else 0.5))
+        steps.append(Step("language", f"{name}_train", train, s["language_minutes"] + 0.5 if full else 0.5,
+                          _BUILDS["policy"]))  # fmt: skip
         for language in ("template", "seen", "heldout", "side"):
             record = language_masker_record(model, language)
             test = ("masker", "eval", "--checkpoint", at.checkpoint(f"{name}.safetensors"), "--data", str(at.data),
                     "--language", language, "--results", at.results(record), "--json")  # fmt: skip
-            steps.append(Step("language", record, test, 0.5 if full else 0.2))
+            steps.append(Step("language", record, test, 0.5 if full else 0.2, (f"{name}_train", *_BUILDS["policy"])))
+    trained = ("language_reader", *(f"{name}_train" for name in LANGUAGE_MODELS.values()))
     steps += [Step("language", "language_refusals", ("reader", "refusals", "--results",
-                                                     at.results("language_refusals"), "--json"), 0.5 if full else 0.3),
+                                                     at.results("language_refusals"), "--json"), 0.5 if full else 0.3,
+                   ("language_reader",)),
               Step("language", "language_bench", ("reader", "bench", "--results", at.results("language_bench"),
-                                                  "--json"), 0.3 if full else 0.2)]  # fmt: skip
+                                                  "--json"), 0.3 if full else 0.2, trained)]  # fmt: skip
     return steps
+
+
+def _guide_needs(model: str) -> tuple[str, ...]:
+    """What a guided trial reads: both policies, the command reader, and the model's mixed-language masker."""
+    masker = (f"{LANGUAGE_MODELS[model]}_train",) if model in LANGUAGE_MODELS else ()
+    return ("spotq_stack_train", "spotq_row_train", "language_reader", *masker)
 
 
 def _guide_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
@@ -216,7 +234,7 @@ def _guide_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
                  ("guide", "--task", task, "--model", model, "--language", language, "--trials",
                   str(s["guide_trials"]), "--seed", "0", "--json", "--no-progress", "--results",
                   at.results(language_guide_record(task, model, language))),
-                 (1.5 if task == "stacks" else 5.0) if full else 0.2)
+                 (1.5 if task == "stacks" else 5.0) if full else 0.2, _guide_needs(model))
             for language in ("template", "seen", "heldout")
             for task in ("stacks", "rows") for model in ("transformer", "unet", "rl-only")]  # fmt: skip
 
@@ -246,21 +264,43 @@ class BiskGrid:
     """Per cell."""
     ship: str | None = None
     """The cell of ``cells`` shipped as ``data/checkpoints/bisk_tfmr_{input}`` (``--ship-cell``)."""
+    feasible_set: str = "paper"
+    """Table 8's subset (:data:`lgm_lite.bisk.subsets.FEASIBLE_SETS`): its cells' suffix and results file."""
 
     def cell_name(self, cell: str) -> str:
         """The full name of ``cell`` (:attr:`lgm_lite.bisk.training.BiskRun.name`)."""
         data = "feasible" if self.table == 8 else "full"
-        return f"bisk_{data}_{cell}" + ("" if self.recipe == "paper" else f"_{self.recipe}")
+        subset = FEASIBLE_SETS[self.feasible_set] if self.table == 8 else ""
+        return f"bisk_{data}_{cell}" + ("" if self.recipe == "paper" else f"_{self.recipe}") + subset
+
+    @property
+    def results(self) -> str:
+        """The stem of the results file the call merges its cells into."""
+        return results_stem(self.table == 8, self.feasible_set)
+
+    @property
+    def subset_args(self) -> tuple[str, ...]:
+        """``--feasible`` and how its subset is picked, for Table 8; nothing for Table 7."""
+        if self.table != 8:
+            return ()
+        if self.feasible_set == "paper-train":
+            return ("--subset", "paper-train")
+        return ("--feasible", "--calibration", self.feasible_set)
 
     @property
     def name(self) -> str:
         caps = "" if (self.steps, self.minutes) == (12000, 25.0) else f"_{self.steps}steps_{self.minutes:g}min"
-        return f"bisk_table{self.table}_{self.recipe}_seed{self.seed}_jobs{self.jobs}_threads{self.threads}{caps}"
+        return f"{self.results}_{self.recipe}_seed{self.seed}_jobs{self.jobs}_threads{self.threads}{caps}"
 
     @property
     def rounds(self) -> int:
         """How many times the machine fills with cells: ``jobs`` at a time."""
         return -(-len(self.cells) // self.jobs)
+
+
+def _lgm_table8(cells: tuple[str, ...], **kwargs) -> BiskGrid:
+    """A Table 8 call on the ``lgm`` subset: the cells trained before the filter's calibration (issue 30)."""
+    return BiskGrid(8, cells, feasible_set="lgm", **kwargs)
 
 
 _TFMR_K4 = tuple(f"transformer_{embed}_{inp}_k4_{recon}" for embed in ("static", "contextual")
@@ -283,20 +323,26 @@ BISK_GRIDS = (
     BiskGrid(7, ("transformer_contextual_image_k4_recon",), recipe="layer3", seed=1, jobs=1, threads=2),
     BiskGrid(7, ("transformer_contextual_state_k4_recon",), recipe="layer3_dropout", seed=2, jobs=1, threads=2),
     BiskGrid(7, ("unet_static_state_k1_norecon",), seed=2, jobs=1, threads=2),
-    # Table 8, the feasible subset
-    BiskGrid(8, ("unet_static_state_k1_recon", "unet_static_image_k1_recon", *_TFMR_K4)),
-    BiskGrid(8, ("unet_static_state_k1_norecon",), steps=6000, minutes=20.0, jobs=1),
-    BiskGrid(8, ("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), recipe="lgm"),
-    BiskGrid(8, ("transformer_contextual_image_k4_norecon",), recipe="layer3", jobs=1),
-    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3", jobs=1, threads=2),
-    BiskGrid(8, ("unet_static_image_k1_norecon",), jobs=1, threads=2),
-    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_dropout_cooldown", jobs=1, threads=2),
-    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1, threads=2),
-    BiskGrid(8, ("unet_static_image_k1_norecon",), seed=1, jobs=1, threads=2),
-    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1, threads=2),
+    # Table 8 on the filter's first tolerances (feasible set lgm), before its calibration (issue 30)
+    _lgm_table8(("unet_static_state_k1_recon", "unet_static_image_k1_recon", *_TFMR_K4)),
+    _lgm_table8(("unet_static_state_k1_norecon",), steps=6000, minutes=20.0, jobs=1),
+    _lgm_table8(("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), recipe="lgm"),
+    _lgm_table8(("transformer_contextual_image_k4_norecon",), recipe="layer3", jobs=1),
+    _lgm_table8(("transformer_contextual_image_k4_recon",), recipe="layer3", jobs=1, threads=2),
+    _lgm_table8(("unet_static_image_k1_norecon",), jobs=1, threads=2),
+    _lgm_table8(("transformer_contextual_image_k4_recon",), recipe="layer3_dropout_cooldown", jobs=1, threads=2),
+    _lgm_table8(("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1, threads=2),
+    _lgm_table8(("unet_static_image_k1_norecon",), seed=1, jobs=1, threads=2),
+    _lgm_table8(("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1, threads=2),
+    # Table 8 on the calibrated filter (feasible set paper, the default): Table 5's cells, two lanes side by side
+    # with one thread each (the cells best on the lgm subset's dev per model and embedding)
+    BiskGrid(8, ("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), jobs=1),
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1),
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1),
 )
-"""Every shipped cell of ``bisk_table7.json`` and ``bisk_table8.json``, as the calls that made them; each
-table's last call is the one its shipped record names."""
+"""Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json`` and
+``bisk_table8_lgmfilter.json``), as the calls that made them; each file's last call is the one its shipped record
+names."""
 
 
 def _bisk_grid_step(grid: BiskGrid, s: dict, at: _Layout, full: bool) -> Step:
@@ -306,11 +352,11 @@ def _bisk_grid_step(grid: BiskGrid, s: dict, at: _Layout, full: bool) -> Step:
     configs = () if full else ("--configs", str(s["bisk_configs"]))
     steps, minutes = (grid.steps, grid.minutes) if full else (s["bisk_steps"], s["bisk_minutes"])
     ship = ("--ship-cell", grid.cell_name(grid.ship)) if grid.ship else ()
-    argv = ("bisk", "grid", *(("--feasible",) if grid.table == 8 else ()), "--recipe", grid.recipe,
+    argv = ("bisk", "grid", *grid.subset_args, "--recipe", grid.recipe,
             "--seed", str(grid.seed), "--only", *(grid.cell_name(c) for c in cells), *configs,
             "--steps", str(steps), "--minutes", f"{minutes:g}", "--jobs", str(grid.jobs), "--threads",
-            str(grid.threads), "--out", str(at.runs / f"bisk_table{grid.table}"), "--force", *ship,
-            "--results", at.results(f"bisk_table{grid.table}"), "--json", "--no-progress")  # fmt: skip
+            str(grid.threads), "--out", str(at.runs / grid.results), "--force", *ship,
+            "--results", at.results(grid.results), "--json", "--no-progress")  # fmt: skip
     # --force: the grid's calls share one folder, and a cell run again in a later call replaces its checkpoint
     # a cell's wall time is its cap plus loading and the test: 25.4-27.5 minutes at the 25-minute cap
     return Step("bisk", grid.name, argv, grid.rounds * (grid.minutes + 2.0) if full else 1.5)
@@ -325,8 +371,9 @@ def _bisk_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
              "--results", at.results("bisk_role_probe"))  # fmt: skip
     steps = [Step("bisk", "bisk_table6", stats, 13.0 if full else 0.3),
              Step("bisk", "bisk_role_probe", probe, 3.0 if full else 0.3)]  # fmt: skip
-    last = {grid.table: grid for grid in BISK_GRIDS}
-    grids = [g for g in BISK_GRIDS if full or g.ship or g is last[g.table]]
+    last = {grid.results: grid for grid in BISK_GRIDS}
+    grids = [g for g in BISK_GRIDS if full or g.ship or g is last[g.results]]
+    # the grid calls need nothing: calls into one results file each merge their cells into it as they end
     return steps + [_bisk_grid_step(grid, s, at, full) for grid in grids]
 
 
@@ -336,7 +383,7 @@ def plan(level: str, out: str | Path) -> list[Step]:
     stages = (_world_steps, _spotq_steps, _commands_steps, _masker_steps, _language_steps, _guide_steps,
               _bisk_steps)  # fmt: skip
     steps = [step for stage in stages for step in stage(sizes, at, full)]
-    return [*steps, Step("tables", "tables", ("tables",), 0.1)]
+    return [*steps, Step("tables", "tables", ("tables",), 0.1, tuple(step.name for step in steps))]
 
 
 def select(steps: Sequence[Step], stages: Sequence[str] | None) -> list[Step]:
@@ -349,8 +396,11 @@ def select(steps: Sequence[Step], stages: Sequence[str] | None) -> list[Step]:
     return [step for step in steps if step.stage in stages]
 
 
-def run_plan(steps: Sequence[Step], out: str | Path, log: Callable[[str], None] | None = None) -> dict:
-    """Run ``steps`` in order with ``LGM_DATA_DIR=out``; stop at the first that fails.
+def run_plan(steps: Sequence[Step], out: str | Path, log: Callable[[str], None] | None = None,
+             where=None) -> dict:  # fmt: skip
+    """Run ``steps`` in order with ``LGM_DATA_DIR=out``; stop at the first that fails. With ``where`` a Ray
+    :class:`~lgm_lite.parallel.Backend`, run them as a graph of Ray tasks instead, each step once the steps it
+    needs are done (:func:`lgm_lite.plan_graph.run_on_ray`), skipping those after a failure.
 
     Returns ``{"steps": [...], "ok": bool, "wall_seconds": T}``, each step with its
     command, exit code and wall time, and appends it to the ``"runs"`` of
@@ -369,20 +419,38 @@ def run_plan(steps: Sequence[Step], out: str | Path, log: Callable[[str], None] 
     except ResultsPathError as exc:
         raise ReproduceError(str(exc)) from None
     try:
-        return _run_claimed(steps, out, record, log)
+        return _run_claimed(steps, out, record, log, where)
     finally:
         release_results(record)
 
 
-def _run_claimed(steps: Sequence[Step], out: Path, record: Path, log: Callable[[str], None] | None) -> dict:
+def _run_claimed(steps: Sequence[Step], out: Path, record: Path, log: Callable[[str], None] | None,
+                 where=None) -> dict:  # fmt: skip
     """:func:`run_plan` once ``record`` is claimed: read the earlier runs, run the steps, append this run."""
     from lgm_lite.provenance import atomic_write_text, git_commit
 
     log = log or (lambda text: print(text, file=sys.stderr))
-    env = {**os.environ, "LGM_DATA_DIR": str(out.resolve())}
     earlier = _earlier_runs(record)  # before anything runs: a bad record must not cost a run
-    done: list[dict] = []
     start = time.perf_counter()
+    if where is not None and where.ray is not None:
+        from lgm_lite.plan_graph import run_on_ray
+
+        done = run_on_ray(steps, out, where, log)
+    else:
+        done = _run_in_order(steps, out, log)
+    summary = {"ok": len(done) == len(steps) and all(d["returncode"] == 0 for d in done),
+               "wall_seconds": round(time.perf_counter() - start, 1), "git_commit": git_commit(),
+               "steps": done}  # fmt: skip
+    if where is not None and where.ray is not None:
+        summary["backend"] = where.describe()
+    atomic_write_text(record, json.dumps({"runs": [*earlier, summary]}, indent=1))
+    return summary
+
+
+def _run_in_order(steps: Sequence[Step], out: Path, log: Callable[[str], None]) -> list[dict]:
+    """The steps one after another in subprocesses, up to the first that fails."""
+    env = {**os.environ, "LGM_DATA_DIR": str(out.resolve())}
+    done: list[dict] = []
     for i, step in enumerate(steps, 1):
         log(f"[{i}/{len(steps)}] {step.name} (about {step.minutes:g} min): {step.command}")
         clock = time.perf_counter()
@@ -392,11 +460,7 @@ def _run_claimed(steps: Sequence[Step], out: Path, record: Path, log: Callable[[
         log(f"[{i}/{len(steps)}] {step.name}: {'done' if code == 0 else f'FAILED (exit {code})'} in {seconds:.0f} s")
         if code != 0:
             break
-    summary = {"ok": len(done) == len(steps) and all(d["returncode"] == 0 for d in done),
-               "wall_seconds": round(time.perf_counter() - start, 1), "git_commit": git_commit(),
-               "steps": done}  # fmt: skip
-    atomic_write_text(record, json.dumps({"runs": [*earlier, summary]}, indent=1))
-    return summary
+    return done
 
 
 def _earlier_runs(record: Path) -> list[dict]:

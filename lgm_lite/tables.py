@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lgm_lite.bisk.seeds import seed_means
+from lgm_lite.bisk.subsets import results_stem
 from lgm_lite.paper import (
     BISK_TABLE6,
     GOOD_ROBOT_SPOTQ,
@@ -520,10 +521,10 @@ def _bisk_calibration() -> str:
     return calibration_markdown(RESULTS_DIR)
 
 
-def _bisk_cells(results_dir: Path, feasible: bool) -> tuple[list[dict], dict | None]:
-    """The cells of a grid's results file over their seeds (:func:`~lgm_lite.bisk.seeds.seed_means`), and the
-    file's record."""
-    path = results_dir / f"bisk_table{8 if feasible else 7}.json"
+def _bisk_cells(results_dir: Path, feasible: bool, feasible_set: str = "paper") -> tuple[list[dict], dict | None]:
+    """The cells of a grid's results file (:func:`~lgm_lite.bisk.subsets.results_stem`: Table 7's, or the Table 8
+    file of ``feasible_set``) over their seeds (:func:`~lgm_lite.bisk.seeds.seed_means`), and the file's record."""
+    path = results_dir / f"{results_stem(feasible, feasible_set)}.json"
     if not path.is_file():
         return [], None
     rec = read_results(path)
@@ -579,11 +580,11 @@ def _per_seed(c: dict, figure: Callable[[dict], object]) -> str:
     return ", ".join(str(figure(r)) for r in c["seed_runs"])
 
 
-def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False) -> str:
-    """Table 7 (full data) or Table 8 (feasible subset): every cell of the grid, run or not yet run, then the
+def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False, feasible_set: str = "paper") -> str:
+    """Table 7 (full data) or Table 8 (on ``feasible_set``): every cell of the grid, run or not yet run, then the
     cells run with lgm_lite's recipe, each beside the paper's figures for the same cell."""
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
-    cells, rec = _bisk_cells(results_dir, feasible)
+    cells, rec = _bisk_cells(results_dir, feasible, feasible_set)
     ours = {_cell_key(c): c for c in cells if _recipe(c) == "paper"}
     lines = ["| model | embedding | recon. loss | input | k | block acc. | IES | steps | minutes | threads "
              "| paper block acc. | paper IES |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -625,7 +626,7 @@ def _best(cells: list[dict], **match) -> dict | None:
 def _best_summary(c: dict | None) -> str:
     """``k | block acc. | IES`` of a best cell for Tables 4 and 5; a cell of the lgm recipe says so beside k."""
     if c is None:
-        return "| not yet run |"
+        return "not yet run | | "
     return f"{c['patch']}{_recipe_note(c)} | {_over_seeds(c, 'block_accuracy', '.3f')} | {_over_seeds(c, 'ies', '.2f')}"
 
 
@@ -644,17 +645,25 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+TABLE5_SUBSETS = ("paper", "lgm")
+"""The feasible subsets Table 5 shows side by side (:data:`~lgm_lite.bisk.subsets.FEASIBLE_SETS`): the calibrated
+filter's, the default, then the first tolerances' (issue 30)."""
+
+
 def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
-    """Table 5 (§5.2): image input on the physically feasible subset, best on dev per model and embedding."""
-    cells, rec = _bisk_cells(results_dir, True)
-    lines = ["| model | k | block acc. | IES | paper k | paper block acc. | paper IES |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    """Table 5 (§5.2): image input on the physically feasible subset, best on dev per model and embedding, on
+    each of :data:`TABLE5_SUBSETS` (its own cells, chosen on its own dev split), beside the paper's."""
+    subsets = {name: _bisk_cells(results_dir, True, name) for name in TABLE5_SUBSETS}
+    heads = " | ".join(f"k (`{n}`) | block acc. (`{n}`) | IES (`{n}`)" for n in subsets)
+    lines = [f"| model | {heads} | paper k | paper block acc. | paper IES |",
+             "|---|" + "---|---|---|" * len(subsets) + "---|---|---|"]  # fmt: skip
     for (model, embed), (pk, acc, ies) in PAPER_TABLE5.items():
-        c = _best(cells, model=model, embed=embed, input="image")
-        got = _best_summary(c)
+        got = " | ".join(_best_summary(_best(cells, model=model, embed=embed, input="image"))
+                         for cells, _ in subsets.values())  # fmt: skip
         lines.append(f"| {MODEL_LABEL[model]} + {EMBED_LABEL[embed]} | {got} | {pk} | {acc:.3f} | {ies:.1f} |")
-    if rec is not None:
-        lines += ["", *_seeds_note(cells), f"* {_bisk_footer(cells, rec)}."]
+    notes = [f"* `{name}` subset: {_bisk_footer(cells, rec)}." for name, (cells, rec) in subsets.items() if rec]
+    if notes:
+        lines += ["", *_seeds_note([c for cells, _ in subsets.values() for c in cells]), *notes]
     return "\n".join(lines)
 
 
@@ -672,19 +681,20 @@ def bisk_tfmr_vs_unet(results_dir: Path = RESULTS_DIR) -> str:
     lines = ["| data | input | UNet cell | UNet block acc. | UNet IES | TFMR cell | TFMR block acc. | TFMR IES "
              "| TFMR ahead |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     both = []
-    for feasible in (False, True):
-        cells, _ = _bisk_cells(results_dir, feasible)
+    for feasible, subset in ((False, "paper"), *((True, name) for name in TABLE5_SUBSETS)):
+        cells, _ = _bisk_cells(results_dir, feasible, subset)
         both += cells
+        data = f"feasible (`{subset}`)" if feasible else "full"
         for inp in ("state", "image"):
             unet, tfmr = (_best(cells, model=m, input=inp) for m in ("unet", "transformer"))
             ahead = "" if unet is None or tfmr is None else (
                 "yes" if tfmr["test"]["block_accuracy"] > unet["test"]["block_accuracy"] else "no")  # fmt: skip
-            lines.append(f"| {'feasible' if feasible else 'full'} | {inp} | {_cell_summary(unet)} | "
-                         f"{_cell_summary(tfmr)} | {ahead} |")  # fmt: skip
+            lines.append(f"| {data} | {inp} | {_cell_summary(unet)} | {_cell_summary(tfmr)} | {ahead} |")
+    files = ", ".join(f"`{results_stem(True, n)}.json` (`{n}`)" for n in TABLE5_SUBSETS)
     lines += ["", "* Each model's cell with the highest dev block accuracy (then dev IES), over embeddings, k, "
               "the reconstruction loss and the recipe, among the cells run; test metrics shown, and TFMR ahead "
               "when its mean over seeds is higher.", *_seeds_note(both), "* From "
-              "`bisk_table7.json` and `bisk_table8.json` (provenance under Tables 4 and 5)."]  # fmt: skip
+              f"`bisk_table7.json` and {files} (provenance under Tables 4 and 5)."]  # fmt: skip
     return "\n".join(lines)
 
 
@@ -880,12 +890,16 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
         _pair([max(v[1] for k, v in PAPER_TABLE4.items() if k[0] == m and k[2] == "state")
                for m in ("transformer", "unet")], ".3f"),
         (rec7,), bisk_page)  # fmt: skip
-    feas, rec8 = _bisk_cells(results_dir, True)
-    add("Table 5 (§5.2)", f"feasible subset (filter calibration {_feasible_subsets(rec8)}), image input: block "
-        "accuracy of the best TFMR / the best UNet",
-        _pair([_test_acc(_best(feas, model=m, input="image")) for m in ("transformer", "unet")], ".3f"),
+    (feas, rec8), (first, rec8_lgm) = (_bisk_cells(results_dir, True, name) for name in TABLE5_SUBSETS)
+
+    def best_pair(cells: list[dict]) -> str:
+        return _pair([_test_acc(_best(cells, model=m, input="image")) for m in ("transformer", "unet")], ".3f")
+
+    add("Table 5 (§5.2)", f"feasible subset (filter calibration {_feasible_subsets(rec8)}; in brackets, the first "
+        f"calibration's, {_feasible_subsets(rec8_lgm)}), image input: block accuracy of the best TFMR / the best UNet",
+        f"{best_pair(feas)} ({best_pair(first)})",
         _pair([max(v[1] for k, v in PAPER_TABLE5.items() if k[0] == m) for m in ("transformer", "unet")], ".3f"),
-        (rec8,), bisk_page)  # fmt: skip
+        (rec8, rec8_lgm), bisk_page)  # fmt: skip
 
     t6 = _read(results_dir, "bisk_table6")
     ours6 = "-" if t6 is None else " / ".join(f"{t6['metrics']['table6'][k]['utterances']:,}"
@@ -940,6 +954,23 @@ def _envs_match() -> str:
     return envs_match_markdown(RESULTS_DIR)
 
 
+def reproduce_plan_table(results_dir: Path = RESULTS_DIR) -> str:
+    """``reproduce --dry-run --full --machines ...``: the full plan's expected wall time on N machines, its
+    critical path, and where it came from (``reproduce_plan.json``; :mod:`lgm_lite.plan_graph`)."""
+    path = results_dir / "reproduce_plan.json"
+    if not path.is_file():
+        return "Not yet run (`python -m lgm_lite reproduce --dry-run --full --machines 1 2 4 8 16 --results ...`)."
+    rec = read_results(path)
+    m = rec["metrics"]
+    lines = ["| machines | expected wall time | hours |", "|---|---|---|"]
+    lines += [f"| {n} | {minutes:.1f} min | {minutes / 60:.1f} |" for n, minutes in m["makespan_minutes"].items()]
+    lines += ["", f"* {m['steps']} steps of the {m['level']} plan, {m['serial_minutes']:.1f} min one after another; "
+              f"critical path {m['critical_path_minutes']:.1f} min ({m['critical_path_minutes'] / 60:.1f} h): "
+              f"{' → '.join(f'`{n}`' for n in m['critical_path'])}.",
+              f"* From `reproduce_plan.json`: {_provenance(rec)}."]  # fmt: skip
+    return "\n".join(lines)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "summary": summary_table,
     "world_bench": world_bench_table,
@@ -964,10 +995,12 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_role_probe": bisk_role_probe,
     "bisk_table7": bisk_grid_table,
     "bisk_table8": lambda: bisk_grid_table(feasible=True),
+    "bisk_table8_lgmfilter": lambda: bisk_grid_table(feasible=True, feasible_set="lgm"),
     "language_masker": language_masker_table,
     "language_guide": language_guide_table,
     "language_speed": language_speed_table,
     "envs_match": lambda: _envs_match(),
+    "reproduce_plan": reproduce_plan_table,
 }
 
 

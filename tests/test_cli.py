@@ -127,7 +127,7 @@ def test_only_main_imports_the_top_level_command_line():
     assert importers == ["lgm_lite.__main__"]
     support = imported_modules((PACKAGE / "cli_support.py").read_text(), "lgm_lite.cli_support")
     assert not [m for m in support if m.startswith("lgm_lite")], "cli_support imports no stage"
-    for stage in ("world", "spotq", "commands", "masker", "guide", "bisk"):
+    for stage in ("world", "spotq", "commands", "masker", "guide", "bisk", "envs"):
         path = PACKAGE / stage / "cli.py"
         assert "lgm_lite.cli_support" in imported_modules(path.read_text(), f"lgm_lite.{stage}.cli"), path
 

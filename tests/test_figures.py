@@ -26,9 +26,12 @@ def test_each_figure_draws_from_the_shipped_results(name):
             assert ax.get_ylabel(), f"{name}: an axis without a label"
 
 
-def test_table8_is_drawn_too():
-    shown = figures.grid_figure(feasible=True)
-    assert isinstance(shown.figure, Figure) and shown.reading.startswith("Table 8")
+@pytest.mark.parametrize("subset", ["paper", "lgm"])
+def test_table8_is_drawn_on_each_shipped_subset(subset):
+    shown = figures.grid_figure(feasible=True, feasible_set=subset)
+    assert isinstance(shown.figure, Figure) and shown.reading.startswith(f"Table 8 ({subset} subset)")
+    table5 = figures.table5_figure(feasible_set=subset)
+    assert isinstance(table5.figure, Figure) and f"({subset} subset)" in table5.figure.axes[0].get_title()
 
 
 def test_the_optional_figures_skip_with_a_note_or_draw():

@@ -31,7 +31,7 @@ STAGES = ("world", "spotq", "commands", "masker", "guide", "bisk", "envs")
 VIZ = "viz"
 BASE = ("", "checkpoints", "provenance", "paper", "records", "cli_support", "run_folders", "parallel")
 """Top-level modules below every stage ("" is the package root, ``lgm_lite/__init__.py``)."""
-TOP = ("cli", "reproduce", "tables", "figures", "demo", "exercises", "notebook_times", "__main__")
+TOP = ("cli", "reproduce", "plan_graph", "tables", "figures", "demo", "exercises", "notebook_times", "__main__")
 FORBIDDEN = {("reproduce", "tables"), ("masker", "bisk")}
 """Pairs (importer, imported) refused whatever the rules above allow."""
 KNOWN_EXCEPTIONS: set[tuple[str, str]] = set()

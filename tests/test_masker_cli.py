@@ -100,7 +100,7 @@ def test_one_table_run_at_a_time_trains_with_every_core(tmp_path, monkeypatch):
 
     seen = []
 
-    def fake_execute(run, folders, out):
+    def fake_execute(run, folders, out_dir):
         seen.append(run.config.threads)
         return {"name": run.name, "seconds": 0.0, "test": {}}
 

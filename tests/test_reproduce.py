@@ -72,6 +72,13 @@ TIME_SLACK = 120.0
 """Seconds a cell's last dev evaluation may come after its time cap: the step that crossed it, then dev."""
 
 
+def _feasible_set(args) -> tuple[bool, str]:
+    """A grid call's (feasible, subset), as ``bisk grid`` reads them."""
+    from lgm_lite.bisk.cli import _feasible_set as read
+
+    return read(args)
+
+
 def _bisk_grid_calls(steps) -> list:
     """The parsed arguments of every ``bisk grid`` step, in plan order."""
     parser = build_parser()
@@ -84,7 +91,8 @@ def _cell_runs(calls) -> dict:
 
     runs = {}
     for args in calls:
-        valid = {r.name for r in grid_runs(args.feasible, args.recipe)}
+        feasible, subset = _feasible_set(args)
+        valid = {r.name for r in grid_runs(feasible, args.recipe, subset)}
         assert args.only and set(args.only) <= valid, f"--only names a cell of no grid: {args.only}"
         for name in args.only:
             assert (name, args.seed) not in runs, f"{name} seed {args.seed} is trained twice"
@@ -93,23 +101,29 @@ def _cell_runs(calls) -> dict:
 
 
 def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
-    """Each cell of the shipped bisk_table7/8.json is trained by one grid call of the plan, with its recipe,
-    seed, threads, and caps that would have stopped it where it stopped; and the plan trains no other cell."""
+    """Each cell of the shipped grid files (Table 7's, and Table 8's per feasible subset) is trained by one grid
+    call of the plan, with its subset, recipe, seed, threads, and caps that would have stopped it where it
+    stopped; and the plan trains no other cell."""
     from lgm_lite.bisk.seeds import cell_seed
+    from lgm_lite.bisk.subsets import FEASIBLE_SETS, results_stem
     from lgm_lite.provenance import read_results
 
     calls = _bisk_grid_calls(plan("full", tmp_path))
     runs = _cell_runs(calls)
     shipped = set()
-    for table in (7, 8):
-        record = read_results(REPO_DATA / "results" / f"bisk_table{table}.json")
+    files = [(False, "paper"), (True, "paper"), (True, "lgm")]
+    assert {results_stem(*f) for f in files} == {p.stem for p in (REPO_DATA / "results").glob("bisk_table[78]*")}
+    for feasible, subset in files:
+        stem = results_stem(feasible, subset)
+        record = read_results(REPO_DATA / "results" / f"{stem}.json")
         for c in record["metrics"]["cells"]:
             key = (c["name"], cell_seed(c))
             what = f"{c['name']} seed {key[1]}"
             shipped.add(key)
             assert key in runs, f"{what} is shipped but not in the full plan"
             args = runs[key]
-            assert args.feasible == (table == 8) and args.results.endswith(f"bisk_table{table}.json"), what
+            assert _feasible_set(args) == (feasible, subset) and args.results.endswith(f"{stem}.json"), what
+            assert c.get("feasible_set", subset) == subset, what
             assert args.recipe == c.get("recipe", "paper"), what
             assert args.threads == c.get("threads", 1), what  # cells recorded before threads had one (run_grid then)
             assert args.jobs == 1 or args.threads == 1, what  # two cells of two threads would not fit two cores
@@ -118,10 +132,13 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
             trained = c["dev_history"][-1]["seconds"]
             assert c["steps"] <= args.steps and trained <= args.minutes * 60 + TIME_SLACK, what
             assert c["steps"] == args.steps or trained >= args.minutes * 60, f"{what}: neither cap stopped it"
-        last = [a for a in calls if a.feasible == (table == 8)][-1]  # its command heads the merged record
+        last = [a for a in calls if a.results.endswith(f"/{stem}.json")][-1]  # its command heads the record
         assert (last.seed, last.steps, last.jobs) == (record["seed"], record["metrics"]["steps"],
                                                       record["metrics"]["jobs"])  # fmt: skip
-        assert f"--recipe {last.recipe}" in record["command"] and " ".join(last.only) in record["command"]
+        # a record written before the calibration (the lgm file's) names its cells without the subset's suffix
+        named = [n.removesuffix(FEASIBLE_SETS[subset]) if "--calibration" not in record["command"] else n
+                 for n in last.only]  # fmt: skip
+        assert f"--recipe {last.recipe}" in record["command"] and " ".join(named) in record["command"]
     assert set(runs) == shipped, f"the full plan trains cells that are not shipped: {sorted(set(runs) - shipped)}"
 
 
@@ -188,3 +205,37 @@ def test_grid_ships_the_named_cell_with_the_threads_asked_for(tmp_path, monkeypa
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and error in lines[0], lines
     assert seen == [1, 1], "a refused call trains nothing"
+
+
+@pytest.mark.parametrize("flags, stem", [(["--feasible"], "bisk_table8"),
+                                         (["--feasible", "--calibration", "lgm"], "bisk_table8_lgmfilter"),
+                                         (["--subset", "paper-train"], "bisk_table8_papertrain"),
+                                         ([], "bisk_table7")])  # fmt: skip
+def test_grid_cells_merge_into_the_results_file_of_their_subset(flags, stem, tmp_path, monkeypatch, capsys):
+    """Issue 30: each feasible subset keeps its own Table 8 file, so that the same cell on two subsets keeps both
+    rows; the default path follows the subset, and a cell's name carries the subset's suffix."""
+    from dataclasses import asdict
+
+    from lgm_lite import provenance
+    from lgm_lite.bisk import calibration, training
+    from lgm_lite.bisk.cli import _feasible_set
+    from lgm_lite.bisk.subsets import FEASIBLE_SETS, results_stem
+
+    def fake_cell(run, out_dir, steps, minutes, seed, threads, configs, directory):
+        return {**asdict(run), "name": run.name, "seed": seed, "threads": threads, "steps": steps,
+                "dev_block_accuracy": 0.5, "dev_ies": 1.0, "test": {"block_accuracy": 0.5, "ies": 1.0}}
+
+    monkeypatch.setattr(training, "run_cell", fake_cell)
+    monkeypatch.setattr(provenance, "RESULTS_DIR", tmp_path)
+    monkeypatch.setattr(calibration, "read_paper_subset", lambda directory=None: set())
+    args = build_parser().parse_args(["bisk", "grid", *flags])
+    feasible, subset = _feasible_set(args)
+    name = next(r.name for r in training.grid_runs(feasible, "paper", subset) if r.model == "unet")
+    assert name.endswith(FEASIBLE_SETS[subset] if feasible else "_recon") and results_stem(feasible, subset) == stem
+    assert main(["bisk", "grid", *flags, "--only", name, "--steps", "2", "--out", str(tmp_path / "runs"),
+                 "--jobs", "1", "--json"]) == 0, capsys.readouterr().err  # fmt: skip
+    assert [p.name for p in tmp_path.glob("*.json")] == [f"{stem}.json"]
+    cells = provenance.read_results(tmp_path / f"{stem}.json")["metrics"]["cells"]
+    assert [(c["name"], c["feasible_set"]) for c in cells] == [(name, subset)]
+    with pytest.raises(ValueError, match="unknown feasible set 'nope'; expected one of paper, lgm, paper-train"):
+        results_stem(True, "nope")

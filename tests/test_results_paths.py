@@ -332,3 +332,42 @@ def test_reproduce_refuses_a_second_run_into_a_folder_being_written(tmp_path, ca
         first.communicate("done\n", timeout=120)
     assert code == 2 and len(err) == 1, err
     assert "reproduce record" in err[0] and f"pid {first.pid}" in err[0] and "--out" in err[0], err
+
+
+# -- bisk grid: calls side by side merge into one file (issue 29: the Bisk grid on a cluster) --------------------
+def test_grid_calls_side_by_side_both_keep_their_cells(tmp_path, capsys, monkeypatch):
+    """A grid call reads the file again under its lock when it ends: another call that wrote meanwhile keeps
+    its cells (the plan's grid calls into one file need not wait for each other, lgm_lite/plan_graph.py)."""
+    from dataclasses import asdict
+
+    from lgm_lite.bisk import training
+
+    target = tmp_path / "t7.json"
+    other = "bisk_full_unet_static_image_k1_recon"
+    base = ["--steps", "1", "--jobs", "1", "--results", str(target), "--json", "--no-progress"]
+
+    def fake_cell(run, out_dir, steps, minutes, seed, threads, configs, directory):
+        if run.name == CELL:  # while this cell "trains", a second call runs its cell and writes the file
+            assert run_main(["bisk", "grid", "--only", other, "--out", str(tmp_path / "b"), *base], capsys)[0] == 0
+        return {**asdict(run), "name": run.name, "seed": seed, "threads": threads, "steps": steps,
+                "dev_block_accuracy": 0.5, "dev_ies": 1.0, "test": {"block_accuracy": 0.5, "ies": 1.0}}
+
+    monkeypatch.setattr(training, "run_cell", fake_cell)
+    code, _, err = run_main(["bisk", "grid", "--only", CELL, "--out", str(tmp_path / "a"), *base], capsys)
+    assert code == 0, err
+    assert [c["name"] for c in read_results(target)["metrics"]["cells"]] == [CELL, other]
+
+
+def test_a_merge_that_cannot_take_the_lock_keeps_its_record_beside_the_file(tmp_path, monkeypatch):
+    from lgm_lite import provenance
+
+    monkeypatch.setattr(provenance, "MERGE_WAIT", 0.5)
+    target = tmp_path / "shared.json"
+    first = hold(target)
+    try:
+        with pytest.raises(ResultsPathError, match=r"being written by another run .*; this run's record is kept as"):
+            provenance.merge_results(target, lambda old: results_record({"cells": [], "old": old}, 0, 1.0, "mine"))
+    finally:
+        first.communicate("done\n", timeout=120)
+    (aside,) = tmp_path.glob("shared.unmerged-*.json")
+    assert read_results(aside)["command"] == "mine" and read_results(target)["metrics"] == {"by": "first"}

@@ -13,7 +13,8 @@
   test from the ``paper`` calibration); ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] [--calibration
   C] --json``: its metrics;
   ``bisk grid [--feasible] [--only CELL ...] [--jobs J] [--threads T] [--ship | --ship-cell CELL]``: cells
-  into ``data/results/bisk_table{7,8}.json``; ``--ship`` copies the best TFMR per input on dev to
+  into ``data/results/bisk_table7.json``, or with ``--feasible`` the Table 8 file of their subset
+  (:func:`lgm_lite.bisk.subsets.results_stem`); ``--ship`` copies the best TFMR per input on dev to
   ``data/checkpoints/bisk_tfmr_{input}``, ``--ship-cell`` the one named, as trained by this call.
 * ``bisk probe [--train N]``: which MiniLM layer tells the block a command moves from the other
   blocks it names (:mod:`lgm_lite.bisk.role_probe`), into ``data/results/bisk_role_probe.json``.
@@ -45,6 +46,7 @@ from lgm_lite.cli_support import (
     seed_number,
     shorten,
 )
+from lgm_lite.parallel import ray_help
 from lgm_lite.provenance import claim_results_option
 from lgm_lite.run_folders import check_outputs
 
@@ -202,7 +204,7 @@ def _bisk_run(args: argparse.Namespace):
 
 def _feasible_set(args: argparse.Namespace) -> tuple[bool, str]:
     """``--feasible``, ``--calibration`` and ``--subset`` as (feasible, the subset of
-    :data:`lgm_lite.bisk.training.FEASIBLE_SETS`); ``--subset paper-train`` implies ``--feasible``."""
+    :data:`lgm_lite.bisk.subsets.FEASIBLE_SETS`); ``--subset paper-train`` implies ``--feasible``."""
     if args.subset and args.calibration != "paper":
         raise ValueError(f"--subset {args.subset} with --calibration {args.calibration}: the authors' train subset "
                          "pairs with the paper calibration for dev and test; expected --calibration paper")  # fmt: skip
@@ -283,8 +285,10 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
 def cmd_bisk_grid(args: argparse.Namespace) -> int:
     """``bisk grid``: cells of Table 7 (or 8 with ``--feasible``), merged into their results file."""
     from lgm_lite.bisk.loader import BiskError
+    from lgm_lite.bisk.subsets import results_stem
     from lgm_lite.bisk.training import grid_runs, merge_cells, run_grid
-    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, claim_results, results_record, write_results
+    from lgm_lite.parallel import ParallelError, backend
+    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, check_results_path, merge_results, results_record
 
     try:
         feasible, subset = _feasible_set(args)
@@ -313,23 +317,32 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
         if args.ship_cell not in tfmrs:
             return fail(ValueError(f"--ship-cell {shorten(args.ship_cell)} is not a TFMR cell this call runs; "
                                     f"expected one of {', '.join(tfmrs) or 'none (add it to --only)'}"))  # fmt: skip
-    # the arguments checked, the results file is claimed and read before any cell trains (issue 27, point 2)
-    path = str(claim_results(args.results or RESULTS_DIR / f"bisk_table{8 if feasible else 7}.json"))
-    try:  # the record the new cells merge into (each cell reads its data before its model)
-        old = _grid_cells(path)
+    # the arguments checked, the results file is checked and read before any cell trains (issue 27, point 2); it
+    # is not claimed for the whole run: grid calls side by side each merge their cells into it when they end
+    path = str(check_results_path(args.results or RESULTS_DIR / f"{results_stem(feasible, subset)}.json"))
+    try:  # a record the new cells could not merge into is refused now, not after the training
+        _grid_cells(path)
     except (ValueError, OSError) as exc:
         return fail(exc)
     check_outputs(args.out, [f"{_cell_file(r.name, args.seed)}.safetensors" for r in runs], args.force)
     start = time.perf_counter()
     try:
+        where = backend(args.jobs, args.threads or 1, args.ray)
         new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
-                       args.threads)  # fmt: skip
-    except (BiskError, OSError) as exc:
+                       args.threads, args.ray)  # fmt: skip
+    except (BiskError, OSError, ParallelError) as exc:
         return fail(exc)
-    cells = merge_cells(old, new)
-    record = results_record({"cells": cells, "steps": args.steps, "jobs": args.jobs}, args.seed,
-                            time.perf_counter() - start)  # fmt: skip
-    write_results(path, record)
+    wall = time.perf_counter() - start
+
+    def merged(old: dict | None) -> dict:  # under the file's lock: the cells there now, with the new ones
+        cells = merge_cells(_record_cells(old, path), new)
+        record = results_record({"cells": cells, "steps": args.steps, "jobs": args.jobs}, args.seed, wall)
+        return record if where.serial else {**record, "backend": where.describe()}
+
+    try:
+        cells = merge_results(path, merged)["metrics"]["cells"]
+    except (ValueError, OSError) as exc:
+        return fail(exc)
     if args.ship:
         _ship_best(cells, CHECKPOINTS_DIR)
     if args.ship_cell:
@@ -346,7 +359,14 @@ def _grid_cells(path: str) -> list[dict]:
 
     if not os.path.isfile(path) or not os.path.getsize(path):
         return []
-    metrics = read_results(path)["metrics"]
+    return _record_cells(read_results(path), path)
+
+
+def _record_cells(record: dict | None, path: str) -> list[dict]:
+    """The cells of a grid's results record (none for no record), or a one-line ``ValueError`` naming ``path``."""
+    if record is None:
+        return []
+    metrics = record["metrics"]
     cells = metrics.get("cells") if isinstance(metrics, dict) else None
     if not isinstance(cells, list):
         raise ValueError(f"results file {shorten(path)} holds no grid cells; expected one that `bisk grid` wrote")
@@ -516,9 +536,13 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     grid.add_argument("--jobs", type=_positive_int, default=2,
                       help="cells trained at once, one thread each (1: one cell with every core, which gives a "
                       "TFMR cell about twice the steps)")
+    grid.add_argument("--ray", default=None, metavar="ADDRESS",
+                      help=ray_help("the cells", "--jobs x --threads CPUs; each cell declares its --threads"))
     grid.add_argument("--out", default="runs/bisk", help="folder for the cells' checkpoints")
     grid.add_argument("--force", action="store_true", help="replace cells' checkpoints that --out already holds")
-    grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json (8 with --feasible)")
+    grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json; with --feasible, "
+                      "bisk_table8.json (--calibration paper), bisk_table8_lgmfilter.json (lgm) or "
+                      "bisk_table8_papertrain.json (--subset paper-train)")
     grid.add_argument("--threads", type=_positive_int, default=None,
                       help="CPU threads per cell (default: 1 with --jobs 2 or more, every core with --jobs 1)")
     grid.add_argument("--ship", action="store_true",

@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
+from functools import partial
 
 import torch
 
 from lgm_lite.bisk.seeds import cell_seed
+from lgm_lite.bisk.subsets import FEASIBLE_SETS, check_feasible_set
 from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.model import Masker
@@ -35,8 +35,6 @@ from lgm_lite.masker.train import MaskerConfig, evaluate_masker, fit_masker
 from lgm_lite.provenance import usable_cores
 
 NUM_CLASSES = 21
-FEASIBLE_SETS = {"paper": "", "lgm": "_lgmfilter", "paper-train": "_papertrain"}
-"""The feasible subsets a cell can train on, with the suffix each gives the cell's name (none for the default)."""
 IMAGE_SIDE = 56
 """The image model's input side: 224 pooled by 4."""
 EMBEDDING_NAMES = {"static": "GloVe", "contextual": "BERT"}
@@ -82,8 +80,7 @@ class BiskRun:
     def __post_init__(self) -> None:
         if self.recipe not in RECIPES:
             raise ValueError(f"unknown recipe {self.recipe!r}; expected one of {', '.join(RECIPES)}")
-        if self.feasible_set not in FEASIBLE_SETS:
-            raise ValueError(f"unknown feasible set {self.feasible_set!r}; expected one of {', '.join(FEASIBLE_SETS)}")
+        check_feasible_set(self.feasible_set)
 
     @property
     def name(self) -> str:
@@ -179,16 +176,20 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
 
 def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0, jobs: int = 2,
              configs: int | None = None, directory: str | None = None,
-             threads: int | None = None) -> list[dict]:  # fmt: skip
+             threads: int | None = None, ray: str | None = None) -> list[dict]:  # fmt: skip
     """Run cells ``jobs`` at a time, in the order of ``runs``: a fresh process and one thread each, or
-    with ``jobs`` 1, in this process with every core; ``threads`` gives each cell that many instead."""
-    if jobs <= 1:  # one cell at a time has the machine to itself
-        each = threads or usable_cores()
-        return [run_cell(r, out_dir, steps, minutes, seed, each, configs, directory) for r in runs]
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(run_cell, r, out_dir, steps, minutes, seed, threads or 1, configs, directory)
-                   for r in runs]  # fmt: skip
-        return [f.result() for f in futures]
+    with ``jobs`` 1, in this process with every core; ``threads`` gives each cell that many instead. With ``ray``
+    (or ``$LGM_RAY_ADDRESS``; :mod:`lgm_lite.parallel`), each cell is a Ray task that declares its ``threads``
+    CPUs, and its row records the node that ran it (``node``)."""
+    from lgm_lite.parallel import backend, run_tasks
+
+    where = backend(jobs, 1, ray)
+    each = threads or (usable_cores() if where.serial else 1)  # one cell at a time has the machine to itself
+    where = backend(jobs, each, ray)
+    cell = partial(run_cell, out_dir=out_dir, steps=steps, minutes=minutes, seed=seed, threads=each,
+                   configs=configs, directory=directory)  # fmt: skip
+    done = run_tasks(cell, runs, where, progress=False)
+    return [row if where.serial else {**row, "node": node} for row, node in done]
 
 
 def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:

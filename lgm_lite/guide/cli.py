@@ -44,6 +44,7 @@ from lgm_lite.cli_support import (
     shorten,
 )
 from lgm_lite.guide import GUIDE_MODELS, GUIDE_TASKS
+from lgm_lite.parallel import ray_help
 from lgm_lite.provenance import claim_results_option
 
 RULES = ("revisit-memory", "inner-face", "row-room")
@@ -89,6 +90,26 @@ def _build_agent(args: argparse.Namespace, world, tasks_needed: tuple[str, ...])
     from lgm_lite.guide.trial_tasks import build_agent
 
     return build_agent(_spec(args, task=getattr(args, "task", None) or "stacks"), world, tasks_needed)
+
+
+def cmd_guide_backends(args: argparse.Namespace) -> int:
+    """``guide backends``: Table 2's six cells on the pool and on a local Ray (:mod:`lgm_lite.guide.backend_bench`)."""
+    claim_results_option(args.results)
+
+    from lgm_lite.guide.backend_bench import backend_benchmark
+    from lgm_lite.parallel import ParallelError
+    from lgm_lite.provenance import results_record, write_results
+
+    start = time.perf_counter()
+    try:
+        metrics = backend_benchmark(args.trials, args.seed, args.jobs, progress=not args.no_progress)
+    except (ParallelError, FileNotFoundError) as exc:
+        return fail(exc)
+    if args.results is not None:
+        write_results(args.results, results_record(metrics, args.seed, time.perf_counter() - start))
+    shown = {k: v for k, v in metrics.items() if k != "cells"}
+    _emit_metrics(shown, args.json, width=20)
+    return 0 if metrics["all_same_results"] else 1
 
 
 def cmd_guide_trials(args: argparse.Namespace) -> int:
@@ -281,10 +302,7 @@ def _trial_options(parser: argparse.ArgumentParser, default) -> None:
     parser.add_argument("--trials", type=_positive_int, default=default(100), help="default: 100")
     parser.add_argument("--jobs", type=_positive_int, default=default(1),
                         help="trials run in this many local processes (default 1: in this one, one after another)")
-    parser.add_argument("--ray", default=default(None), metavar="ADDRESS",
-                        help="run the trials as Ray tasks: local (a Ray on this machine, --jobs CPUs), auto (the "
-                             "cluster `ray start` joined) or a cluster address; default: $LGM_RAY_ADDRESS, else "
-                             "no Ray (lgm_lite/parallel.py, docs/cluster.md)")  # fmt: skip
+    parser.add_argument("--ray", default=default(None), metavar="ADDRESS", help=ray_help("the trials"))
     parser.add_argument("--language", choices=LANGUAGES, default=default("template"),
                         help="trials: the words of each command (lgm_lite/commands/paraphrase.py; default: template)")
     parser.add_argument("--without", action="append", choices=RULES, default=default(None), metavar="RULE",
@@ -313,7 +331,7 @@ def add_parser(stages) -> None:
     _command_options(guide, _defaults(verb=False))
     guide.set_defaults(func=cmd_guide)
 
-    verbs = guide.add_subparsers(dest="verb", parser_class=_Parser, metavar="{trials,run}",
+    verbs = guide.add_subparsers(dest="verb", parser_class=_Parser, metavar="{trials,run,backends}",
                                  description="or no verb: --task T for trials, --command C to carry commands out")
     trials = verbs.add_parser("trials", help="guided trials of one task: Table 2's metrics (as guide --task)")
     add_task_argument(trials, names=GUIDE_TASKS, required=True, help="the trials' task")
@@ -326,3 +344,11 @@ def add_parser(stages) -> None:
     _agent_options(run, _defaults(verb=True))
     _command_options(run, _defaults(verb=True))
     run.set_defaults(func=cmd_guide_run)
+    bench = verbs.add_parser("backends", help="Table 2's trials on a local Ray and on the process pool, side by "
+                             "side: wall times and whether the results agree (lgm_lite/guide/backend_bench.py)")
+    bench.add_argument("--jobs", type=_positive_int, default=2, help="processes in the pool, CPUs of the Ray")
+    for name, kwargs in (("--trials", {"type": _positive_int, "help": "trials per cell (default: guide's, 100)"}),
+                         ("--seed", {"type": seed_number}), ("--results", {}),
+                         ("--json", {"action": "store_true"}), ("--no-progress", {"action": "store_true"})):
+        bench.add_argument(name, default=argparse.SUPPRESS, **kwargs)  # not given: guide's own value
+    bench.set_defaults(func=cmd_guide_backends)

@@ -31,6 +31,7 @@ from lgm_lite.cli_support import (
 )
 from lgm_lite.masker import EMBEDDINGS, MODELS
 from lgm_lite.masker.transfer_cli import add_verbs as add_transfer_verbs
+from lgm_lite.parallel import ray_help
 from lgm_lite.provenance import claim_results_option
 
 EFFICIENCY_FRACTIONS = (0.05, 0.1, 0.25, 0.5, 1.0)
@@ -215,8 +216,14 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         def ship(result: dict) -> None:
             _ship_both_task_checkpoint(result, CHECKPOINTS_DIR)
 
-    fresh = iter(ex.run_table([r for r in runs if r.name not in reused], folders, Path(args.out), jobs=args.jobs,
-                              on_result=ship))  # fmt: skip
+    from lgm_lite.parallel import ParallelError, backend
+
+    try:
+        where = backend(args.jobs, 1, args.ray)
+        fresh = iter(ex.run_table([r for r in runs if r.name not in reused], folders, Path(args.out),
+                                  jobs=args.jobs, on_result=ship, ray=args.ray))  # fmt: skip
+    except ParallelError as exc:
+        return fail(exc)
     results = [reused[r.name] if r.name in reused else next(fresh) for r in runs]
     tabulate = {"table1": ex.table1_cells, "table3": ex.table3_cells, "efficiency": ex.efficiency_cells}[args.verb]
     cells = tabulate(results)
@@ -226,7 +233,8 @@ def cmd_masker_table(args: argparse.Namespace) -> int:
         metrics["extends"] = parts
     if args.verb == "efficiency":
         metrics["seeds"] = args.seeds
-    write_results(results_path, results_record(metrics, getattr(args, "seed", None), wall))
+    record = results_record(metrics, getattr(args, "seed", None), wall)
+    write_results(results_path, record if where.serial else {**record, "backend": where.describe()})
     summary = {"cells": cells, "table_minutes": metrics["table_minutes"], "results": str(results_path)}
     _emit_json(summary) if args.json else print(json.dumps(summary, indent=1))
     return 0
@@ -333,6 +341,8 @@ def add_parser(stages) -> None:
         table.add_argument("--minutes", type=minutes_number, default=10.0, help="wall-clock cap per run")
         table.add_argument("--jobs", type=_positive_int, default=2,
                            help="runs trained at once, 1 thread each; with 1, each run alone uses every core")
+        table.add_argument("--ray", default=None, metavar="ADDRESS", help=ray_help("the runs", "--jobs CPUs, "
+                           "one per run"))  # fmt: skip
         if verb != "efficiency":  # the curve takes its seeds from --seeds
             table.add_argument("--seed", type=seed_number, default=0)
         table.add_argument("--extend", nargs="+", default=None, metavar="RESULTS",

@@ -27,9 +27,8 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
-from multiprocessing import get_context
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -231,31 +230,31 @@ def reuse_runs(runs: list[Run], data: dict[str, dict], sources: list[dict]) -> t
 
 
 def run_table(runs: list[Run], folders: dict[str, Path], out_dir: str | Path, jobs: int = 2,
-              on_result: Callable[[dict], None] | None = None) -> list[dict]:  # fmt: skip
+              on_result: Callable[[dict], None] | None = None, ray: str | None = None) -> list[dict]:  # fmt: skip
     """Execute ``runs``, ``jobs`` at a time, in a fresh process and one thread each, or with ``jobs`` 1,
-    in this process with every core; results in the order of ``runs``.
+    in this process with every core; or as Ray tasks at ``ray`` (or ``$LGM_RAY_ADDRESS``; :mod:`lgm_lite.parallel`),
+    each declaring the one CPU its run trains with. Results in the order of ``runs``, the same on every backend.
 
-    ``on_result`` is called with each result as soon as it (and every run before it) is done.
+    ``on_result`` is called with each result as soon as it (and every run before it) is done. Off the serial path,
+    each result records the node that ran it (``node``).
     """
+    from lgm_lite.parallel import backend, run_tasks
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if jobs <= 1:  # one run at a time has the machine to itself
-        results = []
-        for i, run in enumerate(with_threads(runs, usable_cores())):
-            results.append(execute(run, folders, out))
-            _report(i, len(runs), results[-1])
-            if on_result:
-                on_result(results[-1])
-        return results
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(execute, run, folders, out) for run in runs]
-        results = []
-        for i, fut in enumerate(futures):
-            results.append(fut.result())
-            _report(i, len(runs), results[-1])
-            if on_result:
-                on_result(results[-1])
-    return results
+    where = backend(jobs, 1, ray)
+    if where.serial:  # one run at a time has the machine to itself
+        runs = with_threads(runs, usable_cores())
+
+    def report(i: int, result: dict, node: str) -> None:
+        if not where.serial:
+            result["node"] = node
+        _report(i, len(runs), result)
+        if on_result:
+            on_result(result)
+
+    done = run_tasks(partial(execute, folders=folders, out_dir=out), runs, where, progress=False, on_result=report)
+    return [result for result, _ in done]
 
 
 def _report(i: int, total: int, result: dict) -> None:

@@ -971,6 +971,26 @@ def reproduce_plan_table(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+def guide_backends_table(results_dir: Path = RESULTS_DIR) -> str:
+    """``guide backends``: Table 2's cells on the process pool and on a local Ray, side by side, with whether their
+    trials agree (``guide_backends.json``; :mod:`lgm_lite.guide.backend_bench`)."""
+    path = results_dir / "guide_backends.json"
+    if not path.is_file():
+        return "Not yet run (`python -m lgm_lite guide backends --trials 100 --jobs 2 --json --results ...`)."
+    rec = read_results(path)
+    m = rec["metrics"]
+    lines = ["| task | model | trials | pool (s) | Ray (s) | Ray / pool | first | task success | same trials |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in m["cells"]:
+        pool, ray = c["seconds"]["pool"], c["seconds"]["ray"]
+        lines.append(f"| {c['task']} | {c['model']} | {c['trials']} | {pool:.1f} | {ray:.1f} | {ray / pool:.3f} | "
+                     f"{c['first']} | {c['task_success']:.2f} | {'yes' if c['same_results'] else 'no'} |")  # fmt: skip
+    lines += ["", f"* In all: pool {m['pool_seconds']:.1f} s, Ray {m['ray_seconds']:.1f} s, Ray / pool "
+              f"{m['ray_over_pool']:.3f}, {m['jobs']} processes or CPUs; every cell's trials the same on both: "
+              f"{'yes' if m['all_same_results'] else 'no'}.", f"* From `guide_backends.json`: {_provenance(rec)}."]
+    return "\n".join(lines)
+
+
 SECTIONS: dict[str, Callable[[], str]] = {
     "summary": summary_table,
     "world_bench": world_bench_table,
@@ -1001,6 +1021,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "language_speed": language_speed_table,
     "envs_match": lambda: _envs_match(),
     "reproduce_plan": reproduce_plan_table,
+    "guide_backends": guide_backends_table,
 }
 
 

@@ -151,3 +151,18 @@ def test_row_sides_splits_the_rows_ies_that_eval_reports(data, tmp_path, capsys)
     assert json.loads(results.read_text())["metrics"]["ies"] == pytest.approx(whole["ies"])
     status, _, err = run(capsys, "masker", "row-sides", "--checkpoint", shipped, "--data", str(tmp_path))
     assert status == 2 and "is not a `commands build` folder" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_bad_split_is_refused_before_any_data_loads(tmp_path, capsys, monkeypatch):
+    """``masker row-sides --split``: a name no dataset holds is one line before the (default) data is read or
+    built, so it costs nothing on a fresh cache."""
+    from lgm_lite.commands.dataset import check_split_name
+    from lgm_lite.masker import experiments
+
+    assert [check_split_name(s) for s in ("test", "unseen0_test", "random3_dev")] == ["test", "unseen0_test",
+                                                                                     "random3_dev"]
+    monkeypatch.setattr(experiments, "dataset_folders", lambda *a, **k: pytest.fail("the data was read first"))
+    status, _, err = run(capsys, "masker", "row-sides", "--checkpoint", str(tmp_path / "m"), "--split", "!?")
+    assert status == 2 and err.strip().splitlines()[-1].startswith("error: unknown split '!?'; expected one of")
+    with pytest.raises(DatasetError, match="unknown split 'fold7'"):
+        check_split_name("fold7")

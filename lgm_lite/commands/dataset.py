@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from lgm_lite.cli_support import shorten
 from lgm_lite.commands.augment import (
     NOISE_SIGMA,
     VARIANTS,
@@ -162,6 +163,15 @@ class CommandDataset(Dataset):
 def split_path(directory: str | Path, split: str) -> Path:
     """The file of ``split`` in a dataset folder."""
     return Path(directory) / f"{split}.npz"
+
+
+def check_split_name(name: str) -> str:
+    """``name`` if a dataset folder can hold a split of that name (train, dev, test, or a fold's such as
+    ``unseen0_test``), else a one-line :class:`DatasetError`: a bad ``--split`` is refused before any data loads."""
+    if name in MAIN_SPLITS or re.fullmatch(r"(unseen|random)\d+_(train|dev|test)", name):
+        return name
+    raise DatasetError(f"unknown split {shorten(name)}; expected one of {', '.join(MAIN_SPLITS)} or a fold's "
+                       "(unseen0_test, random3_dev, ...)")
 
 
 def _split_order(name: str) -> tuple:

@@ -151,7 +151,7 @@ def cmd_masker_row_sides(args: argparse.Namespace) -> int:
     """``masker row-sides``: the rows IES by *b*'s row context, and the sides the policy chose."""
     claim_results_option(args.results)  # first: before the imports of torch, the data and the models
 
-    from lgm_lite.commands.dataset import load_split
+    from lgm_lite.commands.dataset import check_split_name, load_split
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.experiments import dataset_folders
     from lgm_lite.masker.model import MaskerError, load_masker
@@ -160,6 +160,7 @@ def cmd_masker_row_sides(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     try:
+        check_split_name(args.split)  # before the default data, which a fresh cache would build first
         read_card_first(args.checkpoint)  # the data first, the model (MiniLM) once the data has been read
         folder = dataset_folders(args.data, ["rows"])["rows"]
         train, test = load_split(folder, "train", augment=False), load_split(folder, args.split, augment=False)

@@ -159,7 +159,7 @@ def test_the_backend_benchmark_alternates_the_backends_and_compares_their_trials
 
     def fake(spec, trials, seed, where, progress=True):
         calls.append((spec.task, "ray" if where.ray else "pool"))
-        time.sleep(0.05 if where.ray else 0.1)
+        time.sleep(0.3 if where.ray else 0.6)  # long enough that the totals' rounding to 0.1 s hardly moves the ratio
         differs = spec.task == "rows" and where.ray is not None
         return {"task_success": 1.0, "trials": trials, "seconds_per_action": len(calls),
                 "per_trial": [seed + differs]}, {}  # fmt: skip
@@ -171,4 +171,5 @@ def test_the_backend_benchmark_alternates_the_backends_and_compares_their_trials
     assert [c["first"] for c in out["cells"]] == ["pool", "ray"]
     assert [c["same_results"] for c in out["cells"]] == [True, False] and not out["all_same_results"]
     assert out["pool_seconds"] == pytest.approx(sum(c["seconds"]["pool"] for c in out["cells"]), abs=0.1)
-    assert out["ray_over_pool"] == pytest.approx(out["ray_seconds"] / out["pool_seconds"], abs=0.01)
+    assert out["ray_over_pool"] == pytest.approx(out["ray_seconds"] / out["pool_seconds"], abs=0.05)
+    assert out["ray_over_pool"] == pytest.approx(0.5, abs=0.1)

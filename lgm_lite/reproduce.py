@@ -335,10 +335,12 @@ BISK_GRIDS = (
     _lgm_table8(("unet_static_image_k1_norecon",), seed=1, jobs=1, threads=2),
     _lgm_table8(("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1, threads=2),
     # Table 8 on the calibrated filter (feasible set paper, the default): Table 5's cells, two lanes side by side
-    # with one thread each (the cells best on the lgm subset's dev per model and embedding)
+    # with one thread each (the cells best on the lgm subset's dev per model and embedding), then the static
+    # models' second seed, two at a time
     BiskGrid(8, ("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), jobs=1),
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1),
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1),
+    BiskGrid(8, ("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), seed=1),
 )
 """Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json`` and
 ``bisk_table8_lgmfilter.json``), as the calls that made them; each file's last call is the one its shipped record

@@ -200,16 +200,21 @@ def merge_results(path: str | os.PathLike, merge: Callable[[dict | None], dict])
             _acquire(lock, path, MERGE_WAIT)
     except ResultsPathError as exc:
         aside = path.with_name(f"{path.stem}.unmerged-{os.getpid()}.json")
-        record = merge(read_results(path) if path.is_file() and path.stat().st_size else None)
+        record = merge(_record_now(path))
         atomic_write_text(aside, json.dumps(record, indent=2, sort_keys=False) + "\n")
         raise ResultsPathError(f"{exc}; this run's record is kept as {_shown(aside)}") from None
     try:
-        record = merge(read_results(path) if path.is_file() and path.stat().st_size else None)
+        record = merge(_record_now(path))
         atomic_write_text(path, json.dumps(record, indent=2, sort_keys=False) + "\n")
         return record
     finally:
         if lock is not None:
             lock.release()
+
+
+def _record_now(path: Path) -> dict | None:
+    """The results record ``path`` holds now, or None for a missing or empty file (what a merge starts from)."""
+    return read_results(path) if path.is_file() and path.stat().st_size else None
 
 
 # -- results paths: checked and claimed before the work (issue 27, point 2) ---------------------------------------

@@ -443,6 +443,16 @@ def test_bad_constructor_arguments_leak_no_pybullet_client(kwargs):
     assert connected_clients() == before, "the failed BlockWorld left its PyBullet client connected"
 
 
+def test_closing_a_world_twice_leaves_the_world_that_reused_its_client_id():
+    first = BlockWorld(seed=0, num_blocks=2)
+    first.close()
+    with BlockWorld(seed=1, num_blocks=2) as second:
+        assert second.client == first.client  # PyBullet hands the freed id to the next connection
+        first.close()
+        assert p.isConnected(second.client), "the second close of the first world disconnected the second"
+        second.observe()
+
+
 @pytest.mark.parametrize("seed", [-1, 1.5, "a", None], ids=repr)
 def test_bad_seed_raises_world_error_and_keeps_the_scene(world, seed):
     before = snapshot(world)

@@ -132,6 +132,7 @@ class BlockWorld(BuildingMixin, PrimitivesMixin, ObservationMixin, StateMixin):
         self.place_anchor = check_place_anchor(place_anchor)
         self.domain = make_domain(domain)
         self.client = p.connect(p.DIRECT)
+        self._closed = False
         self._listeners: list[Callable[[BlockWorld], None]] = []
         self.sim_steps = 0
         if num_blocks is None and colors is None:
@@ -143,9 +144,14 @@ class BlockWorld(BuildingMixin, PrimitivesMixin, ObservationMixin, StateMixin):
             raise
 
     def close(self) -> None:
-        """Disconnect the PyBullet client."""
-        if self.client is not None and p.isConnected(self.client):
+        """Disconnect the PyBullet client, once.
+
+        PyBullet hands a disconnected client's id to the next connection, so a second ``close`` must not
+        disconnect by id again: it would close whichever world connected since.
+        """
+        if self.client is not None and not self._closed and p.isConnected(self.client):
             p.disconnect(self.client)
+        self._closed = True
 
     def __enter__(self) -> BlockWorld:
         return self

@@ -419,6 +419,7 @@ def test_widget_callbacks_step_run_and_reset(stack_agent):
 
     stack_agent.world.reset(1001, 8)
     panel = GuidePanel(stack_agent, task="stacks", seed=1001, show_masks=True)
+    assert "lgm-panel" in panel.widget()._dom_classes and "lgm-run" in panel.run_button._dom_classes  # the page's hooks
     panel.first.value, panel.second.value = "brown", "red"
     assert panel.command() == "stack the brown block on the red block"
     before = stack_agent.world.snapshot()

@@ -11,6 +11,10 @@ status line and an Output with each step's masks) and, optionally, a
 :class:`~lgm_lite.viz.MeshcatMirror` that follows the arm. Every button calls a
 plain method (:meth:`GuidePanel.step`, :meth:`GuidePanel.run`,
 :meth:`GuidePanel.reset`), so tests drive the panel without a browser.
+
+In the page, each part carries a CSS class of :data:`CSS_CLASSES` (``lgm-panel`` for the whole panel,
+``lgm-command`` for the text box, ``lgm-run`` for the Run button, ``lgm-status`` for the status line, ...),
+so that a browser test (``tests/test_browser_panel.py``) or a stylesheet can find them.
 """
 
 from __future__ import annotations
@@ -25,6 +29,12 @@ from lgm_lite.guide.trials import TASK_BLOCKS
 VERBS = {"stack": "stacks", "move": "rows"}
 RUN_LIMIT = 6
 """Run: at most this many actions for one command (it stops once the command is done)."""
+CSS_CLASSES = {
+    "panel": "lgm-panel", "text": "lgm-command", "understood": "lgm-understood", "step_button": "lgm-step",
+    "run_button": "lgm-run", "reset_button": "lgm-reset", "status": "lgm-status", "masks_out": "lgm-masks",
+    "scene_out": "lgm-scene",
+}  # fmt: skip
+"""The CSS class of each part of the panel in the page, by the :class:`GuidePanel` attribute that holds it."""
 
 
 class GuidePanel:
@@ -69,6 +79,9 @@ class GuidePanel:
         self.run_button.on_click(self.run)
         self.reset_button.on_click(self.reset)
         self.text.observe(lambda _change: self.preview(), names="value")
+        for attribute, css in CSS_CLASSES.items():
+            if attribute != "panel":
+                getattr(self, attribute).add_class(css)
         self._refresh_colors()
         self._say(f"scene seed {seed}: {', '.join(self.agent.world.colors)}")
 
@@ -175,4 +188,6 @@ class GuidePanel:
             w.HBox([self.step_button, self.run_button, self.reset_button]),
             self.status,
         ])  # fmt: skip
-        return w.VBox([w.HBox([controls, self.scene_out]), self.masks_out])
+        panel = w.VBox([w.HBox([controls, self.scene_out]), self.masks_out])
+        panel.add_class(CSS_CLASSES["panel"])
+        return panel

@@ -16,15 +16,22 @@ The backend (:class:`Backend`, :func:`backend`):
   ``ray start`` made on this machine; any other value is a cluster's address (``ray://host:10001`` or
   ``host:6379``). Each task declares the CPUs it needs (``threads``), so that Ray never packs more of them on
   a node than it has cores. docs/cluster.md says how to run a cluster.
+* Ray Tune, for work that is a sweep (the Bisk grid's cells and recipes, ``bisk grid --tune``): each item is a
+  trial of a grid search, declaring its ``threads`` CPUs, at most ``jobs`` at a time; Tune keeps its own records
+  of the experiment under the folder :attr:`Backend.tune`, and the results come back as on any backend, so the
+  results file does not change.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import sys
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import redirect_stdout
 from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any
@@ -35,6 +42,8 @@ RAY_ENV = "LGM_RAY_ADDRESS"
 """The environment variable that picks Ray when ``--ray`` is not given (``local``, ``auto`` or an address)."""
 RAY_LOCAL = "local"
 """``--ray local``: start a Ray on this machine."""
+_TUNE_ENV = {"RAY_CHDIR_TO_TRIAL_DIR": "0"}
+"""A Tune trial stays in the working folder, so a task's relative paths mean what they mean elsewhere."""
 
 
 class ParallelError(RuntimeError):
@@ -43,11 +52,13 @@ class ParallelError(RuntimeError):
 
 @dataclass(frozen=True)
 class Backend:
-    """Where tasks run: ``jobs`` at a time with ``threads`` torch threads each, on Ray at ``ray`` if given."""
+    """Where tasks run: ``jobs`` at a time with ``threads`` torch threads each, on Ray at ``ray`` if given; with
+    ``tune`` (a folder for Tune's records), as the trials of a Ray Tune grid search on that Ray."""
 
     jobs: int = 1
     threads: int = 1
     ray: str | None = None
+    tune: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("jobs", "threads"):
@@ -56,6 +67,8 @@ class Backend:
                 raise ParallelError(f"{name}={value!r}; expected a positive integer")
         if self.ray is not None and not str(self.ray).strip():
             raise ParallelError("--ray ''; expected local, auto or a Ray cluster address")
+        if self.tune is not None and self.ray is None:
+            raise ParallelError("Ray Tune without a Ray; expected --ray ADDRESS (backend() picks local)")
 
     @property
     def serial(self) -> bool:
@@ -64,15 +77,20 @@ class Backend:
 
     def describe(self) -> str:
         """The backend in words, for provenance: ``serial``, ``pool of 2 processes`` or ``ray (local)``."""
+        if self.tune is not None:
+            return f"ray tune ({self.ray}), {self.threads} CPU(s) per trial, at most {self.jobs} at a time"
         if self.ray is not None:
             return f"ray ({self.ray}), {self.threads} CPU(s) per task"
         return "serial" if self.jobs == 1 else f"pool of {self.jobs} processes, {self.threads} thread(s) each"
 
 
-def backend(jobs: int = 1, threads: int = 1, ray: str | None = None) -> Backend:
-    """The :class:`Backend` of a command line: Ray at ``ray``, else at :data:`RAY_ENV` if set, else local."""
+def backend(jobs: int = 1, threads: int = 1, ray: str | None = None, tune: str | None = None) -> Backend:
+    """The :class:`Backend` of a command line: Ray at ``ray``, else at :data:`RAY_ENV` if set, else local (with
+    ``tune``, a local Ray: Tune needs one)."""
     address = ray if ray is not None else (os.environ.get(RAY_ENV) or None)
-    return Backend(jobs=jobs, threads=threads, ray=address)
+    if tune is not None and address is None:
+        address = RAY_LOCAL
+    return Backend(jobs=jobs, threads=threads, ray=address, tune=tune)
 
 
 def ray_help(what: str, cpus: str = "--jobs CPUs") -> str:
@@ -102,7 +120,9 @@ def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, pr
     bar = tqdm(total=len(items), desc=desc, unit="task", disable=not progress, file=sys.stderr)
     ordered = _InOrder(len(items), on_result)
     try:
-        if where.ray is not None:
+        if where.tune is not None:
+            _on_tune(fn, items, where, bar, ordered)
+        elif where.ray is not None:
             _on_ray(fn, items, where, bar, ordered)
         elif where.jobs > 1:
             _in_pool(fn, items, where, bar, ordered)
@@ -155,6 +175,36 @@ def _on_ray(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar,
             bar.update()
 
 
+def _tune_trial(config: dict, fn: Callable[[Any], Any], items: Sequence[Any]) -> None:
+    """One Ray Tune trial: ``fn`` on the item the grid search gave it, reported to Tune with its node (JSON)."""
+    from ray import tune
+
+    result, node = _run_one(fn, items[config["item"]])
+    metrics = {k: v for k, v in result.items() if isinstance(v, (int, float))} if isinstance(result, dict) else {}
+    tune.report({**metrics, "result_json": json.dumps(result), "node": node})
+
+
+def _on_tune(fn: Callable[[Any], Any], items: Sequence[Any], where: Backend, bar, ordered: _InOrder) -> None:
+    """The items as the trials of a Ray Tune grid search (their results must be JSON: Tune logs them)."""
+    ray_session(where)
+    from ray import tune
+
+    trainable = tune.with_resources(tune.with_parameters(_tune_trial, fn=fn, items=list(items)),
+                                    {"cpu": where.threads})  # fmt: skip
+    tuner = tune.Tuner(trainable, param_space={"item": tune.grid_search(list(range(len(items))))},
+                       tune_config=tune.TuneConfig(max_concurrent_trials=where.jobs),
+                       run_config=tune.RunConfig(name=f"lgm_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}",
+                                                 storage_path=os.path.abspath(where.tune), verbose=0))  # fmt: skip
+    with redirect_stdout(sys.stderr):  # Tune's tables would break a verb's --json on stdout
+        grid = tuner.fit()
+    for result in grid:
+        if result.error is not None:
+            first = (str(result.error).strip().splitlines() or [type(result.error).__name__])[-1]
+            raise ParallelError(f"a Ray Tune trial failed ({result.path}): {first}")
+        ordered.done(result.config["item"], (json.loads(result.metrics["result_json"]), result.metrics["node"]))
+        bar.update()
+
+
 def ray_session(where: Backend):
     """The ``ray`` module, connected as ``where`` says (once per process; a connection already made is kept)."""
     try:
@@ -169,9 +219,9 @@ def ray_session(where: Backend):
             # and a run's time would depend on what else the machine does (a pool's processes are not niced)
             os.environ.setdefault("RAY_worker_niceness", "0")
             ray.init(num_cpus=where.jobs * where.threads, include_dashboard=False, log_to_driver=False,
-                     runtime_env={"env_vars": {"OMP_NUM_THREADS": str(where.threads)}})  # fmt: skip
+                     runtime_env={"env_vars": {"OMP_NUM_THREADS": str(where.threads), **_TUNE_ENV}})  # fmt: skip
         else:
-            ray.init(address=where.ray, log_to_driver=False)
+            ray.init(address=where.ray, log_to_driver=False, runtime_env={"env_vars": dict(_TUNE_ENV)})
     except ConnectionError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ParallelError(f"no Ray cluster at --ray {where.ray!r} ({first}); expected local, auto (after "

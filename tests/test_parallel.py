@@ -21,11 +21,15 @@ def test_a_backend_is_serial_by_default_and_ray_is_picked_by_option_or_environme
     monkeypatch.setenv(RAY_ENV, "auto")
     assert backend().ray == "auto" and not backend().serial
     assert backend(ray="local").ray == "local"  # the option wins over the environment
+    monkeypatch.delenv(RAY_ENV)
+    tuned = backend(jobs=2, tune="runs/tune")  # Tune needs a Ray: a local one unless one is named
+    assert (tuned.ray, tuned.tune) == ("local", "runs/tune") and tuned.describe().startswith("ray tune (local)")
 
 
 @pytest.mark.parametrize("bad, match", [(dict(jobs=0), "jobs=0; expected a positive integer"),
                                         (dict(threads=True), "threads=True"),
-                                        (dict(ray=" "), "expected local, auto or a Ray cluster address")])  # fmt: skip
+                                        (dict(ray=" "), "expected local, auto or a Ray cluster address"),
+                                        (dict(tune="runs/tune"), "Ray Tune without a Ray; expected")])  # fmt: skip
 def test_a_bad_backend_is_one_line(bad, match):
     with pytest.raises(ParallelError, match=match) as info:
         Backend(**bad)
@@ -113,21 +117,42 @@ def test_a_table1_run_on_a_local_ray_equals_the_process_pools(local_ray, oracle_
 
 
 @pytest.mark.bisk_data  # skips without the data, fails instead under LGM_REQUIRE_BISK=1 (tests/bisk_data.py)
-def test_a_bisk_cell_on_a_local_ray_equals_the_one_in_this_process(local_ray, tmp_path, capsys):
-    """``bisk grid --ray local``: a cell of Table 7 at a tiny size, the row of the serial run but for its node."""
+def test_a_bisk_cell_on_a_local_ray_and_as_a_tune_trial_equals_the_one_in_this_process(local_ray, tmp_path, capsys):
+    """``bisk grid --ray local`` and ``bisk grid --tune``: a cell of Table 7 at a tiny size, the row of the serial
+    run but for its node; Tune keeps its records of the trial under OUT/tune."""
     cell = "bisk_full_unet_static_state_k1_recon"
     common = ["bisk", "grid", "--only", cell, "--configs", "1", "--steps", "2", "--jobs", "1", "--threads", "1",
               "--json", "--no-progress"]  # fmt: skip
-    for name, extra in (("one", []), ("ray", ["--ray", "local"])):
+    for name, extra in (("one", []), ("ray", ["--ray", "local"]), ("tune", ["--tune"])):
         code, _, err = run_main([*common, *extra, "--out", str(tmp_path / name), "--results",
                                  str(tmp_path / f"{name}.json")], capsys)  # fmt: skip
         assert code == 0, err
-    (one,), (on_ray,) = (json.loads((tmp_path / f"{n}.json").read_text())["metrics"]["cells"] for n in ("one", "ray"))
+    records = {n: json.loads((tmp_path / f"{n}.json").read_text()) for n in ("one", "ray", "tune")}
+    one = records["one"]["metrics"]["cells"][0]
     moved = TIMES + ("checkpoint", "dev_history")
-    assert _without(one, moved + ("test",)) == _without(on_ray, moved + ("test",))
-    assert _without(one["test"], TIMES) == _without(on_ray["test"], TIMES) and one["test"]["examples"] > 0
-    assert [_without(h, TIMES) for h in one["dev_history"]] == [_without(h, TIMES) for h in on_ray["dev_history"]]
-    assert "ray node" in on_ray["node"] and "node" not in one
+    for name in ("ray", "tune"):
+        (other,) = records[name]["metrics"]["cells"]
+        assert _without(one, moved + ("test",)) == _without(other, moved + ("test",)), name
+        assert _without(one["test"], TIMES) == _without(other["test"], TIMES) and one["test"]["examples"] > 0
+        assert [_without(h, TIMES) for h in one["dev_history"]] == [_without(h, TIMES) for h in other["dev_history"]]
+        assert "ray node" in other["node"] and "node" not in one
+    assert records["tune"]["backend"].startswith("ray tune (local)")
+    assert list((tmp_path / "tune" / "tune").glob("lgm_*/*/result.json")), "Tune kept no record of the trial"
+
+
+def test_tasks_as_tune_trials_come_back_in_order(local_ray, tmp_path):
+    seen = []
+    out = run_tasks(abs, [-3, 1, -2], Backend(jobs=2, ray="local", tune=str(tmp_path)), progress=False,
+                    on_result=lambda i, result, node: seen.append((i, result)))  # fmt: skip
+    assert seen == [(0, 3), (1, 1), (2, 2)] and all("ray node" in node for _, node in out)
+
+
+def test_a_grid_over_several_recipes_runs_the_cells_of_each(capsys):
+    """``--recipe paper lgm``: the cells of both grids (here the refusal of an unknown cell lists them)."""
+    code, _, err = run_main(["bisk", "grid", "--recipe", "paper", "lgm", "--only", "no_such_cell", "--json"], capsys)
+    (line,) = err
+    assert code == 2 and "of bisk_full_unet_static_state_k1_recon, " in line  # the paper grid's first cell ...
+    assert line.endswith(", bisk_full_transformer_contextual_image_k2_norecon_lgm")  # ... to the lgm grid's last
 
 
 def test_a_plan_on_a_local_ray_starts_each_step_after_its_needs_and_skips_after_a_failure(local_ray, tmp_path):

@@ -92,7 +92,7 @@ def _cell_runs(calls) -> dict:
     runs = {}
     for args in calls:
         feasible, subset = _feasible_set(args)
-        valid = {r.name for r in grid_runs(feasible, args.recipe, subset)}
+        valid = {r.name for recipe in args.recipe for r in grid_runs(feasible, recipe, subset)}
         assert args.only and set(args.only) <= valid, f"--only names a cell of no grid: {args.only}"
         for name in args.only:
             assert (name, args.seed) not in runs, f"{name} seed {args.seed} is trained twice"
@@ -124,7 +124,7 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
             args = runs[key]
             assert _feasible_set(args) == (feasible, subset) and args.results.endswith(f"{stem}.json"), what
             assert c.get("feasible_set", subset) == subset, what
-            assert args.recipe == c.get("recipe", "paper"), what
+            assert args.recipe == [c.get("recipe", "paper")], what
             assert args.threads == c.get("threads", 1), what  # cells recorded before threads had one (run_grid then)
             assert args.jobs == 1 or args.threads == 1, what  # two cells of two threads would not fit two cores
             # the caps: newer cells record them; for older ones, the caps must be the ones that stopped them
@@ -138,7 +138,7 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
         # a record written before the calibration (the lgm file's) names its cells without the subset's suffix
         named = [n.removesuffix(FEASIBLE_SETS[subset]) if "--calibration" not in record["command"] else n
                  for n in last.only]  # fmt: skip
-        assert f"--recipe {last.recipe}" in record["command"] and " ".join(named) in record["command"]
+        assert f"--recipe {' '.join(last.recipe)}" in record["command"] and " ".join(named) in record["command"]
     assert set(runs) == shipped, f"the full plan trains cells that are not shipped: {sorted(set(runs) - shipped)}"
 
 
@@ -154,12 +154,12 @@ def test_the_plan_ships_each_bisk_tfmr_from_the_cell_it_came_from(inp, level, tm
     run, config = BiskRun(**card["bisk_run"]), card["train_config"]
     calls = _bisk_grid_calls(plan(level, tmp_path))
     assert not any(a.ship for a in calls)
-    cells = {r.name: r for recipe in {a.recipe for a in calls} for r in grid_runs(False, recipe)}
+    cells = {r.name: r for recipe in {r for a in calls for r in a.recipe} for r in grid_runs(False, recipe)}
     ships = [a for a in calls if a.ship_cell and cells[a.ship_cell].input == inp]
     assert len(ships) == 1, f"{len(ships)} calls ship bisk_tfmr_{inp}"
     args = ships[0]
     assert args.ship_cell == run.name and args.ship_cell in args.only and not args.feasible
-    assert (args.recipe, args.seed) == (run.recipe, config["seed"])
+    assert (args.recipe, args.seed) == ([run.recipe], config["seed"])
     if level == "full":
         assert (args.steps, args.minutes, args.threads) == (config["max_steps"], config["minutes"], config["threads"])
     # and the card is that cell's best checkpoint in the shipped results file

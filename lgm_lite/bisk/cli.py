@@ -12,8 +12,9 @@
   --out DIR``: one cell of Tables 7/8 (``--subset paper-train``: trained on the authors' own train subset, dev and
   test from the ``paper`` calibration); ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] [--calibration
   C] --json``: its metrics;
-  ``bisk grid [--feasible] [--only CELL ...] [--jobs J] [--threads T] [--ship | --ship-cell CELL]``: cells
-  into ``data/results/bisk_table7.json``, or with ``--feasible`` the Table 8 file of their subset
+  ``bisk grid [--feasible] [--recipe R ...] [--only CELL ...] [--jobs J] [--threads T] [--ray A | --tune] [--ship |
+  --ship-cell CELL]``: cells (of each recipe's grid; ``--tune``: as a Ray Tune grid search) into
+  ``data/results/bisk_table7.json``, or with ``--feasible`` the Table 8 file of their subset
   (:func:`lgm_lite.bisk.subsets.results_stem`); ``--ship`` copies the best TFMR per input on dev to
   ``data/checkpoints/bisk_tfmr_{input}``, ``--ship-cell`` the one named, as trained by this call.
 * ``bisk probe [--train N]``: which MiniLM layer tells the block a command moves from the other
@@ -305,7 +306,7 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
         _check_subset_file(args)
     except BiskError as exc:
         return fail(exc)
-    runs = grid_runs(feasible, args.recipe, subset)
+    runs = [r for recipe in dict.fromkeys(args.recipe) for r in grid_runs(feasible, recipe, subset)]
     names = [r.name for r in runs]
     if args.only:
         unknown = [n for n in args.only if n not in names]
@@ -327,9 +328,10 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     check_outputs(args.out, [f"{_cell_file(r.name, args.seed)}.safetensors" for r in runs], args.force)
     start = time.perf_counter()
     try:
-        where = backend(args.jobs, args.threads or 1, args.ray)
+        tune = os.path.join(args.out, "tune") if args.tune else None
+        where = backend(args.jobs, args.threads or 1, args.ray, tune)
         new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
-                       args.threads, args.ray)  # fmt: skip
+                       args.threads, args.ray, tune)  # fmt: skip
     except (BiskError, OSError, ParallelError) as exc:
         return fail(exc)
     wall = time.perf_counter() - start
@@ -439,9 +441,12 @@ RECIPE_NAMES = ("paper", "lgm", "layer3", "layer3_cooldown", "layer3_dropout", "
 """The keys of :data:`lgm_lite.bisk.training.RECIPES` (named here so that ``--help`` needs no torch)."""
 
 
-def _cell_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--recipe", choices=RECIPE_NAMES, default="paper",
-                        help="paper: Eq. (2) and the paper's rates; lgm: plus the location loss and a cooldown; "
+def _cell_options(parser: argparse.ArgumentParser, several_recipes: bool = False) -> None:
+    """The options of a training run; ``several_recipes``: ``--recipe`` takes one or more (a grid over them)."""
+    many = {"nargs": "+", "default": ["paper"]} if several_recipes else {"default": "paper"}
+    parser.add_argument("--recipe", choices=RECIPE_NAMES, **many,
+                        help=("one or more, each a grid of cells: " if several_recipes else "")
+                        + "paper: Eq. (2) and the paper's rates; lgm: plus the location loss and a cooldown; "
                         "layer3: the paper's, with contextual features from MiniLM's layer 3; layer3_cooldown: layer3 "
                         "and the lgm cooldown; layer3_dropout: layer3 with dropout 0.3; layer3_dropout_cooldown: "
                         "both")
@@ -550,7 +555,11 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     grid.add_argument("--ship-cell", default=None, metavar="CELL",
                       help="copy this TFMR cell, as this call trains it (seed included), to "
                       "data/checkpoints/bisk_tfmr_{input}, whichever cell is best on dev")  # fmt: skip
-    _cell_options(grid)
+    grid.add_argument("--tune", action="store_true",
+                      help="run the cells (of every --recipe) as the trials of a Ray Tune grid search, on --ray or a "
+                      "local Ray, at most --jobs at a time; Tune's records go to OUT/tune, the results file is as "
+                      "without it (docs/cluster.md)")  # fmt: skip
+    _cell_options(grid, several_recipes=True)
     _common(grid)
     grid.set_defaults(func=cmd_bisk_grid)
 

@@ -176,16 +176,17 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
 
 def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0, jobs: int = 2,
              configs: int | None = None, directory: str | None = None,
-             threads: int | None = None, ray: str | None = None) -> list[dict]:  # fmt: skip
+             threads: int | None = None, ray: str | None = None, tune: str | None = None) -> list[dict]:  # fmt: skip
     """Run cells ``jobs`` at a time, in the order of ``runs``: a fresh process and one thread each, or
     with ``jobs`` 1, in this process with every core; ``threads`` gives each cell that many instead. With ``ray``
     (or ``$LGM_RAY_ADDRESS``; :mod:`lgm_lite.parallel`), each cell is a Ray task that declares its ``threads``
-    CPUs, and its row records the node that ran it (``node``)."""
+    CPUs, and its row records the node that ran it (``node``). With ``tune`` (a folder for Tune's records), the
+    cells are the trials of a Ray Tune grid search instead, on that Ray or a local one; the rows are the same."""
     from lgm_lite.parallel import backend, run_tasks
 
-    where = backend(jobs, 1, ray)
+    where = backend(jobs, 1, ray, tune)
     each = threads or (usable_cores() if where.serial else 1)  # one cell at a time has the machine to itself
-    where = backend(jobs, each, ray)
+    where = backend(jobs, each, ray, tune)
     cell = partial(run_cell, out_dir=out_dir, steps=steps, minutes=minutes, seed=seed, threads=each,
                    configs=configs, directory=directory)  # fmt: skip
     done = run_tasks(cell, runs, where, progress=False)

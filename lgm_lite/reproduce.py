@@ -32,7 +32,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from lgm_lite.bisk.subsets import FEASIBLE_SETS, results_stem
@@ -376,7 +376,17 @@ def _bisk_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     last = {grid.results: grid for grid in BISK_GRIDS}
     grids = [g for g in BISK_GRIDS if full or g.ship or g is last[g.results]]
     # the grid calls need nothing: calls into one results file each merge their cells into it as they end
-    return steps + [_bisk_grid_step(grid, s, at, full) for grid in grids]
+    return steps + _distinct_names([_bisk_grid_step(grid, s, at, full) for grid in grids])
+
+
+def _distinct_names(steps: list[Step]) -> list[Step]:
+    """The steps with a name used before suffixed ``_call2``, ``_call3``, ... (calls alike but for their cells)."""
+    seen: dict[str, int] = {}
+    out = []
+    for step in steps:
+        seen[step.name] = seen.get(step.name, 0) + 1
+        out.append(step if seen[step.name] == 1 else replace(step, name=f"{step.name}_call{seen[step.name]}"))
+    return out
 
 
 def plan(level: str, out: str | Path) -> list[Step]:

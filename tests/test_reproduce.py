@@ -24,6 +24,14 @@ def test_every_step_of_the_plan_is_a_valid_command(level, tmp_path):
     assert written and all(a.startswith(str(tmp_path)) for a in written)
 
 
+@pytest.mark.parametrize("level", LEVELS)
+def test_every_step_of_a_plan_has_its_own_name(level, tmp_path):
+    """Names are what the graph's needs and ``OUT/reproduce.json`` go by: two grid calls alike but for their
+    cells get ``_call2``, ... ."""
+    names = [s.name for s in plan(level, tmp_path)]
+    assert len(set(names)) == len(names)
+
+
 def test_the_full_plan_uses_the_shipped_sizes(tmp_path):
     full = {s.name: s for s in plan("full", tmp_path)}
     assert "10000" in full["spotq_row_train"].argv and "5000" in full["spotq_stack_train"].argv

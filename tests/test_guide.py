@@ -437,6 +437,12 @@ def test_widget_callbacks_step_run_and_reset(stack_agent):
     panel.show_masks = False
     steps = panel.run()
     assert steps[-1].primitive == "place" and steps[-1].placed_on == "red"
+    stack_agent.world.reset(1005, 8)  # behind the panel's back: it refreshes its dropdowns and does not act
+    before = stack_agent.world.snapshot()
+    assert panel.step() is None and panel.message.startswith("the scene changed outside the panel (seed 1005)")
+    assert list(panel.first.options) == stack_agent.world.colors and not panel.history
+    assert stack_agent.world.snapshot()["poses"] == before["poses"]
+    assert panel.step() is not None  # the next press acts
     panel.verb.value = "move"
     panel.reset()
     assert panel.seed == 1002 and len(stack_agent.world.colors) == 4 and not panel.history

@@ -113,8 +113,24 @@ class GuidePanel:
         self.status.value = f"<code>{text}</code>"
 
     # -- callbacks ----------------------------------------------------------------------------
+    def _caught_up(self) -> bool:
+        """Whether the dropdowns still show the world's blocks. A world reset behind the panel's back (a notebook
+        cell that reuses its world) makes them stale: then they are refreshed, the status line says so, and the
+        click that found it does nothing, so that no command is built from blocks the person did not pick."""
+        colors = list(self.agent.world.colors)
+        if list(self.first.options) == colors:
+            return True
+        self._refresh_colors()
+        self.agent.forget()
+        self.history.clear()
+        self._say(f"the scene changed outside the panel (seed {self.agent.world.spec.seed}): "
+                  f"{', '.join(colors)}; pick the blocks and press again")  # fmt: skip
+        return False
+
     def step(self, _button=None) -> Step | None:
         """One grasp or place for the current command; a bad command only sets the status line."""
+        if not self._caught_up():
+            return None
         command = self.command()
         try:
             self.preview()

@@ -18,7 +18,9 @@ from lgm_lite.bisk.calibration import (
     agreement,
     feature_histograms,
     fit,
+    kept_runs,
     paper_train_moves,
+    prefix_cuts,
     read_paper_subset,
     rejudge,
 )
@@ -256,3 +258,17 @@ def test_the_authors_subset_on_the_real_train_split():
                     f"at {paper_subset_path()})")  # fmt: skip
     data = load_bisk("train", "state", feasible="paper-train", progress=False)
     assert len(read_paper_subset()) == 540 and len(data.moves) == 512  # 28 of the 540 move several blocks (App. C.1)
+
+
+def _moves(config: int, count: int) -> list[Move]:
+    return [Move("train", f"cfg{config}", config, s, s, s + 1, (0,), ("move it",)) for s in range(count)]
+
+
+def test_kept_runs_tell_a_prefix_from_moves_kept_after_a_drop():
+    a, b, c = _moves(0, 4), _moves(1, 3), _moves(2, 2)
+    moves = a + b + c
+    prefix = {m.key for m in a[:2]} | {m.key for m in b}  # cfg2: none kept, also a prefix
+    gap = {a[0].key, a[2].key} | {m.key for m in b} | {c[1].key}  # kept after a drop in cfg0 and cfg2
+    assert kept_runs(moves, prefix) == {"configurations": 3, "prefix": 3}
+    assert kept_runs(moves, gap) == {"configurations": 3, "prefix": 1}
+    assert prefix_cuts(moves, prefix, gap) == {"same": 2, "more_here": 0, "fewer_here": 1}  # counts, not places

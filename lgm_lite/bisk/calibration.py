@@ -229,6 +229,36 @@ def feature_histograms(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:
     return out
 
 
+def kept_runs(moves: Sequence[Move], kept: set[Key]) -> dict[str, int]:
+    """How the kept moves of each configuration lie along its sequence of moves (App. C.2's "once dropped").
+
+    A configuration's kept moves form a *prefix* when they are its first moves in order, with nothing kept after
+    the first one dropped: what a replay of the annotated sequence that stops at the first failing state gives.
+    Returns the number of configurations and of those whose kept moves are a prefix (none kept counts as one).
+    """
+    by_config: dict[int, list[Move]] = {}
+    for m in moves:
+        by_config.setdefault(m.config, []).append(m)
+    prefixes = 0
+    for ms in by_config.values():
+        flags = [m.key in kept for m in sorted(ms, key=lambda m: (m.start, m.finish))]
+        prefixes += flags == sorted(flags, reverse=True)
+    return {"configurations": len(by_config), "prefix": prefixes}
+
+
+def prefix_cuts(moves: Sequence[Move], ours: set[Key], theirs: set[Key]) -> dict[str, int]:
+    """Where two filters' prefixes end, configuration by configuration: how many keep the same number of moves,
+    and how many keep more or fewer here than the authors (a count of kept moves per configuration)."""
+    by_config: dict[int, list[int]] = {}
+    for m in moves:
+        counts = by_config.setdefault(m.config, [0, 0])
+        counts[0] += m.key in ours
+        counts[1] += m.key in theirs
+    return {"same": sum(a == b for a, b in by_config.values()),
+            "more_here": sum(a > b for a, b in by_config.values()),
+            "fewer_here": sum(a < b for a, b in by_config.values())}  # fmt: skip
+
+
 def calibration_report(filtered, paper: set[Key]) -> dict:
     """Agreement, disagreements and feature histograms of one split's filter (a
     :class:`~lgm_lite.bisk.feasibility.SplitFilter`) against the authors' subset, restricted to its configurations."""
@@ -238,6 +268,8 @@ def calibration_report(filtered, paper: set[Key]) -> dict:
     names = {c.filename for c in filtered.configs}
     theirs = {k for k in paper if k[0] in names}
     usable = [v.move.key for v in filtered.judged]
+    moves = [v.move for v in filtered.judged]
+    ours = {m.key for m in filtered.kept}
     return {
         "calibration": rules.name,
         "split": filtered.split,
@@ -248,6 +280,8 @@ def calibration_report(filtered, paper: set[Key]) -> dict:
         "configurations_with_a_final_move_kept_by_the_authors": sum(
             any((c.filename, s, len(c.states) - 1) in theirs for s in range(len(c.states) - 1))
             for c in filtered.configs),
+        "kept_runs": {"here": kept_runs(moves, ours), "authors": kept_runs(moves, theirs),
+                      "cuts": prefix_cuts(moves, ours, theirs)},  # fmt: skip
     }
 
 
@@ -273,6 +307,8 @@ __all__ = [
     "SUBSETS",
     "agreement",
     "calibration_report",
+    "kept_runs",
+    "prefix_cuts",
     "disagreements",
     "feature_histograms",
     "fit",

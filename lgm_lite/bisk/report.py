@@ -97,6 +97,13 @@ def calibration_markdown(results_dir: str | Path) -> str:
         lines += ["", f"The authors keep a move into the final state in "
                   f"{report['configurations_with_a_final_move_kept_by_the_authors']} of the {report['configurations']} "
                   "train configurations."]  # fmt: skip
+    runs = report.get("kept_runs")
+    if runs:
+        here, theirs, cuts = runs["here"], runs["authors"], runs["cuts"]
+        lines += ["", f"Kept moves as a prefix of each configuration's sequence (kept up to the first drop, none "
+                  f"after): here in {here['prefix']} of {here['configurations']} train configurations, by the authors "
+                  f"in {theirs['prefix']}. Where the kept moves end: the same move count in {cuts['same']}, more kept "
+                  f"here in {cuts['more_here']}, fewer in {cuts['fewer_here']}."]  # fmt: skip
     fit = report.get("fit")
     if fit:
         lines += ["", f"Grid search on train ({fit['combinations']} combinations of {', '.join(fit['grid'])}): best "

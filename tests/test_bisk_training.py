@@ -83,7 +83,8 @@ def test_one_cell_at_a_time_trains_with_every_core(bisk_folder, tmp_path, monkey
 
     monkeypatch.setattr(bisk_training, "run_cell", fake_cell)
     runs = grid_runs(False)[:2]
-    bisk_training.run_grid(runs, str(tmp_path), steps=1, minutes=1.0, jobs=1, directory=str(bisk_folder))
+    bisk_training.run_grid(runs, str(tmp_path), steps=1, minutes=1.0, where=bisk_training.grid_backend(jobs=1),
+                           directory=str(bisk_folder))  # fmt: skip
     assert seen == [usable_cores()] * 2
 
 

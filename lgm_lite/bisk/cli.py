@@ -287,8 +287,8 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     """``bisk grid``: cells of Table 7 (or 8 with ``--feasible``), merged into their results file."""
     from lgm_lite.bisk.loader import BiskError
     from lgm_lite.bisk.subsets import results_stem
-    from lgm_lite.bisk.training import grid_runs, merge_cells, run_grid
-    from lgm_lite.parallel import ParallelError, backend
+    from lgm_lite.bisk.training import grid_backend, grid_runs, merge_cells, run_grid
+    from lgm_lite.parallel import ParallelError
     from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR, check_results_path, merge_results, results_record
 
     try:
@@ -329,9 +329,8 @@ def cmd_bisk_grid(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         tune = os.path.join(args.out, "tune") if args.tune else None
-        where = backend(args.jobs, args.threads or 1, args.ray, tune)
-        new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, args.jobs, args.configs, args.data,
-                       args.threads, args.ray, tune)  # fmt: skip
+        where = grid_backend(args.jobs, args.threads, args.ray, tune)
+        new = run_grid(runs, args.out, args.steps, args.minutes, args.seed, where, args.configs, args.data)
     except (BiskError, OSError, ParallelError) as exc:
         return fail(exc)
     wall = time.perf_counter() - start

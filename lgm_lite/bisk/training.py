@@ -32,6 +32,7 @@ from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.model import Masker
 from lgm_lite.masker.train import MaskerConfig, evaluate_masker, fit_masker
+from lgm_lite.parallel import Backend
 from lgm_lite.provenance import usable_cores
 
 NUM_CLASSES = 21
@@ -174,20 +175,28 @@ def run_cell(run: BiskRun, out_dir: str, steps: int, minutes: float, seed: int =
             "minutes": minutes}  # fmt: skip
 
 
-def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0, jobs: int = 2,
-             configs: int | None = None, directory: str | None = None,
-             threads: int | None = None, ray: str | None = None, tune: str | None = None) -> list[dict]:  # fmt: skip
-    """Run cells ``jobs`` at a time, in the order of ``runs``: a fresh process and one thread each, or
-    with ``jobs`` 1, in this process with every core; ``threads`` gives each cell that many instead. With ``ray``
-    (or ``$LGM_RAY_ADDRESS``; :mod:`lgm_lite.parallel`), each cell is a Ray task that declares its ``threads``
-    CPUs, and its row records the node that ran it (``node``). With ``tune`` (a folder for Tune's records), the
-    cells are the trials of a Ray Tune grid search instead, on that Ray or a local one; the rows are the same."""
-    from lgm_lite.parallel import backend, run_tasks
+def grid_backend(jobs: int = 2, threads: int | None = None, ray: str | None = None,
+                 tune: str | None = None) -> Backend:  # fmt: skip
+    """Where a grid's cells train: ``jobs`` at a time, each with ``threads`` CPUs, or by default one (every core for
+    one cell at a time, which has the machine to itself); on Ray at ``ray`` (or ``$LGM_RAY_ADDRESS``), or with
+    ``tune`` (a folder for Tune's records) as the trials of a Ray Tune grid search (:mod:`lgm_lite.parallel`)."""
+    from lgm_lite.parallel import backend
 
-    where = backend(jobs, 1, ray, tune)
-    each = threads or (usable_cores() if where.serial else 1)  # one cell at a time has the machine to itself
-    where = backend(jobs, each, ray, tune)
-    cell = partial(run_cell, out_dir=out_dir, steps=steps, minutes=minutes, seed=seed, threads=each,
+    each = threads or (usable_cores() if backend(jobs, 1, ray, tune).serial else 1)
+    return backend(jobs, each, ray, tune)
+
+
+def run_grid(runs: list[BiskRun], out_dir: str, steps: int, minutes: float, seed: int = 0,
+             where: Backend | None = None, configs: int | None = None,
+             directory: str | None = None) -> list[dict]:  # fmt: skip
+    """Run cells on ``where`` (:func:`grid_backend`; default: two at a time, one thread each), in the order of
+    ``runs``: a fresh process each, or in this process for one at a time; on Ray each cell is a task (or a Tune
+    trial) that declares its threads as CPUs, and its row records the node that ran it (``node``). The rows are
+    the same on every backend."""
+    from lgm_lite.parallel import run_tasks
+
+    where = where or grid_backend()
+    cell = partial(run_cell, out_dir=out_dir, steps=steps, minutes=minutes, seed=seed, threads=where.threads,
                    configs=configs, directory=directory)  # fmt: skip
     done = run_tasks(cell, runs, where, progress=False)
     return [row if where.serial else {**row, "node": node} for row, node in done]

@@ -229,6 +229,14 @@ def feature_histograms(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:
     return out
 
 
+def _kept_flags(moves: Sequence[Move], kept: set[Key]) -> dict[int, list[bool]]:
+    """Per configuration, whether each of its moves is kept, in the moves' order along the configuration."""
+    flags: dict[int, list[bool]] = {}
+    for m in sorted(moves, key=lambda m: (m.config, m.start, m.finish)):
+        flags.setdefault(m.config, []).append(m.key in kept)
+    return flags
+
+
 def kept_runs(moves: Sequence[Move], kept: set[Key]) -> dict[str, int]:
     """How the kept moves of each configuration lie along its sequence of moves (App. C.2's "once dropped").
 
@@ -236,27 +244,17 @@ def kept_runs(moves: Sequence[Move], kept: set[Key]) -> dict[str, int]:
     the first one dropped: what a replay of the annotated sequence that stops at the first failing state gives.
     Returns the number of configurations and of those whose kept moves are a prefix (none kept counts as one).
     """
-    by_config: dict[int, list[Move]] = {}
-    for m in moves:
-        by_config.setdefault(m.config, []).append(m)
-    prefixes = 0
-    for ms in by_config.values():
-        flags = [m.key in kept for m in sorted(ms, key=lambda m: (m.start, m.finish))]
-        prefixes += flags == sorted(flags, reverse=True)
-    return {"configurations": len(by_config), "prefix": prefixes}
+    flags = _kept_flags(moves, kept)
+    return {"configurations": len(flags), "prefix": sum(f == sorted(f, reverse=True) for f in flags.values())}
 
 
 def prefix_cuts(moves: Sequence[Move], ours: set[Key], theirs: set[Key]) -> dict[str, int]:
     """Where two filters' prefixes end, configuration by configuration: how many keep the same number of moves,
     and how many keep more or fewer here than the authors (a count of kept moves per configuration)."""
-    by_config: dict[int, list[int]] = {}
-    for m in moves:
-        counts = by_config.setdefault(m.config, [0, 0])
-        counts[0] += m.key in ours
-        counts[1] += m.key in theirs
-    return {"same": sum(a == b for a, b in by_config.values()),
-            "more_here": sum(a > b for a, b in by_config.values()),
-            "fewer_here": sum(a < b for a, b in by_config.values())}  # fmt: skip
+    here, there = _kept_flags(moves, ours), _kept_flags(moves, theirs)
+    pairs = [(sum(here[c]), sum(there[c])) for c in here]
+    return {"same": sum(a == b for a, b in pairs), "more_here": sum(a > b for a, b in pairs),
+            "fewer_here": sum(a < b for a, b in pairs)}  # fmt: skip
 
 
 def calibration_report(filtered, paper: set[Key]) -> dict:
@@ -267,8 +265,8 @@ def calibration_report(filtered, paper: set[Key]) -> dict:
     rules = criteria(filtered.calibration)
     names = {c.filename for c in filtered.configs}
     theirs = {k for k in paper if k[0] in names}
-    usable = [v.move.key for v in filtered.judged]
     moves = [v.move for v in filtered.judged]
+    usable = [m.key for m in moves]
     ours = {m.key for m in filtered.kept}
     return {
         "calibration": rules.name,

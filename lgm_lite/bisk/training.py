@@ -32,7 +32,7 @@ from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.model import Masker
 from lgm_lite.masker.train import MaskerConfig, evaluate_masker, fit_masker
-from lgm_lite.parallel import Backend
+from lgm_lite.parallel import Backend, backend
 from lgm_lite.provenance import usable_cores
 
 NUM_CLASSES = 21
@@ -180,8 +180,6 @@ def grid_backend(jobs: int = 2, threads: int | None = None, ray: str | None = No
     """Where a grid's cells train: ``jobs`` at a time, each with ``threads`` CPUs, or by default one (every core for
     one cell at a time, which has the machine to itself); on Ray at ``ray`` (or ``$LGM_RAY_ADDRESS``), or with
     ``tune`` (a folder for Tune's records) as the trials of a Ray Tune grid search (:mod:`lgm_lite.parallel`)."""
-    from lgm_lite.parallel import backend
-
     each = threads or (usable_cores() if backend(jobs, 1, ray, tune).serial else 1)
     return backend(jobs, each, ray, tune)
 

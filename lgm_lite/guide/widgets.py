@@ -120,12 +120,16 @@ class GuidePanel:
         colors = list(self.agent.world.colors)
         if list(self.first.options) == colors:
             return True
-        self._refresh_colors()
+        self._take_scene(f"the scene changed outside the panel (seed {self.agent.world.spec.seed}): "
+                         f"{', '.join(colors)}; pick the blocks and press again")  # fmt: skip
+        return False
+
+    def _take_scene(self, message: str) -> None:
+        """Start afresh on the world's current scene: its blocks in the dropdowns, no memory of the last one."""
         self.agent.forget()
         self.history.clear()
-        self._say(f"the scene changed outside the panel (seed {self.agent.world.spec.seed}): "
-                  f"{', '.join(colors)}; pick the blocks and press again")  # fmt: skip
-        return False
+        self._refresh_colors()
+        self._say(message)
 
     def step(self, _button=None) -> Step | None:
         """One grasp or place for the current command; a bad command only sets the status line."""
@@ -167,13 +171,10 @@ class GuidePanel:
         """A new seeded scene (the next seed), with the task's block count for the current verb."""
         self.seed += 1
         self.agent.world.reset(self.seed, TASK_BLOCKS[VERBS[self.verb.value]])
-        self.agent.forget()
-        self.history.clear()
-        self._refresh_colors()
         if self.mirror is not None:
             self.mirror.update()
         self.masks_out.clear_output()
-        self._say(f"scene seed {self.seed}: {', '.join(self.agent.world.colors)}")
+        self._take_scene(f"scene seed {self.seed}: {', '.join(self.agent.world.colors)}")
 
     # -- showing ------------------------------------------------------------------------------
     def _show(self, step: Step) -> None:

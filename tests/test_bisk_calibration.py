@@ -228,6 +228,9 @@ def test_cli_subset_and_calibration(bisk_folder, tmp_path, capsys):
     assert last["calibration"] == "paper" and "Jaccard" in printed
     report = last["paper_train"]
     assert report["agreement"]["paper_kept"] == 1 and set(report["fit"]["best"]) == set(GRID)
+    assert set(report["replay"]["alone"]["best"]) == set(report["replay"]["grid"]) == {"departure", "rotation",
+                                                                                      "stop_at_first"}  # fmt: skip
+    assert report["stack_limit_ceiling"]["agreement"]["jaccard"] >= report["agreement"]["jaccard"]
     assert json.loads(results.read_text())["metrics"]["tolerances"]["calibration"] == "paper"
     code, _, err = run_main(["bisk", "filter", "--out", str(out), "--calibration", "strict"], capsys)
     assert code == 2 and len(err) == 1 and "invalid choice: 'strict'" in err[0]

@@ -257,6 +257,38 @@ def prefix_cuts(moves: Sequence[Move], ours: set[Key], theirs: set[Key]) -> dict
             "fewer_here": sum(a < b for a, b in pairs)}  # fmt: skip
 
 
+STACK_LIMITS = (*range(0, 21), None)
+"""The stack limits :func:`stack_limit_ceiling` tries for each configuration (None: no limit)."""
+
+
+def stack_limit_ceiling(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
+                        base: Criteria = CALIBRATIONS["paper"]) -> dict:  # fmt: skip
+    """An upper bound, not a filter: ``base`` with the stack limit chosen *per configuration* from the authors'
+    labels (the limit whose kept moves differ least from theirs; ties to the loosest). It measures how much of the
+    disagreement lies in where each configuration's run of kept moves ends. Returns its agreement and how many
+    configurations got each limit."""
+    table = _state_table(verdicts)
+    offsets = np.cumsum([0] + [len(states) for states in verdicts])
+    passing = [_passing(table, replace(base, stacked_limit=limit)) for limit in STACK_LIMITS]
+    by_config: dict[int, list[Move]] = {}
+    for m in moves:
+        by_config.setdefault(m.config, []).append(m)
+    kept: set[Key] = set()
+    chosen: dict[str, int] = {}
+    for config, own in by_config.items():
+        theirs = {m.key for m in own if m.key in paper}
+        options = []
+        for i, ok in enumerate(passing):
+            keys = {m.key for m in own if ok[offsets[config] + m.start] and ok[offsets[config] + m.finish]}
+            options.append((len(keys & theirs) - len(keys ^ theirs), i, keys))
+        _, i, keys = max(options, key=lambda o: (o[0], o[1]))
+        kept |= keys
+        label = "off" if STACK_LIMITS[i] is None else str(STACK_LIMITS[i])
+        chosen[label] = chosen.get(label, 0) + 1
+    order = sorted(chosen, key=lambda k: (k == "off", int(k) if k != "off" else 0))
+    return {"agreement": agreement(kept, paper, [m.key for m in moves]), "limits": {k: chosen[k] for k in order}}
+
+
 def calibration_report(filtered, paper: set[Key]) -> dict:
     """Agreement, disagreements and feature histograms of one split's filter (a
     :class:`~lgm_lite.bisk.feasibility.SplitFilter`) against the authors' subset, restricted to its configurations."""
@@ -315,4 +347,6 @@ __all__ = [
     "paper_train_moves",
     "read_paper_subset",
     "rejudge",
+    "stack_limit_ceiling",
+    "STACK_LIMITS",
 ]

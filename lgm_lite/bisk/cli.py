@@ -61,18 +61,26 @@ def _kept_lines(filtered: dict) -> str:
     return "".join(line + "\n" for line in lines)
 
 
-def _calibration_report(filtered: dict, directory) -> dict:
+def _calibration_report(filtered: dict, directory, progress: bool = True) -> dict:
     """``bisk filter --subset paper-train``: the train split's agreement with the authors' subset, its
-    disagreements and feature histograms, and the grid search of the calibration on the same figures."""
-    from lgm_lite.bisk.calibration import calibration_report, fit, read_paper_subset
+    disagreements and feature histograms, the grid search of the calibration on the same figures, the ceiling of a
+    per-configuration stack limit, and the sequential replay's search (:mod:`lgm_lite.bisk.replay`)."""
+    from lgm_lite.bisk.calibration import calibration_report, fit, read_paper_subset, stack_limit_ceiling
     from lgm_lite.bisk.feasibility import state_verdicts
+    from lgm_lite.bisk.replay import replay_search, replay_split
 
     paper = read_paper_subset(directory)
     train = filtered["train"]
     report = calibration_report(train, paper)
     verdicts = state_verdicts("train", train.configs, progress=False, calibration=train.calibration)
     names = {c.filename for c in train.configs}
-    report["fit"] = fit([v.move for v in train.judged], verdicts, {k for k in paper if k[0] in names})
+    theirs = {k for k in paper if k[0] in names}
+    moves = [v.move for v in train.judged]
+    report["fit"] = fit(moves, verdicts, theirs)
+    report["stack_limit_ceiling"] = stack_limit_ceiling(moves, verdicts, theirs)
+    replay = replay_split("train", train.configs, progress=progress)
+    feasible = [[v.feasible for v in states] for states in verdicts]
+    report["replay"] = replay_search(moves, replay, feasible, theirs, [m.key for m in moves])
     return report
 
 
@@ -86,6 +94,12 @@ def _print_report(report: dict) -> None:
     fit = report["fit"]
     print(f"  grid of {fit['combinations']}: best {fit['best']} (Jaccard {fit['best_agreement']['jaccard']:.3f}); "
           f"the committed criteria rank {fit['committed_rank']}")  # fmt: skip
+    ceiling = report["stack_limit_ceiling"]["agreement"]["jaccard"]
+    print(f"  a stack limit chosen per configuration from the authors' labels (a ceiling, not a filter): Jaccard "
+          f"{ceiling:.3f}")  # fmt: skip
+    for mode, found in ((m, report["replay"][m]) for m in ("alone", "with_criteria")):
+        print(f"  sequential replay {mode.replace('_', ' ')}: best {found['best']} "
+              f"(Jaccard {found['agreement']['jaccard']:.3f})")  # fmt: skip
 
 
 def cmd_bisk_filter(args: argparse.Namespace) -> int:
@@ -105,7 +119,7 @@ def cmd_bisk_filter(args: argparse.Namespace) -> int:
             read_paper_subset(args.data)
         filtered = filter_all(args.data, args.configs, progress=not args.no_progress, calibration=args.calibration)
         atomic_write_text(args.out, _kept_lines(filtered))
-        report = _calibration_report(filtered, args.data) if args.subset else None
+        report = _calibration_report(filtered, args.data, not args.no_progress) if args.subset else None
     except (BiskError, OSError) as exc:
         return fail(exc)
     summary = {split: f.summary() for split, f in filtered.items()}

@@ -104,6 +104,19 @@ def calibration_markdown(results_dir: str | Path) -> str:
                   f"after): here in {here['prefix']} of {here['configurations']} train configurations, by the authors "
                   f"in {theirs['prefix']}. Where the kept moves end: the same move count in {cuts['same']}, more kept "
                   f"here in {cuts['more_here']}, fewer in {cuts['fewer_here']}."]  # fmt: skip
+    ceiling = report.get("stack_limit_ceiling")
+    if ceiling:
+        limits = ", ".join(f"{k} in {v}" for k, v in ceiling["limits"].items())
+        lines += ["", f"A ceiling, not a filter: the `paper` criteria with the stack limit chosen for each "
+                  f"configuration from the authors' labels reach a train Jaccard of "
+                  f"{ceiling['agreement']['jaccard']:.3f} (limits: {limits} configurations)."]  # fmt: skip
+    replay = report.get("replay")
+    if replay:
+        alone, both = replay["alone"], replay["with_criteria"]
+        lines += ["", f"Sequential replay (`lgm_lite/bisk/replay.py`, each state settled from the one before): "
+                  f"alone its best tolerances {alone['best']} give a train Jaccard of "
+                  f"{alone['agreement']['jaccard']:.3f}; on top of the `paper` criteria, {both['best']} give "
+                  f"{both['agreement']['jaccard']:.3f}."]  # fmt: skip
     fit = report.get("fit")
     if fit:
         lines += ["", f"Grid search on train ({fit['combinations']} combinations of {', '.join(fit['grid'])}): best "

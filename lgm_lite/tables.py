@@ -645,6 +645,31 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
+def bisk_train_subsets(results_dir: Path = RESULTS_DIR) -> str:
+    """Issue 30: each cell trained on the authors' own train subset (``paper-train``) beside the same cell (model,
+    embedding, loss, input, k, recipe) trained on the calibrated filter's train split (``paper``). Both are chosen
+    on, and tested on, the calibrated filter's dev and test splits, so only the training moves differ."""
+    theirs, rec = _bisk_cells(results_dir, True, "paper-train")
+    if rec is None:
+        return ("(not yet run: no bisk_table8_papertrain.json; `python -m lgm_lite bisk grid --subset paper-train "
+                "--only CELL ...`)")  # fmt: skip
+    ours = {(_cell_key(c), _recipe(c)): c for c in _bisk_cells(results_dir, True, "paper")[0]}
+    lines = ["| model | embedding | recon. loss | input | k | recipe | block acc. (`paper` train) | IES (`paper` "
+             "train) | block acc. (authors' train) | IES (authors' train) | steps (`paper`; authors') |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in theirs:
+        model, embed, recon, inp, k = _cell_key(c)
+        mine = ours.get((_cell_key(c), _recipe(c)))
+        left = (f"{_over_seeds(mine, 'block_accuracy', '.3f')} | {_over_seeds(mine, 'ies', '.2f')}" if mine
+                else "not yet run | ")  # fmt: skip
+        steps = f"{_per_seed(mine, lambda r: r['steps']) if mine else '-'}; {_per_seed(c, lambda r: r['steps'])}"
+        lines.append(f"| {MODEL_LABEL[model]} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | {k} | "
+                     f"{_recipe(c)} | {left} | {_over_seeds(c, 'block_accuracy', '.3f')} | "
+                     f"{_over_seeds(c, 'ies', '.2f')} | {steps} |")  # fmt: skip
+    lines += ["", f"* Authors' train cells: {_bisk_footer(theirs, rec)}.", *_seeds_note(theirs)]
+    return "\n".join(lines)
+
+
 TABLE5_SUBSETS = ("paper", "lgm")
 """The feasible subsets Table 5 shows side by side (:data:`~lgm_lite.bisk.subsets.FEASIBLE_SETS`): the calibrated
 filter's, the default, then the first tolerances' (issue 30)."""
@@ -1016,6 +1041,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_table7": bisk_grid_table,
     "bisk_table8": lambda: bisk_grid_table(feasible=True),
     "bisk_table8_lgmfilter": lambda: bisk_grid_table(feasible=True, feasible_set="lgm"),
+    "bisk_train_subsets": bisk_train_subsets,
     "language_masker": language_masker_table,
     "language_guide": language_guide_table,
     "language_speed": language_speed_table,

@@ -50,3 +50,23 @@ def test_tables_choose_on_the_first_seed_and_show_the_mean_and_each_seed(tmp_pat
     assert "* 3 of 20 cells run" in grid, "three cells, not one per run (five)"
     table5 = bisk_table5(tmp_path)
     assert "| 0.920 (2 seeds: 0.900, 0.940) |" in table5 and "choose a cell on its first seed's dev" in table5
+
+
+def test_the_train_subsets_table_sets_each_authors_train_cell_beside_the_same_cell(tmp_path):
+    from lgm_lite.tables import bisk_train_subsets
+
+    assert bisk_train_subsets(tmp_path).startswith("(not yet run: no bisk_table8_papertrain.json")
+    authors = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown", "paper-train")
+    alone = BiskRun("unet", "static", "image", 1, True, True, "paper", "paper-train")
+    same = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown")
+    other_recipe = BiskRun("transformer", "contextual", "image", 4, True, True, "paper")
+    write_results(tmp_path / "bisk_table8.json", results_record(
+        {"cells": [run(same, 0, 0.95, 0.94, steps=20), run(same, 1, 0.96, 0.92, steps=22),
+                   run(other_recipe, 0, 0.9, 0.5)]}, 0, 1.0, "t"))  # fmt: skip
+    write_results(tmp_path / "bisk_table8_papertrain.json", results_record(
+        {"cells": [run(authors, 0, 0.9, 0.88, ies=1.7, steps=30), run(alone, 0, 0.8, 0.7)]}, 0, 1.0, "t"))
+    table = bisk_train_subsets(tmp_path).splitlines()
+    assert table[2].startswith("| TFMR | BERT → MiniLM contextual | yes | image | 4 | layer3_cooldown |")
+    assert "| 0.930 (2 seeds: 0.940, 0.920) | 1.50 (2 seeds: 1.50, 1.50) | 0.880 | 1.70 | 20, 22; 30 |" in table[2]
+    assert "| not yet run |  | 0.700 | 1.50 | -; 10 |" in table[3], "no cell of the same recipe on paper"
+    assert len([line for line in table if line.startswith("| ")]) == 3, "the header and one row per cell"

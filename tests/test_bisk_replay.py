@@ -45,6 +45,17 @@ def test_the_replay_carries_a_fall_into_the_next_state():
     assert replay_configuration(config) == replay  # deterministic
 
 
+def test_a_block_turned_in_place_is_put_at_its_new_orientation():
+    """The annotation turns block 0 by 30° about the vertical without moving it: the replay takes the new pose."""
+    import math
+
+    config = _configuration([[[0, H, 0], [0.6, H, 0]], [[0, H, 0], [0.6, H, 0]]])
+    half = math.radians(30) / 2
+    config.rotations[1, 0] = [0.0, math.sin(half), 0.0, math.cos(half)]  # board y is up
+    replay = replay_configuration(config)
+    assert replay[1].rotation < 3 and replay[1].departure < 0.05
+
+
 def _states(departures: list[float]) -> list[ReplayState]:
     return [ReplayState(d, d, 0.0) for d in departures]
 

@@ -11,11 +11,12 @@ calibration can measure whether it explains where the authors' runs end.
 Replay of one configuration (:func:`replay_configuration`): state 0 is put as
 annotated and settled; each later state starts from the previous *settled*
 state, with only the blocks that the annotation moves (by more than
-:data:`~lgm_lite.bisk.examples.MOVE_TOLERANCE` of a side) put at their
-annotated poses, and settles for :data:`~lgm_lite.bisk.feasibility.SETTLE_STEPS`
-steps. Its figures (:class:`ReplayState`) say how far the settled replay
-departs from the annotation: small settling shifts add up along the sequence,
-and a structure that falls stays fallen.
+:data:`~lgm_lite.bisk.examples.MOVE_TOLERANCE` of a side, or turned by more
+than :data:`TURN_TOLERANCE`) put at their annotated poses, and settles for
+:data:`~lgm_lite.bisk.feasibility.SETTLE_STEPS` steps. Its figures
+(:class:`ReplayState`) say how far the settled replay departs from the
+annotation: small settling shifts add up along the sequence, and a structure
+that falls stays fallen.
 
 :func:`replay_search` scores the replay against the authors' subset over a small
 grid of departure tolerances (:data:`DEPARTURE_GRID`), alone and on top of the
@@ -39,7 +40,7 @@ from lgm_lite.bisk.loader import Configuration
 from lgm_lite.bisk.port import PORT_BLOCK_SIZE, data_digest, load_configuration
 from lgm_lite.provenance import cache_dir
 
-REPLAY_VERSION = 1
+REPLAY_VERSION = 2
 """Bumped whenever the replay changes; part of its cache's key."""
 DEPARTURE_GRID: dict[str, tuple] = {
     "departure": (0.05, 0.1, 0.15, 0.25, 0.5, 1.0, 2.0, None),
@@ -63,9 +64,17 @@ class ReplayState:
     """The largest turn of a block away from its annotated orientation."""
 
 
-def _moved(before: np.ndarray, after: np.ndarray, side: float) -> np.ndarray:
-    """Which blocks the annotation moves between two states (centres farther apart than MOVE_TOLERANCE sides)."""
-    return np.linalg.norm(after - before, axis=1) > MOVE_TOLERANCE * side
+TURN_TOLERANCE = 1.0
+"""Degrees: a block whose annotated orientation changes by more than this between two states is moved too."""
+
+
+def _moved(before, after, side: float) -> np.ndarray:
+    """Which blocks the annotation moves between two states (:class:`~lgm_lite.bisk.port.Poses`): centres farther
+    apart than MOVE_TOLERANCE sides, or turned by more than TURN_TOLERANCE."""
+    from lgm_lite.bisk.feasibility import _rotation_degrees
+
+    shifted = np.linalg.norm(after.positions - before.positions, axis=1) > MOVE_TOLERANCE * side
+    return shifted | (_rotation_degrees(before.orientations, after.orientations) > TURN_TOLERANCE)
 
 
 def replay_configuration(config: Configuration, steps: int | None = None) -> list[ReplayState]:
@@ -87,7 +96,7 @@ def replay_configuration(config: Configuration, steps: int | None = None) -> lis
             if positions is None:
                 positions, orientations = poses.positions.copy(), poses.orientations.copy()
             else:
-                moved = _moved(annotated[s - 1].positions, poses.positions, side)
+                moved = _moved(annotated[s - 1], poses, side)
                 positions[moved], orientations[moved] = poses.positions[moved], poses.orientations[moved]
             world.place_blocks(positions, orientations, names, colours, side)
             world.step_physics(steps)
@@ -106,7 +115,7 @@ def replay_cache_path(split: str, configs: Sequence[Configuration]) -> Path:
     from lgm_lite.bisk.feasibility import SETTLE_STEPS
 
     settings = {"version": REPLAY_VERSION, "settle_steps": SETTLE_STEPS, "block_size_m": PORT_BLOCK_SIZE,
-                "move_tolerance": MOVE_TOLERANCE}  # fmt: skip
+                "move_tolerance": MOVE_TOLERANCE, "turn_tolerance": TURN_TOLERANCE}  # fmt: skip
     key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
     return cache_dir() / "bisk" / "feasibility" / f"replay_{split}_{data_digest(configs)}_{key}.json"
 
@@ -171,6 +180,7 @@ def replay_search(moves: Sequence[Move], replay: list[list[ReplayState]], feasib
 __all__ = [
     "DEPARTURE_GRID",
     "REPLAY_VERSION",
+    "TURN_TOLERANCE",
     "ReplayState",
     "passing_states",
     "replay_cache_path",

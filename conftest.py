@@ -27,3 +27,13 @@ def oracle_commands(tmp_path_factory):
     for task in ("rows", "stacks"):
         build_dataset(task, root / task, seed=0, pairs=16, source="oracle", progress=False)
     return root
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Close every matplotlib figure a test left open, so that a whole run never holds more than one test's."""
+    yield
+    import sys
+
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")

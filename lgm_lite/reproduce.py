@@ -347,6 +347,7 @@ BISK_GRIDS = (
     BiskGrid(8, ("transformer_static_state_k4_recon",), jobs=1),
     BiskGrid(8, ("unet_static_state_k1_recon",), jobs=1),
     BiskGrid(8, ("unet_static_image_k1_recon",), jobs=1),
+    BiskGrid(8, ("transformer_static_image_k4_norecon",), jobs=1),
 )
 """Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json`` and
 ``bisk_table8_lgmfilter.json``), as the calls that made them; each file's last call is the one its shipped record

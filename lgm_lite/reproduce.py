@@ -348,10 +348,13 @@ BISK_GRIDS = (
     BiskGrid(8, ("unet_static_state_k1_recon",), jobs=1),
     BiskGrid(8, ("unet_static_image_k1_recon",), jobs=1),
     BiskGrid(8, ("transformer_static_image_k4_norecon",), jobs=1),
+    # Table 8 on the authors' own train subset (dev and test: the calibrated filter's): Table 5's best TFMR
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1,
+             feasible_set="paper-train"),  # fmt: skip
 )
-"""Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json`` and
-``bisk_table8_lgmfilter.json``), as the calls that made them; each file's last call is the one its shipped record
-names."""
+"""Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json``,
+``bisk_table8_lgmfilter.json`` and ``bisk_table8_papertrain.json``), as the calls that made them; each file's last
+call is the one its shipped record names."""
 
 
 def _bisk_grid_step(grid: BiskGrid, s: dict, at: _Layout, full: bool) -> Step:

@@ -351,6 +351,7 @@ BISK_GRIDS = (
     BiskGrid(8, ("unet_static_state_k1_norecon",), jobs=1),
     BiskGrid(8, ("transformer_contextual_image_k4_norecon",), jobs=1),
     BiskGrid(8, ("transformer_contextual_state_k4_norecon",), jobs=1),
+    BiskGrid(8, ("transformer_static_state_k4_norecon",), jobs=1),
     # Table 8 on the authors' own train subset (dev and test: the calibrated filter's): Table 5's best TFMR
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1,
              feasible_set="paper-train"),  # fmt: skip

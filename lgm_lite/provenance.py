@@ -354,13 +354,44 @@ def _stamp_holder(fd: int) -> None:
     os.pwrite(fd, json.dumps({"pid": os.getpid(), "command": command_line()}).encode() + b"\n", 0)
 
 
-def _holder(lock: Path) -> str:
-    """Who holds a results lock, as its stamp says: ``pid N: COMMAND`` (shortened), or ``pid unknown``."""
+STAMP_WAIT = 0.5
+"""Seconds :func:`_holder` waits for a stamp that names a live process: a run that has just taken the lock
+writes its stamp a moment later, over the stamp of whichever run held the lock before."""
+
+
+def _read_stamp(lock: Path) -> tuple[int, str] | None:
+    """The ``(pid, command)`` of a lock file's stamp, or None while it is missing, empty or half written."""
     try:
         stamp = json.loads(lock.read_text(encoding="utf-8"))
-        pid, command = int(stamp["pid"]), str(stamp.get("command", ""))
+        return int(stamp["pid"]), str(stamp.get("command", ""))
     except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process with this id runs on this machine."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def _holder(lock: Path, wait: float = STAMP_WAIT) -> str:
+    """Who holds a results lock, as its stamp says: ``pid N: COMMAND`` (shortened), or ``pid unknown``. A stamp
+    that is not yet written, or still names a process that has ended, is read again for up to ``wait`` seconds."""
+    import time
+
+    deadline = time.monotonic() + wait
+    found = _read_stamp(lock)
+    while (found is None or not _alive(found[0])) and time.monotonic() < deadline:
+        time.sleep(0.01)
+        found = _read_stamp(lock)
+    if found is None:
         return "pid unknown"
+    pid, command = found
     if len(command) > 60:
         command = command[:57] + "..."  # the start says which command it is; the rest would only lengthen the line
     return f"pid {pid}: {command}" if command else f"pid {pid}"

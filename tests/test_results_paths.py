@@ -371,3 +371,23 @@ def test_a_merge_that_cannot_take_the_lock_keeps_its_record_beside_the_file(tmp_
         first.communicate("done\n", timeout=120)
     (aside,) = tmp_path.glob("shared.unmerged-*.json")
     assert read_results(aside)["command"] == "mine" and read_results(target)["metrics"] == {"by": "first"}
+
+
+def test_the_holder_is_read_once_its_stamp_is_written(tmp_path):
+    """A loser can look at the lock between the winner taking it and stamping it: the file still empty, or still
+    naming the run that held it before. The holder is read again until the stamp names a live process."""
+    import threading
+
+    from lgm_lite.provenance import _holder
+
+    lock = tmp_path / "x.json.lock"
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    for before in ("", json.dumps({"pid": int(dead.stdout), "command": "an old run"})):
+        lock.write_text(before)
+        stamp = json.dumps({"pid": os.getpid(), "command": "the winner"})
+        writer = threading.Timer(0.1, lambda s=stamp: lock.write_text(s))
+        writer.start()
+        assert _holder(lock) == f"pid {os.getpid()}: the winner"
+        writer.join()
+    lock.write_text("")
+    assert _holder(lock, wait=0.05) == "pid unknown"

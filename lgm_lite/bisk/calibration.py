@@ -183,15 +183,22 @@ def _passing(table: dict[str, np.ndarray], rules: Criteria) -> np.ndarray:
     return ok
 
 
+def _move_rows(moves: Sequence[Move], verdicts: list[list[StateVerdict]]) -> tuple[np.ndarray, np.ndarray]:
+    """Each move's two states as rows of :func:`_state_table` (the states of every configuration, one after
+    another): the row of its start state and of its finish state."""
+    offsets = np.cumsum([0] + [len(states) for states in verdicts])
+    start = np.array([offsets[m.config] + m.start for m in moves], int)
+    finish = np.array([offsets[m.config] + m.finish for m in moves], int)
+    return start, finish
+
+
 def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
         base: Criteria = CALIBRATIONS["paper"]) -> dict:  # fmt: skip
     """The grid search of :data:`GRID` on the train figures: the best criteria (the highest Jaccard with the authors'
     subset; among equals the one that keeps the most moves, then the loosest, the last in grid order), its agreement,
     and where ``base`` (the committed criteria) stands."""
     table = _state_table(verdicts)
-    offsets = np.cumsum([0] + [len(states) for states in verdicts])
-    start = np.array([offsets[m.config] + m.start for m in moves], int)
-    finish = np.array([offsets[m.config] + m.finish for m in moves], int)
+    start, finish = _move_rows(moves, verdicts)
     usable = [m.key for m in moves]
 
     def score(rules: Criteria) -> dict:
@@ -268,18 +275,19 @@ def stack_limit_ceiling(moves: Sequence[Move], verdicts: list[list[StateVerdict]
     disagreement lies in where each configuration's run of kept moves ends. Returns its agreement and how many
     configurations got each limit."""
     table = _state_table(verdicts)
-    offsets = np.cumsum([0] + [len(states) for states in verdicts])
-    passing = [_passing(table, replace(base, stacked_limit=limit)) for limit in STACK_LIMITS]
-    by_config: dict[int, list[Move]] = {}
-    for m in moves:
-        by_config.setdefault(m.config, []).append(m)
+    start, finish = _move_rows(moves, verdicts)
+    keeps = [ok[start] & ok[finish] for ok in (_passing(table, replace(base, stacked_limit=limit))
+                                                 for limit in STACK_LIMITS)]  # fmt: skip
+    by_config: dict[int, list[int]] = {}
+    for i, m in enumerate(moves):
+        by_config.setdefault(m.config, []).append(i)
     kept: set[Key] = set()
     chosen: dict[str, int] = {}
-    for config, own in by_config.items():
-        theirs = {m.key for m in own if m.key in paper}
+    for own in by_config.values():
+        theirs = {moves[j].key for j in own if moves[j].key in paper}
         options = []
-        for i, ok in enumerate(passing):
-            keys = {m.key for m in own if ok[offsets[config] + m.start] and ok[offsets[config] + m.finish]}
+        for i, keep in enumerate(keeps):
+            keys = {moves[j].key for j in own if keep[j]}
             options.append((len(keys & theirs) - len(keys ^ theirs), i, keys))
         _, i, keys = max(options, key=lambda o: (o[0], o[1]))
         kept |= keys

@@ -216,6 +216,8 @@ def test_masker_trains_saves_and_loads_on_a_tiny_dataset(tmp_path):
     summary = train_masker(data, tmp_path / "m", MaskerConfig(epochs=1, max_steps=3, batch=4, threads=1),
                            progress=False)  # fmt: skip
     assert summary["steps"] == 3 and len(summary["history"]) == 1
+    epoch = summary["history"][0]  # training ends before the dev evaluation that the time cap also counts
+    assert 0 < epoch["trained_seconds"] <= epoch["seconds"] <= summary["wall_seconds"] + 0.05
     masker, card = load_masker(tmp_path / "m")
     assert card["model"] == "transformer" and card["vocabulary"][:2] == ["<pad>", "<unk>"]
     metrics = evaluate_masker(masker, load_split(data, "test", augment=False))

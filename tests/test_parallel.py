@@ -85,7 +85,7 @@ def test_guided_trials_on_a_local_ray_equal_those_of_one_process(local_ray, tmp_
     assert "ray node" in on_ray["tasks"][0]["node"]
 
 
-TIMES = ("seconds", "train_seconds", "ms_per_example", "table_minutes", "node")
+TIMES = ("seconds", "train_seconds", "trained_seconds", "ms_per_example", "table_minutes", "node")
 """What may differ between two backends' runs of one table: wall times and the node."""
 
 

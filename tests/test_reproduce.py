@@ -77,7 +77,23 @@ def test_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
 
 REPO_DATA = Path(__file__).resolve().parents[1] / "data"
 TIME_SLACK = 120.0
-"""Seconds a cell's last dev evaluation may come after its time cap: the step that crossed it, then dev."""
+"""Seconds a cell's last dev evaluation may come after its time cap: the step that crossed it, then dev (for cells
+recorded before the history gave ``trained_seconds``)."""
+STEP_SLACK = 3.0
+"""How many mean steps a cell's training may run past its time cap: the one step that crossed it, slower than the
+mean at worst by this factor."""
+
+
+def _over_the_cap(cell: dict, cap_seconds: float) -> tuple[bool, bool]:
+    """Whether a cell ran (at most) the one step past its time cap, and whether the cap was reached: from when its
+    last epoch's training ended (``trained_seconds``, exact) where the history has it, else from the end of its
+    last dev evaluation with :data:`TIME_SLACK`."""
+    last = cell["dev_history"][-1]
+    reached = last["seconds"] >= cap_seconds  # the cap counts dev evaluations too
+    if "trained_seconds" in last:
+        step = last["trained_seconds"] / max(cell["steps"], 1)
+        return last["trained_seconds"] <= cap_seconds + STEP_SLACK * step, reached
+    return last["seconds"] <= cap_seconds + TIME_SLACK, reached
 
 
 def _feasible_set(args) -> tuple[bool, str]:
@@ -137,9 +153,9 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
             assert args.jobs == 1 or args.threads == 1, what  # two cells of two threads would not fit two cores
             # the caps: newer cells record them; for older ones, the caps must be the ones that stopped them
             assert c.get("max_steps", args.steps) == args.steps and c.get("minutes", args.minutes) == args.minutes
-            trained = c["dev_history"][-1]["seconds"]
-            assert c["steps"] <= args.steps and trained <= args.minutes * 60 + TIME_SLACK, what
-            assert c["steps"] == args.steps or trained >= args.minutes * 60, f"{what}: neither cap stopped it"
+            within, reached = _over_the_cap(c, args.minutes * 60)
+            assert c["steps"] <= args.steps and within, f"{what}: it trained on past its time cap"
+            assert c["steps"] == args.steps or reached, f"{what}: neither cap stopped it"
         last = [a for a in calls if a.results.endswith(f"/{stem}.json")][-1]  # its command heads the record
         assert (last.seed, last.steps, last.jobs) == (record["seed"], record["metrics"]["steps"],
                                                       record["metrics"]["jobs"])  # fmt: skip
@@ -148,6 +164,20 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
                  for n in last.only]  # fmt: skip
         assert f"--recipe {' '.join(last.recipe)}" in record["command"] and " ".join(named) in record["command"]
     assert set(runs) == shipped, f"the full plan trains cells that are not shipped: {sorted(set(runs) - shipped)}"
+
+
+def test_a_cell_that_trained_on_past_its_time_cap_is_caught():
+    """The cap check of the test above, on made-up histories: one step past the cap passes, ten do not; a cell
+    stopped by neither cap is named; an old history (no ``trained_seconds``) gets :data:`TIME_SLACK`."""
+    def cell(trained: float | None, seconds: float, steps: int = 100) -> dict:
+        entry = {"seconds": seconds} if trained is None else {"trained_seconds": trained, "seconds": seconds}
+        return {"steps": steps, "dev_history": [entry]}
+
+    assert _over_the_cap(cell(601.0, 900.0), 600) == (True, True)  # one 6-s step past, then a long dev
+    assert _over_the_cap(cell(660.0, 700.0), 600) == (False, True)  # ten steps past
+    assert _over_the_cap(cell(300.0, 310.0), 600) == (True, False)  # neither cap: the step cap must have
+    assert _over_the_cap(cell(None, 700.0), 600) == (True, True)
+    assert _over_the_cap(cell(None, 800.0), 600) == (False, True)
 
 
 @pytest.mark.parametrize("level", LEVELS)

@@ -234,7 +234,9 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
     """The training loop: Eq. (2), Adam (Noam warmup for the Transformer), dev metrics after every epoch.
 
     ``devs`` maps a name to an evaluation split; the best mean dev block accuracy (then IES) is
-    saved to ``out`` with ``card`` added to its JSON card. Returns the history, steps, wall
+    saved to ``out`` with ``card`` added to its JSON card. Each epoch's history entry gives the wall seconds when
+    its training ended (``trained_seconds``; the step that crossed a time cap ends it) and when its dev
+    evaluation ended (``seconds``); the time cap counts both. Returns the history, steps, wall
     seconds, each step's loss (``losses``) and the unknown words met by a learned vocabulary. A run that a
     step budget (``max_steps``) ends mid-epoch shows that epoch's bar counting to the steps left, not its length.
     """
@@ -281,8 +283,10 @@ def fit_masker(masker: Masker, train: TrainingSet, devs: dict, config: MaskerCon
             bar.set_postfix(loss=round(losses[-1], 4))
             if out_of_time():
                 break
+        trained = time.perf_counter() - start  # before the dev evaluation: what the time cap cut
         metrics = _dev_metrics(masker, devs)
-        history.append({"epoch": epoch, "step": step, **metrics, "seconds": round(time.perf_counter() - start, 1)})
+        history.append({"epoch": epoch, "step": step, **metrics, "trained_seconds": round(trained, 1),
+                        "seconds": round(time.perf_counter() - start, 1)})  # fmt: skip
         key = (metrics["block_accuracy"], -metrics["ies"])
         if best is None or key > best:
             best = key

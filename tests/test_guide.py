@@ -291,7 +291,7 @@ def test_commands_parse_and_name_what_is_wrong():
     assert parse_guide_command("Stack the red block on the blue block.") == ("stacks", "red", "blue")
     with pytest.raises(GuideError, match="is empty"):
         parse_guide_command("  ")
-    with pytest.raises(GuideError, match="cannot tell where to put the blue block"):
+    with pytest.raises(GuideError, match="'pink' is not a block colour"):
         parse_guide_command("stack the pink block on the blue block")
     with pytest.raises(GuideError, match="cannot tell"):
         parse_guide_command("please build a tower")
@@ -424,7 +424,7 @@ def test_widget_callbacks_step_run_and_reset(stack_agent):
     assert panel.command() == "stack the brown block on the red block"
     before = stack_agent.world.snapshot()
     panel.text.value = "stack the pink block on the red block"
-    assert panel.step() is None and "cannot tell where to put the red block" in panel.message
+    assert panel.step() is None and "'pink' is not a block colour" in panel.message
     assert "cannot carry out" in panel.understood.value  # the line under the text box said so before the step
     panel.text.value = "stack the brown block on the purple block" if "purple" not in stack_agent.world.colors else ""
     if panel.text.value:
@@ -452,7 +452,7 @@ def test_widget_callbacks_step_run_and_reset(stack_agent):
 @pytest.mark.parametrize(
     "args, needle",
     [
-        (["--command", "stack the pink block on the blue block"], "cannot tell where to put the blue block"),
+        (["--command", "stack the pink block on the blue block"], "'pink' is not a block colour (expected red, blue"),
         (["--command", ""], "is empty"),
         (["--command", "fly to the moon"], "cannot carry out 'fly to the moon': cannot tell"),
         (["--colors", "red,green", "--command", "stack the red block on the blue block"],

@@ -32,6 +32,7 @@ def read_in_scene(command: str, scene_colors: Sequence[str], reader=None):
     two colours must be blocks of the scene (else a :class:`GuideError` lists the colours present)."""
     from lgm_lite.guide.reader import default_reader
 
+    _check_scene_colors(scene_colors)
     reading = (reader or default_reader()).read(command)
     for name in (reading.a, reading.b):
         if name not in scene_colors:
@@ -40,6 +41,19 @@ def read_in_scene(command: str, scene_colors: Sequence[str], reader=None):
                 f"expected one of the colours present: {', '.join(scene_colors)}"
             )
     return reading
+
+
+def _check_scene_colors(scene_colors: object) -> None:
+    """The scene's colours must be a non-empty list of block colour names; else a one-line :class:`GuideError`."""
+    from lgm_lite.world.colors import COLOR_NAMES
+
+    if isinstance(scene_colors, (str, bytes)) or not isinstance(scene_colors, Sequence) or not scene_colors:
+        raise GuideError(f"the scene's colours {shorten(scene_colors)} are not a list of colour names; expected e.g. "
+                         f"{list(COLOR_NAMES[:4])}")  # fmt: skip
+    unknown = [c for c in scene_colors if c not in COLOR_NAMES]
+    if unknown:
+        raise GuideError(f"the scene's colour {shorten(unknown[0])} is unknown; expected some of "
+                         f"{', '.join(COLOR_NAMES)}")  # fmt: skip
 
 
 def check_in_scene(command: str, scene_colors: Sequence[str]) -> tuple[str, str, str]:

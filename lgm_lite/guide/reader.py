@@ -8,7 +8,9 @@ guided agent, or refuses with one line that says what it could not tell:
 * **Colours** (:func:`find_colours`): every word is matched against the eight colour names (and
   "grey") with rapidfuzz's edit-distance ratio, so case, punctuation and typos ("gren", "bleu") do
   not matter. A word that is closer to a known non-colour word of the grammar than to any colour
-  ("grab" against "gray") is not a colour.
+  ("grab" against "gray") is not a colour, and neither is an English word (a whole word of MiniLM's
+  vocabulary, :func:`english_words`: "row" is not brown, "hello" not yellow) unless it cuts a colour
+  name short ("blu").
 * **Task** (learned): a linear head says ``stacks``, ``rows`` or ``other`` (a command for something
   else: "paint the red block blue") from two short phrases, each embedded alone as the mean of
   all-MiniLM-L6-v2's last layer (the sentence space that model was trained for, where unseen words
@@ -20,9 +22,11 @@ guided agent, or refuses with one line that says what it could not tell:
 * **Roles** (learned): a linear head on MiniLM's layer-3 state of each colour word scores how
   much it is the block to move; a softmax over the named colours picks *a*, the other is *b*.
   Layer 3 is where the Bisk role probe found the roles best told apart (notebook 07).
-* **Refusals**: no colour, one colour, more than two, the same colour twice, a task or role
-  softmax below :data:`TASK_CONFIDENCE` / :data:`ROLE_CONFIDENCE`, or the task ``other``.
-  Each is a :class:`CommandRefused` (a :class:`~lgm_lite.guide.commands.GuideError`) raised before anything moves.
+* **Refusals**: by rule (:mod:`~lgm_lite.guide.reader_rules`), a negation, a question, a colour named
+  more than once, a block named by no colour, or a word in a colour's place that is none; then no
+  colour, one colour, more than two, a task or role softmax below :data:`TASK_CONFIDENCE` /
+  :data:`ROLE_CONFIDENCE`, or the task ``other``. Each is a :class:`CommandRefused` (a
+  :class:`~lgm_lite.guide.commands.GuideError`) raised before anything moves.
 
 ``python -m lgm_lite commands reader`` trains the two heads (seconds) and writes
 ``data/checkpoints/command_reader`` and its results file.
@@ -30,6 +34,7 @@ guided agent, or refuses with one line that says what it could not tell:
 
 from __future__ import annotations
 
+import functools
 import re
 import sys
 from collections.abc import Collection, Sequence
@@ -140,10 +145,32 @@ class Mention:
     word: str
     colour: str
     score: float
+    weak: bool = False
+    """As close to a word of the grammar as to the colour ("cbue": "cube" or "blue"?)."""
+
+
+@functools.lru_cache(maxsize=1)
+def english_words() -> frozenset[str]:
+    """The whole words of MiniLM's word-piece vocabulary (about 20,000, lower case; colour names left out): the
+    lexicon that tells a real word ("row", "tray", "hello") from a misspelt colour ("gren", "yelow")."""
+    from lgm_lite.masker.embeddings import minilm_path
+
+    entries = (Path(minilm_path()) / "vocab.txt").read_text(encoding="utf-8").split()
+    return frozenset(w for w in entries if w.isalpha() and w.islower() and len(w) > 1) - set(COLOR_NAMES) - set(
+        COLOUR_ALIASES)
+
+
+def _could_be_colour(word: str, names: Sequence[str]) -> bool:
+    """Whether a word that is no colour name may be read as a misspelt one: it is not a word of the grammar, and it
+    is no English word (:func:`english_words`) unless it cuts a colour name short ("blu", "yell")."""
+    if word in KNOWN_WORDS or not word.isalpha():
+        return False
+    return word not in english_words() or (len(word) >= 3 and any(n.startswith(word) for n in names))
 
 
 def find_colours(words: Sequence[str], cutoff: float = COLOUR_CUTOFF) -> list[Mention]:
-    """The colour words among ``words``: exact names or aliases, else rapidfuzz matches at ``cutoff`` or more.
+    """The colour words among ``words``: exact names or aliases, else rapidfuzz matches at ``cutoff`` or more of
+    a word that is no English word (:func:`_could_be_colour`: "gren" is green, "row" is not brown).
 
     A word as close to a word of the grammar as to its colour ("cbue": "cube" or "blue"?) is a *weak*
     match, kept only while the command names at most two colours without it.
@@ -154,7 +181,10 @@ def find_colours(words: Sequence[str], cutoff: float = COLOUR_CUTOFF) -> list[Me
     known = list(KNOWN_WORDS)
     strong, weak = [], []
     for i, word in enumerate(words):
-        if word in KNOWN_WORDS or not word.isalpha():
+        if word in names:
+            strong.append(Mention(i, word, COLOUR_ALIASES.get(word, word), 100.0))
+            continue
+        if not _could_be_colour(word, names):
             continue
         best = process.extractOne(word, names, scorer=fuzz.ratio, score_cutoff=cutoff)
         if best is None:
@@ -162,8 +192,9 @@ def find_colours(words: Sequence[str], cutoff: float = COLOUR_CUTOFF) -> list[Me
         rival = process.extractOne(word, known, scorer=fuzz.ratio)
         if rival is not None and rival[1] > best[1]:
             continue
-        mention = Mention(i, word, COLOUR_ALIASES.get(best[0], best[0]), float(best[1]))
-        (weak if rival is not None and rival[1] == best[1] else strong).append(mention)
+        tie = rival is not None and rival[1] == best[1]
+        mention = Mention(i, word, COLOUR_ALIASES.get(best[0], best[0]), float(best[1]), tie)
+        (weak if tie else strong).append(mention)
     if len({m.colour for m in strong + weak}) > 2:
         return strong
     return sorted(strong + weak, key=lambda m: m.index)
@@ -339,10 +370,46 @@ def _phrase_vectors(means: torch.Tensor) -> torch.Tensor:
 
 
 def check_not_empty(command: object) -> str:
-    """``command`` if it is text with a word in it; else :class:`CommandRefused` (before any model loads)."""
-    if not isinstance(command, str) or not words_of(command):
+    """``command`` if it is text with a word in it; else :class:`CommandRefused` (before any model loads): not a
+    string, not valid text (a lone surrogate, as an undecodable byte on the command line becomes), or empty."""
+    if not isinstance(command, str):
+        raise CommandRefused(f"the command {shorten(command)} is a {type(command).__name__}, not text; expected a "
+                             f"string, e.g. {EXAMPLE!r}")  # fmt: skip
+    try:
+        command.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise CommandRefused(f"the command {shorten(command)} is not valid text ({exc.reason} at character "
+                             f"{exc.start}); expected UTF-8 text, e.g. {EXAMPLE!r}") from None  # fmt: skip
+    if not words_of(command):
         raise CommandRefused(f"the command {shorten(command)} is empty; expected e.g. {EXAMPLE!r}")
     return command
+
+
+def _refuse_by_rule(command: str, words: Sequence[str]) -> None:
+    """The refusals of :mod:`lgm_lite.guide.reader_rules` that need only the words: a negation or a question."""
+    from lgm_lite.guide.reader_rules import negation, question
+
+    said = negation(words)
+    if said:
+        raise CommandRefused(f"cannot carry out {shorten(command)}: it says {said!r}, and the reader carries out "
+                             f"only what a command asks for, not what it rules out; expected e.g. {EXAMPLE!r}")
+    asked = question(words)
+    if asked:
+        raise CommandRefused(f"cannot carry out {shorten(command)}: it asks a question ({asked!r} ...) rather "
+                             f"than for a move; expected a request, e.g. {EXAMPLE!r}")  # fmt: skip
+
+
+def _no_colour_for(command: str, words: Sequence[str], mentions: Sequence[Mention]) -> str:
+    """What a refusal says when a command names fewer than two colours: the words it has in a colour's place
+    (:func:`lgm_lite.guide.reader_rules.unknown_colour_words`), if any, with the colours there are."""
+    from lgm_lite.guide.reader_rules import unknown_colour_words
+
+    unknown = unknown_colour_words(words, [m.index for m in mentions], KNOWN_WORDS)
+    if not unknown:
+        return ""
+    listed = ", ".join(repr(w) for w in unknown)
+    what = "is not a block colour" if len(unknown) == 1 else "are not block colours"
+    return f"{listed} {what} (expected {', '.join(COLOR_NAMES)})"
 
 
 class CommandReader:
@@ -382,6 +449,41 @@ class CommandReader:
         return {"features": feats, "mentions": mentions, "colours": colours, "role_p": role_p, "task_p": task_p,
                 "relation": relation, "action": action}
 
+    @staticmethod
+    def _check_repeats(command: str, mentions: Sequence[Mention], colours: Sequence[str]) -> None:
+        """Refuse a command that names a colour twice (weak matches aside): one block twice, or two blocks with one
+        of them named again (more than one move, or a choice between two)."""
+        from lgm_lite.guide.reader_rules import repeated_colour
+
+        twice = repeated_colour([m.colour for m in mentions if not m.weak])
+        if twice and len(colours) == 1:
+            raise CommandRefused(f"cannot carry out {shorten(command)}: it names the {twice} block twice; "
+                                 "expected two different colours")  # fmt: skip
+        if twice and len(colours) == 2:
+            raise CommandRefused(f"cannot carry out {shorten(command)}: it names the {twice} block more than once, "
+                                 "so it asks for more than one move or gives a choice; expected one move between "
+                                 f"two blocks, e.g. {EXAMPLE!r}")  # fmt: skip
+
+    @staticmethod
+    def _check_colours(command: str, words: Sequence[str], mentions: Sequence[Mention],
+                       colours: Sequence[str]) -> None:  # fmt: skip
+        """Refuse unless the command names exactly two blocks, each once and each by its colour."""
+        from lgm_lite.guide.reader_rules import uncoloured_block
+
+        if not colours:
+            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell which block to move (it names no "
+                                 f"colour; expected two of {', '.join(COLOR_NAMES)})")  # fmt: skip
+        if len(colours) == 1:
+            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell where to put the {colours[0]} "
+                                 "block (it names no second block)")  # fmt: skip
+        if len(colours) > 2:
+            raise CommandRefused(f"cannot carry out {shorten(command)}: it names {len(colours)} blocks "
+                                 f"({', '.join(colours)}); cannot tell which one moves where (expected two)")
+        bare = uncoloured_block(words)
+        if bare:
+            raise CommandRefused(f"cannot carry out {shorten(command)}: it names a block by no colour ({bare!r}); "
+                                 f"expected each block named by its colour, e.g. {EXAMPLE!r}")  # fmt: skip
+
     def read(self, command: str) -> Reading:
         """The task, the block to move and the block it goes onto / next to; :class:`CommandRefused` if unclear."""
         check_not_empty(command)
@@ -389,28 +491,23 @@ class CommandReader:
         if pieces > MAX_PIECES:  # MiniLM has no position past them: refused, not a traceback (issue 27, point 6)
             raise CommandRefused(f"the command {shorten(command)} is too long ({pieces} word pieces); expected at "
                                  f"most {MAX_PIECES}, e.g. {EXAMPLE!r}")  # fmt: skip
+        words = words_of(command)
+        _refuse_by_rule(command, words)
         info = self.analyse(command)
         self.last = info
         mentions, colours, role_p, task_p = info["mentions"], info["colours"], info["role_p"], info["task_p"]
         stack_p, row_p, other_p = (float(task_p[READER_TASKS.index(t)]) for t in ("stacks", "rows", "other"))
         task = "stacks" if stack_p >= row_p else "rows"
         task_conf = max(stack_p, row_p) / max(stack_p + row_p, 1e-12)
+        unknown = _no_colour_for(command, words, mentions) if len(colours) < 2 else ""
+        if unknown:  # a word in a colour's place: the likeliest cause of whatever else fails
+            raise CommandRefused(f"cannot carry out {shorten(command)}: {unknown}")
+        self._check_repeats(command, mentions, colours)  # structure first: the task head reads such commands badly
         if other_p >= OTHER_CONFIDENCE or task_conf < TASK_CONFIDENCE:
             raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell which task it asks for (stack "
                                  f"{stack_p:.2f}, row {row_p:.2f}, something else {other_p:.2f}); "
                                  f"expected e.g. {EXAMPLE!r}")  # fmt: skip
-        if not colours:
-            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell which block to move (it names no "
-                                 f"colour; expected two of {', '.join(COLOR_NAMES)})")  # fmt: skip
-        if len(colours) == 1 and len(mentions) > 1:
-            raise CommandRefused(f"cannot carry out {shorten(command)}: it names the {colours[0]} block twice; "
-                                 "expected two different colours")  # fmt: skip
-        if len(colours) == 1:
-            raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell where to put the {colours[0]} "
-                                 "block (it names no second block)")  # fmt: skip
-        if len(colours) > 2:
-            raise CommandRefused(f"cannot carry out {shorten(command)}: it names {len(colours)} blocks "
-                                 f"({', '.join(colours)}); cannot tell which one moves where (expected two)")
+        self._check_colours(command, words, mentions, colours)
         first = int(np.argmax(role_p))
         if role_p[first] < ROLE_CONFIDENCE:
             raise CommandRefused(f"cannot carry out {shorten(command)}: cannot tell which block moves, the "

@@ -262,7 +262,7 @@ def test_guide_verbs_refuse_bad_input_in_one_line(capsys, argv, needle):
 def test_spotq_train_json_names_the_run_and_records_the_singular_task(tmp_path, monkeypatch, capsys):
     from lgm_lite import provenance
 
-    monkeypatch.setattr(provenance, "RESULTS_DIR", tmp_path / "results")  # the export's training record
+    monkeypatch.setattr(provenance, "RESULTS_DIR", tmp_path / "results")  # where a shipped export's record goes
     tiny = ("--actions", "2", "--checkpoint-every", "2", "--no-progress")
     status, out, _ = run_main(capsys, "spotq", "train", "--task", "row", "--out", str(tmp_path / "plain"), *tiny)
     plain = json.loads(out.strip().splitlines()[-1])
@@ -275,7 +275,8 @@ def test_spotq_train_json_names_the_run_and_records_the_singular_task(tmp_path, 
     assert summary["task"] == "stack" and summary["seed"] == 0 and summary["out"] == str(tmp_path / "j")
     assert summary["checkpoint"] == str(export.with_suffix(".safetensors"))
     assert json.loads(export.with_suffix(".json").read_text())["task"] == "stack"  # SPOT-Q's name, as before
-    assert (tmp_path / "results" / "spotq_stack_train.json").is_file()
+    # exported outside the shipped checkpoints: its record lies beside it, never over the shipped record
+    assert (tmp_path / "spotq_stack_train.json").is_file() and not (tmp_path / "results").exists()
 
 
 def test_reproduce_dry_run_json_is_the_plan_on_one_line(tmp_path, capsys):

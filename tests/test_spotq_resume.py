@@ -287,6 +287,7 @@ def test_the_card_records_the_training_command_and_its_resumes(capsys, tmp_path,
     from lgm_lite.spotq.checkpoint import load_checkpoint
 
     monkeypatch.setattr(provenance, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(provenance, "CHECKPOINTS_DIR", tmp_path)  # exported among the shipped checkpoints
     out, export = tmp_path / "run", tmp_path / "policy"
     main_py = str(Path(train_module.__file__).parents[1] / "__main__.py")
     start = [*BASE, "--actions", "2", "--checkpoint-every", "2", "--seed", "5", "--out", str(out)]

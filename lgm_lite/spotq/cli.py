@@ -130,11 +130,16 @@ def _check_export(path: str) -> None:
 
 
 def _export_record(export: str) -> Path:
-    """Where ``--export PATH`` writes its training record: ``data/results/STEM_train.json`` (claimed before the
-    run, :func:`lgm_lite.provenance.claim_results`)."""
-    from lgm_lite.provenance import RESULTS_DIR
+    """Where ``--export PATH`` writes its training record (claimed before the run,
+    :func:`lgm_lite.provenance.claim_results`): a policy exported among the shipped checkpoints
+    (``data/checkpoints``, or ``LGM_DATA_DIR``'s) gets ``results/STEM_train.json`` beside the shipped results; one
+    exported anywhere else gets ``STEM_train.json`` beside itself, so that it never writes over a shipped record."""
+    from lgm_lite.provenance import CHECKPOINTS_DIR, RESULTS_DIR
 
-    return RESULTS_DIR / f"{Path(export).with_suffix('.safetensors').stem}_train.json"
+    checkpoint = Path(export).with_suffix(".safetensors")
+    name = f"{checkpoint.stem}_train.json"
+    shipped = checkpoint.parent.resolve() == CHECKPOINTS_DIR.resolve()
+    return RESULTS_DIR / name if shipped else checkpoint.parent / name
 
 
 def _export(args: argparse.Namespace, trainer, summary: dict):

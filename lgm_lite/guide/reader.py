@@ -9,8 +9,8 @@ guided agent, or refuses with one line that says what it could not tell:
   "grey") with rapidfuzz's edit-distance ratio, so case, punctuation and typos ("gren", "bleu") do
   not matter. A word that is closer to a known non-colour word of the grammar than to any colour
   ("grab" against "gray") is not a colour, and neither is an English word (a whole word of MiniLM's
-  vocabulary, :func:`english_words`: "row" is not brown, "hello" not yellow) unless it cuts a colour
-  name short ("blu").
+  vocabulary, :func:`english_words`: "row" is not brown, "hello" not yellow) unless it stands where a
+  colour does, before a block noun ("the ted cube"), or cuts a colour name short ("blu").
 * **Task** (learned): a linear head says ``stacks``, ``rows`` or ``other`` (a command for something
   else: "paint the red block blue") from two short phrases, each embedded alone as the mean of
   all-MiniLM-L6-v2's last layer (the sentence space that model was trained for, where unseen words
@@ -160,17 +160,36 @@ def english_words() -> frozenset[str]:
         COLOUR_ALIASES)
 
 
-def _could_be_colour(word: str, names: Sequence[str]) -> bool:
-    """Whether a word that is no colour name may be read as a misspelt one: it is not a word of the grammar, and it
-    is no English word (:func:`english_words`) unless it cuts a colour name short ("blu", "yell")."""
+SLOT_NOUNS = ("block", "blocks", "cube", "cubes", "one", "ones", "box", "brick")
+"""Nouns after which a word stands in a colour's slot ("the ted cube"): there an English word may be a misspelt
+colour. A misspelt noun counts (rapidfuzz ratio :data:`SLOT_NOUN_CUTOFF` or more: "cuube", "blok", "oone")."""
+SLOT_NOUN_CUTOFF = 75.0
+
+
+def _in_colour_slot(words: Sequence[str], i: int) -> bool:
+    """Whether ``words[i]`` comes straight before a block noun (:data:`SLOT_NOUNS`), as a colour does."""
+    from rapidfuzz import fuzz, process
+
+    after = words[i + 1] if i + 1 < len(words) else ""
+    return bool(after) and process.extractOne(after, SLOT_NOUNS, scorer=fuzz.ratio,
+                                              score_cutoff=SLOT_NOUN_CUTOFF) is not None  # fmt: skip
+
+
+def _could_be_colour(words: Sequence[str], i: int, names: Sequence[str]) -> bool:
+    """Whether ``words[i]``, no colour name, may be read as a misspelt one: it is not a word of the grammar, and it
+    is no English word (:func:`english_words`) unless it stands in a colour's slot (:func:`_in_colour_slot`: "the
+    ted cube") or cuts a colour name short ("blu"). So "row", "hello" and "tray" are not colours."""
+    word = words[i]
     if word in KNOWN_WORDS or not word.isalpha():
         return False
-    return word not in english_words() or (len(word) >= 3 and any(n.startswith(word) for n in names))
+    if word not in english_words():
+        return True
+    return (len(word) >= 3 and any(n.startswith(word) for n in names)) or _in_colour_slot(words, i)
 
 
 def find_colours(words: Sequence[str], cutoff: float = COLOUR_CUTOFF) -> list[Mention]:
     """The colour words among ``words``: exact names or aliases, else rapidfuzz matches at ``cutoff`` or more of
-    a word that is no English word (:func:`_could_be_colour`: "gren" is green, "row" is not brown).
+    a word that may be a misspelt colour (:func:`_could_be_colour`: "gren" is green, "row" is not brown).
 
     A word as close to a word of the grammar as to its colour ("cbue": "cube" or "blue"?) is a *weak*
     match, kept only while the command names at most two colours without it.
@@ -184,7 +203,7 @@ def find_colours(words: Sequence[str], cutoff: float = COLOUR_CUTOFF) -> list[Me
         if word in names:
             strong.append(Mention(i, word, COLOUR_ALIASES.get(word, word), 100.0))
             continue
-        if not _could_be_colour(word, names):
+        if not _could_be_colour(words, i, names):
             continue
         best = process.extractOne(word, names, scorer=fuzz.ratio, score_cutoff=cutoff)
         if best is None:

@@ -268,7 +268,27 @@ def _results_problem(path: Path) -> str | None:
         return "it is not JSON"
     if not isinstance(record, dict) or any(k not in record for k in REQUIRED_KEYS):
         return "it is JSON but not a results record"
+    theirs, ours = _verb_of(record.get("command")), _verb_of(command_line())
+    if theirs and ours and theirs != ours:
+        return f"holds the results of `{' '.join(theirs)}`, another command's"
     return None
+
+
+CLI_PREFIX = "python -m lgm_lite "
+
+
+def _verb_of(command: object) -> tuple[str, ...] | None:
+    """The stage and verb of an lgm_lite command line, the words before its first option (``("world", "bench")``;
+    ``("guide",)`` for ``guide --task rows``), or None for anything else (a test, a notebook): a results record may
+    be replaced only by a re-run of the command that wrote it."""
+    if not isinstance(command, str) or not command.startswith(CLI_PREFIX):
+        return None
+    words = []
+    for word in command[len(CLI_PREFIX) :].split()[:2]:
+        if word.startswith("-"):
+            break
+        words.append(word)
+    return tuple(words) or None
 
 
 def _check_writable(text: str, what: str) -> Path:
@@ -341,9 +361,10 @@ def check_results_path(path: str | os.PathLike) -> Path:
 
     Refused, before any work: an empty path or one ending in a slash; a directory; a path whose folder
     cannot be made (an ancestor is a file) or cannot be written; an existing file that is not a regular
-    file, or that holds something other than a results record (replacing it would lose it). Allowed: a new
-    file, an empty one, and an existing results record (a re-run replaces it; a verb that merges into it
-    reads it with :func:`read_results` before its work). This only looks; :func:`claim_results` also locks.
+    file, that holds something other than a results record, or that holds the record of another lgm_lite
+    command (replacing it would lose it). Allowed: a new file, an empty one, and an existing results record of
+    the same command (a re-run replaces it; a verb that merges into it reads it with :func:`read_results` before
+    its work). This only looks; :func:`claim_results` also locks.
     """
     return _checked(os.fspath(path), "results file", _replaceable)
 

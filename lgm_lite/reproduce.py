@@ -121,7 +121,7 @@ def _spotq_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     for task, (actions, options, minutes) in runs.items():
         train = ("spotq", "train", "--task", task, "--actions", str(actions), "--seed", "0", *options,
                  "--out", str(at.runs / f"spotq_{task}"), "--export", at.checkpoint(f"spotq_{task}"),
-                 "--json", "--no-progress")  # fmt: skip
+                 "--force", "--json", "--no-progress")  # fmt: skip
         steps.append(Step("spotq", f"spotq_{task}_train", train, minutes if full else 0.5))
         evals = [(f"spotq_{task}_eval", 4, ())]
         if task == "stack":
@@ -179,8 +179,8 @@ def _row_sides_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
             data = str(at.row_start_data(start))
             train = ("masker", "train", "--model", "transformer", "--train-on", "both", "--data", data,
                      "--out", model, "--steps", str(s["row_start_steps"]), "--minutes", str(s["row_start_minutes"]),
-                     "--threads", "2", "--seed", str(seed), "--results", at.results(f"{name}_train"), "--json",
-                     "--no-progress")  # fmt: skip
+                     "--threads", "2", "--seed", str(seed), "--results", at.results(f"{name}_train"), "--force",
+                     "--json", "--no-progress")  # fmt: skip
             test = ("masker", "row-sides", "--checkpoint", model, "--data", data, "--results", at.results(name),
                     "--json")  # fmt: skip
             steps += [Step("masker", f"{name}_train", train, s["row_start_minutes"] + 0.3 if full else 0.3,
@@ -197,14 +197,14 @@ def _language_steps(s: dict, at: _Layout, full: bool) -> list[Step]:
     """Free-form commands: the reader, the two mixed-language maskers (shipped as the guided agent's defaults),
     their tests per language split, the refusal file and the speed of understanding."""
     reader = ("reader", "train", "--out", at.checkpoint("command_reader"), "--seed", "0", "--count",
-              str(s["reader_count"]), "--results", at.results("language_reader"), "--json",
+              str(s["reader_count"]), "--results", at.results("language_reader"), "--force", "--json",
               "--no-progress")  # fmt: skip
     steps = [Step("language", "language_reader", reader, 2.0 if full else 0.3)]
     for model, name in LANGUAGE_MODELS.items():
         train = ("masker", "train", "--model", model, "--train-on", "both", "--data", str(at.data), "--embed",
                  "contextual", "--minilm-layer", "3", "--language", "mixed", "--out", at.checkpoint(name),
                  "--steps", str(s["language_steps"]), "--epochs", "100", "--minutes", str(s["language_minutes"]),
-                 "--threads", "1", "--seed", "0", "--results", at.results(f"{name}_train"), "--json",
+                 "--threads", "1", "--seed", "0", "--results", at.results(f"{name}_train"), "--force", "--json",
                  "--no-progress")  # fmt: skip
         steps.append(Step("language", f"{name}_train", train, s["language_minutes"] + 0.5 if full else 0.5,
                           _BUILDS["policy"]))  # fmt: skip

@@ -170,3 +170,27 @@ def check_output_path(path: str | Path, option: str = "--out", folder: bool = Fa
         raise RunFolderError(f"cannot use {option} {shown(path)} ({shown(exc.strerror or exc, 60)}); expected a "
                              f"{what} path that can be written") from None  # fmt: skip
     return path
+
+
+CHECKPOINT_SUFFIXES = ("", ".safetensors", ".json")
+"""What a checkpoint path may end in: nothing (the stem), the weights' suffix, or the card's."""
+
+
+def check_checkpoint_path(path: str | Path, force: bool, option: str = "--out", may_replace: bool = False) -> Path:
+    """Check, before any work, that a checkpoint (``STEM.safetensors`` and its ``STEM.json`` card) can be written at
+    ``path``: what :func:`check_output_path` checks, and one line for a path that is a folder, one whose suffix is
+    neither :data:`CHECKPOINT_SUFFIXES` (``m.v2`` would write ``m.safetensors``), or one where a checkpoint already
+    lies, unless ``force`` (or ``may_replace``: a resumed run replacing its own export). Returns the weights' path."""
+    checked = check_output_path(path, option)
+    if checked.is_dir():
+        raise RunFolderError(f"{option} {shown(checked)} is a folder; expected a checkpoint path in it, such as "
+                             f"{shown(checked / 'model')}")  # fmt: skip
+    if checked.suffix not in CHECKPOINT_SUFFIXES:
+        raise RunFolderError(f"{option} {shown(checked)} ends in {checked.suffix!r}; expected a checkpoint path "
+                             "ending in .safetensors or in no suffix (the card goes beside it as .json)")  # fmt: skip
+    weights = checked.with_suffix(".safetensors")
+    taken = [p for p in (weights, weights.with_suffix(".json")) if p.exists()]
+    if taken and not (force or may_replace):
+        raise RunFolderError(f"{option} {shown(checked)}: {shown(taken[0])} already holds a checkpoint; expected a "
+                             "new path, or --force to replace it")  # fmt: skip
+    return weights

@@ -102,6 +102,27 @@ def _print_report(report: dict) -> None:
               f"(Jaccard {found['agreement']['jaccard']:.3f})")  # fmt: skip
 
 
+def _check_kept_out(path: str, force: bool) -> None:
+    """``bisk filter --out``: refuse a folder, and an existing file that is not an earlier kept-moves file (one
+    ``{filename, start, finish}`` object a line) unless ``force``: writing over it would lose it."""
+    from lgm_lite.run_folders import RunFolderError, shown
+
+    out = Path(path)
+    if out.is_dir():
+        raise RunFolderError(f"--out {shown(out)} is a folder; expected a file for the kept moves, such as "
+                             f"{shown(out / 'kept.jsonl')}")  # fmt: skip
+    if force or not out.is_file() or out.stat().st_size == 0:
+        return
+    try:
+        with out.open(encoding="utf-8") as lines:
+            kept = all({"filename", "start", "finish"} <= set(json.loads(line)) for line in lines if line.strip())
+    except (UnicodeDecodeError, ValueError, TypeError):
+        kept = False
+    if not kept:
+        raise RunFolderError(f"--out {shown(out)} already holds a file that is not a kept-moves file; expected a "
+                             "new path, or --force to replace it")  # fmt: skip
+
+
 def cmd_bisk_filter(args: argparse.Namespace) -> int:
     claim_results_option(args.results)  # first: before the simulation
 
@@ -111,6 +132,7 @@ def cmd_bisk_filter(args: argparse.Namespace) -> int:
     from lgm_lite.run_folders import check_output_path
 
     check_output_path(args.out)  # before the filter's simulation
+    _check_kept_out(args.out, args.force)
     start = time.perf_counter()
     try:
         if args.subset:  # the authors' file first: a missing one is said before minutes of physics
@@ -501,6 +523,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
     filt = verbs.add_parser("filter", help="the physical-feasibility filter; write the kept moves as JSON lines")
     filt.add_argument("--out", required=True, help="file for the kept moves ({filename, start, finish} per line)")
+    filt.add_argument("--force", action="store_true", help="replace an --out file that holds something else")
     _calibration_option(filt)
     _subset_option(filt, "paper-train: also compare the train verdicts with the authors' train subset "
                    "(paper_feasible_train.jsonl in the data folder): agreement, disagreements, the calibration's grid")

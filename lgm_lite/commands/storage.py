@@ -181,4 +181,43 @@ def read_split(path: str | Path) -> tuple[dict[str, np.ndarray], dict]:
     lengths = {k: len(v) for k, v in arrays.items()}
     if len(set(lengths.values())) > 1:
         raise _fail(path, f"its arrays disagree in length ({lengths})")
+    if meta.get("kind") == "examples":
+        problem = examples_problem(arrays)
+        if problem:
+            raise _fail(path, problem)
     return arrays, meta
+
+
+def examples_problem(arrays: dict[str, np.ndarray]) -> str | None:
+    """What is wrong with an examples file's arrays, or None: each array's dtype (:data:`EXAMPLE_FIELDS`) and shape
+    (square images of one size, ``(n, 2)`` pixels, ``(n, blocks)`` colours and ``(n, blocks, 7)`` poses), and its
+    values (known colours, block indices and pixels in range, finite depths, angles and poses)."""
+    from lgm_lite.world.colors import COLOR_NAMES
+
+    for name, dtype in EXAMPLE_FIELDS.items():
+        if arrays[name].dtype != np.dtype(dtype):
+            return f"its array {name!r} has dtype {arrays[name].dtype}, not {dtype}"
+    n, size = len(arrays["depth"]), arrays["depth"].shape[1:2] or (0,)
+    blocks = arrays["colors"].shape[1] if arrays["colors"].ndim == 2 else -1
+    shapes = {"depth": (n, size[0], size[0]), "color": (n, size[0], size[0], 3), "colors": (n, blocks),
+              "grasp_pixel": (n, 2), "place_pixel": (n, 2), "poses": (n, blocks, 7), "poses_after": (n, blocks, 7),
+              **{k: (n, size[0], size[0]) for k in ("ids", "ids_after", "grasp_mask", "place_mask")}}  # fmt: skip
+    for name, shape in shapes.items():
+        if arrays[name].shape != shape or blocks < 1:
+            return f"its array {name!r} has shape {arrays[name].shape}; expected {shape}"
+    unknown = sorted(set(arrays["colors"].ravel().tolist()) - set(COLOR_NAMES))
+    if unknown:
+        return f"it names the colour {unknown[0]!r}; expected one of {', '.join(COLOR_NAMES)}"
+    for name in ("grasped", "target"):
+        bad = (arrays[name] < 0) | (arrays[name] >= blocks)
+        if bad.any():
+            return f"example {int(np.argmax(bad))} has {name} {int(arrays[name][bad][0])}; expected 0 to {blocks - 1}"
+    for name in ("grasp_pixel", "place_pixel"):
+        bad = ((arrays[name] < 0) | (arrays[name] >= size[0])).any(axis=1)
+        if bad.any():
+            return (f"example {int(np.argmax(bad))} has {name} {arrays[name][bad][0].tolist()}; expected pixels "
+                    f"0 to {size[0] - 1}")  # fmt: skip
+    for name in ("depth", "grasp_angle", "place_angle", "poses", "poses_after"):
+        if not np.isfinite(arrays[name]).all():
+            return f"its array {name!r} holds NaN or infinite values; expected finite ones"
+    return None

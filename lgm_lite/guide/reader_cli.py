@@ -28,10 +28,10 @@ NO_PROGRESS = "no progress bars, MiniLM's loading bar included"
 
 
 def cmd_reader_train(args: argparse.Namespace) -> int:
-    from lgm_lite.run_folders import check_output_path
+    from lgm_lite.run_folders import check_checkpoint_path
 
     claim_results_option(args.results)  # first: before the imports of torch, the data and the models
-    check_output_path(args.out)
+    check_checkpoint_path(args.out, args.force)  # an earlier reader is replaced only with --force
 
     import torch
 
@@ -127,6 +127,7 @@ def add_parser(stages) -> None:
     verbs = reader.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     train = verbs.add_parser("train", help="fit the task and role heads on the seen paraphrases")
     train.add_argument("--out", required=True, help="checkpoint path (.safetensors + .json)")
+    train.add_argument("--force", action="store_true", help="replace a checkpoint already at --out")
     train.add_argument("--seed", type=seed_number, default=0)
     train.add_argument("--count", type=_positive_int, default=4000, help="training commands")
     train.add_argument("--eval-count", type=_positive_int, default=1000, help="commands per scored language")

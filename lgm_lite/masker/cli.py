@@ -62,10 +62,10 @@ def read_card_first(checkpoint: str) -> dict:
 
 
 def cmd_masker_train(args: argparse.Namespace) -> int:
-    from lgm_lite.run_folders import check_output_path
+    from lgm_lite.run_folders import check_checkpoint_path
 
     claim_results_option(args.results)  # first: before the imports of torch, the data and the models
-    check_output_path(args.out)
+    check_checkpoint_path(args.out, args.force)  # an earlier checkpoint is replaced only with --force
 
     from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.experiments import dataset_folders, tasks_of
@@ -118,7 +118,9 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
         if not tasks:
             raise ValueError("side commands are row commands; expected a checkpoint or --task that covers rows")
     folders = dataset_folders(data, tasks)
-    splits = {t: load_split(f, split, augment=False) for t, f in folders.items()}
+    from lgm_lite.masker.train import not_empty
+
+    splits = {t: not_empty(load_split(f, split, augment=False), f) for t, f in folders.items()}
     if language != "template":
         splits = {t: LanguageDataset(d, language, seed) for t, d in splits.items()}
     masker, _ = load_masker(checkpoint)
@@ -286,6 +288,7 @@ def add_parser(stages) -> None:
                       help="the task(s) to train on: rows, stacks or both")
     add_data_argument(train, default=None, help=DATA_HELP)
     train.add_argument("--out", required=True, help="checkpoint path (.safetensors + .json)")
+    train.add_argument("--force", action="store_true", help="replace a checkpoint already at --out")
     train.add_argument("--embed", choices=EMBEDDINGS, default="learned")
     train.add_argument("--config", choices=("cpu", "paper"), default="cpu")
     train.add_argument("--steps", type=_positive_int, default=None, help="stop after this many steps")

@@ -32,6 +32,9 @@ from lgm_lite.masker.transformer import loss_eq2, noam_lr
 from lgm_lite.provenance import git_commit
 from lgm_lite.world.geometry import BLOCK_SIZE, PIXEL_SIZE
 
+STRICTLY_POSITIVE = frozenset({"minutes", "noam_factor", "unet_lr", "train_fraction"})
+"""MaskerConfig fields that must lie above 0, not merely at 0 or more."""
+
 
 @dataclass
 class MaskerConfig:
@@ -70,6 +73,28 @@ class MaskerConfig:
     language: str = "template"
     """The training commands: ``template`` (§4.1's two templates, the paper's data) or ``mixed`` (each example
     also under seen paraphrases and side commands, :func:`~lgm_lite.masker.language_mix.mixed_training_set`)."""
+
+    def __post_init__(self) -> None:
+        """Refuse a value no run can use, in one line naming the field (the CLI's types check the same)."""
+        ranges = {"epochs": (1, None, int), "batch": (1, None, int), "threads": (1, None, int),
+                  "warmup": (0, None, int), "seed": (0, None, int), "minilm_layer": (0, MINILM_LAYERS, int),
+                  "minutes": (0, None, float), "noam_factor": (0, None, float), "unet_lr": (0, None, float),
+                  "reconstruction_weight": (0, None, float), "positive_weight": (0, None, float),
+                  "location_weight": (0, None, float), "cooldown": (0, 1, float), "train_fraction": (0, 1, float),
+                  "max_steps": (1, None, int), "dropout": (0, 1, float)}  # fmt: skip
+        for name, (low, high, kind) in ranges.items():
+            value = getattr(self, name)
+            if value is None and name in ("max_steps", "dropout"):
+                continue
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            ok = number and (kind is float or isinstance(value, int)) and math.isfinite(value)
+            ok = ok and value >= low and (high is None or value <= high)
+            ok = ok and not (kind is float and low == 0 and name in STRICTLY_POSITIVE and value == 0)
+            if not ok:
+                above = "above" if name in STRICTLY_POSITIVE else "at least"
+                span = f"{above} {low}" + ("" if high is None else f" and at most {high}")
+                what = "an integer" if kind is int else "a finite number"
+                raise ValueError(f"MaskerConfig {name}={value!r}; expected {what} {span}")
 
     def network_shape(self, shape: dict | None = None) -> dict:
         """``shape`` (the network-size overrides of a dataset) with this run's dropout added when it sets one."""
@@ -157,6 +182,17 @@ def _dev_metrics(masker: Masker, devs: dict[str, CommandDataset]) -> dict:
     return {**mean, "per_task": {t: {k: m[k] for k in ("block_accuracy", "ies")} for t, m in per_task.items()}}
 
 
+def not_empty(split, folder: str | Path):
+    """``split``, or a one-line :class:`~lgm_lite.commands.storage.DatasetError` when it holds no example (a build
+    with too few pairs leaves dev or test empty), before any training that could not be scored."""
+    from lgm_lite.commands.storage import DatasetError
+
+    if len(split) == 0:
+        raise DatasetError(f"the {split.split!r} split of {folder} holds no example; expected at least one (build "
+                           "the dataset with more --pairs)")  # fmt: skip
+    return split
+
+
 def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, config: MaskerConfig,
                  train_split: str = "train", dev_split: str = "dev", progress: bool = True,
                  vocabulary: Sequence[str] | None = None) -> dict:  # fmt: skip
@@ -171,12 +207,12 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     folders = [data] if isinstance(data, (str, Path)) else list(data)
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
-    splits = [load_split(f, train_split) for f in folders]
+    splits = [not_empty(load_split(f, train_split), f) for f in folders]
     if config.train_fraction < 1.0:
         splits = [s.subset(config.train_fraction, config.seed) for s in splits]
     devs = {}
     for f in folders:
-        dev = load_split(f, dev_split, augment=False)
+        dev = not_empty(load_split(f, dev_split, augment=False), f)
         devs[dev.task] = dev
     side = network_side(config.model, config.config)
     if config.language == "mixed":

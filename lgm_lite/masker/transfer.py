@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lgm_lite.provenance import git_commit
+from lgm_lite.provenance import display_path, git_commit
 from lgm_lite.world.domain import LABEL as DOMAIN_LABEL
 
 FRACTIONS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0)
@@ -133,7 +133,7 @@ def finetune(checkpoint: str | Path, folders: dict[str, Path], point: Point, out
             "domain": sorted(set(domains.values())), "steps_run": steps,
             "capped": bool(point.steps and steps < point.steps and point.mode != "zero-shot"),
             "train_seconds": round(summary["wall_seconds"], 1), "seconds": round(time.perf_counter() - start, 1),
-            "pretrained": str(checkpoint), "pretrained_sim_test": card.get("test"), "recipe": RECIPE,
+            "pretrained": display_path(checkpoint), "pretrained_sim_test": card.get("test"), "recipe": RECIPE,
             "git_commit": git_commit()}  # fmt: skip
 
 
@@ -166,7 +166,8 @@ def finished(run_dir: Path, point: Point, checkpoint: str | Path) -> dict | None
     except (OSError, json.JSONDecodeError):
         return None
     same = {k: result.get(k) for k in ("mode", "fraction", "seed", "steps")} == asdict(point)
-    same = same and result.get("pretrained") == str(checkpoint) and result.get("recipe", LEGACY_RECIPE) == RECIPE
+    same = same and result.get("pretrained") == display_path(checkpoint)
+    same = same and result.get("recipe", LEGACY_RECIPE) == RECIPE
     return result if same and not result.get("capped") else None
 
 

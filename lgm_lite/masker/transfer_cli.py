@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 from lgm_lite.cli_support import _emit_json, _positive_int, add_data_argument, fail, number_in, seed_number
-from lgm_lite.provenance import claim_results_option
+from lgm_lite.provenance import claim_results_option, display_path
 
 FRACTIONS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0)
 SEEDS = (0, 1, 2)
@@ -40,9 +41,17 @@ def _folders(data: str, checkpoint: str) -> dict:
     return dataset_folders(data, list(card.get("tasks") or ["rows", "stacks"]))
 
 
+def _pretrained(path: str) -> str:
+    """``--from`` as given; its default, the shipped masker, found from any working folder."""
+    from lgm_lite.provenance import REPO_ROOT
+
+    return str(REPO_ROOT / PRETRAINED) if path == PRETRAINED and not Path(path).exists() else path
+
+
 def cmd_masker_finetune(args: argparse.Namespace) -> int:
     from lgm_lite.run_folders import check_output_path
 
+    args.init = _pretrained(args.init)
     claim_results_option(args.results)
     check_output_path(args.out)
     from lgm_lite.commands.storage import DatasetError
@@ -98,6 +107,7 @@ def cmd_masker_transfer(args: argparse.Namespace) -> int:
     from lgm_lite.provenance import RESULTS_DIR, claim_results
     from lgm_lite.run_folders import check_output_path
 
+    args.init = _pretrained(args.init)
     results_path = claim_results(args.results or RESULTS_DIR / "masker_transfer.json")
     check_output_path(args.out, folder=True)
     from lgm_lite.commands.storage import DatasetError
@@ -115,7 +125,7 @@ def cmd_masker_transfer(args: argparse.Namespace) -> int:
         return fail(exc)
     cells = transfer_cells(results)
     sim_test = next((r["pretrained_sim_test"] for r in results if r.get("pretrained_sim_test")), None)
-    metrics = {"domain": LABEL, "pretrained": args.init, "pretrained_sim_test": sim_test,
+    metrics = {"domain": LABEL, "pretrained": display_path(args.init), "pretrained_sim_test": sim_test,
                "pretrained_twin_test": twin_test, "cells": cells,
                "bar_30pct": transfer_bar(cells, sim_test, twin_test=twin_test), "points": results, "reused": reused,
                "data": describe_data(folders), "jobs": args.jobs,

@@ -8,7 +8,8 @@
   or ``--force`` starts afresh. ``--resume`` takes the run's own config: an option left out keeps the run's
   value, one given must match it, except ``--actions`` and ``--checkpoint-every``
   (:data:`~lgm_lite.spotq.train.RESUMABLE_FIELDS`). Every argument is checked before any work, and the card
-  ``--export`` writes records the command that started the run, each resume's, and their provenance.
+  ``--export`` writes records the command that started the run, each resume's, and their provenance. A policy
+  already at ``--export`` is replaced only with ``--force``, or by a ``--resume`` (the run exports again).
 * ``spotq eval --task {stack,row} --checkpoint PATH [--trials N] [--blocks B] [--plain-greedy] --json``:
   Good Robot's test protocol (:mod:`lgm_lite.spotq.evaluate`).
 
@@ -110,9 +111,10 @@ def _resumed_config(args: argparse.Namespace, out: Path):
     return config
 
 
-def _check_export(path: str) -> None:
-    """``--export``: a checkpoint path whose files can be written (checked before the run, not after it)."""
-    from lgm_lite.run_folders import RunFolderError, shown
+def _check_export(path: str, force: bool = False, resume: bool = False) -> None:
+    """``--export``: a checkpoint path whose files can be written (checked before the run, not after it), with no
+    policy there already unless ``force`` or ``resume`` (a resumed run exports again over its earlier export)."""
+    from lgm_lite.run_folders import RunFolderError, check_checkpoint_path, shown
 
     if Path(path).is_dir():
         raise RunFolderError(f"--export {shown(path)} is a folder; expected a checkpoint path in it, such as "
@@ -127,6 +129,7 @@ def _check_export(path: str) -> None:
         folder = folder.parent
     if not folder.is_dir():
         raise RunFolderError(f"--export {shown(path)}: {shown(folder)} is a file; expected a path inside a folder")
+    check_checkpoint_path(path, force, "--export", may_replace=resume)
 
 
 def _export_record(export: str) -> Path:
@@ -167,7 +170,7 @@ def cmd_spotq_train(args: argparse.Namespace) -> int:
 
     try:  # every check before any work (issue 27, point 1)
         if args.export:
-            _check_export(args.export)
+            _check_export(args.export, args.force, args.resume)
             claim_results(_export_record(args.export))  # a bad or busy results file: one line (lgm_lite/cli.py)
         if args.resume:
             out = prepare_run_folder(args.out, True, args.force, RUN_MARKER, RUN_FILES)
@@ -243,7 +246,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true",
                        help="continue the run in --out from its last checkpoint, with its own config")
     train.add_argument("--force", action="store_true",
-                       help="start afresh in an --out that holds a run, removing that run's files")
+                       help="start afresh in an --out that holds a run, removing that run's files; also replace a "
+                            "policy already at --export")
     train.add_argument("--seed", type=seed_number, default=None, help="0 to 2**63 - 1 (default 0)")
     train.add_argument("--blocks", type=_block_counts, default=None,
                        help="blocks per scene, e.g. 4,8 (default: 4,8 for stack, 4 for row)")

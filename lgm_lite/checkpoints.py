@@ -29,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -228,9 +229,25 @@ def read_checkpoint(
     from one open file, so they are one write's pair even while another process replaces it. Tensors
     holding NaN or inf are refused.
     """
-    tensors, card = _read(Path(path).with_suffix(".safetensors"), kind, error, hint, schema, check, True)
+    tensors, card = _read(_weights_path(path, error), kind, error, hint, schema, check, True)
     check_finite(tensors, Path(path).with_suffix(".safetensors"), error)
     return tensors, card
+
+
+CHECKPOINT_SUFFIXES = ("", ".safetensors", ".json")
+"""What a checkpoint path may end in: nothing (the stem), the weights' suffix, or the card's."""
+
+
+def _weights_path(path: str | Path, error: type[Exception]) -> Path:
+    """The ``.safetensors`` file of a checkpoint path; a path with another suffix (``m.bogus`` would read
+    ``m.safetensors``) is one line of ``error``, as is a path that is no path (a number, None, empty text)."""
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise error(f"checkpoint path {path!r} is not a path; expected the path of a .safetensors file")
+    path = Path(path)
+    if path.suffix not in CHECKPOINT_SUFFIXES:
+        raise error(f"checkpoint {show_path(path)} ends in {path.suffix!r}; expected a path ending in .safetensors, "
+                    ".json or no suffix")  # fmt: skip
+    return path.with_suffix(".safetensors")
 
 
 def read_card(
@@ -239,7 +256,7 @@ def read_card(
 ) -> dict:
     """The checked card of a ``kind`` checkpoint without its tensors (cheap: the file's header alone, or the
     legacy ``.json``), with the same one-line errors as :func:`read_checkpoint`."""
-    return _read(Path(path).with_suffix(".safetensors"), kind, error, hint, schema, check, False)[1]
+    return _read(_weights_path(path, error), kind, error, hint, schema, check, False)[1]
 
 
 def _read(
@@ -368,3 +385,6 @@ def check_fit(
         if have != need:
             raise error(f"{where}: tensor {show_name(key)} has shape {have}; expected {need} for the {owner} its card "
                         "describes")  # fmt: skip
+        if state[key].dtype != want.dtype:  # load_state_dict would cast int64 or float16 weights in silence
+            raise error(f"{where}: tensor {show_name(key)} has dtype {str(state[key].dtype).removeprefix('torch.')}; "
+                        f"expected {str(want.dtype).removeprefix('torch.')} for the {owner} its card describes")

@@ -118,7 +118,19 @@ minutes_number = number_in("a number of minutes", 0, low_open=True, example="10"
 
 
 def _emit_json(payload: dict) -> None:
-    sys.stdout.write(json.dumps(payload, sort_keys=False) + "\n")
+    """One line of valid JSON: a NaN or infinite figure (a mean over nothing) is written as null, not as ``NaN``."""
+    sys.stdout.write(json.dumps(_finite(payload), sort_keys=False) + "\n")
+
+
+def _finite(value: object) -> object:
+    """``value`` with every NaN or infinite float inside it (dicts, lists, tuples) replaced by None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
 
 
 def _emit_metrics(metrics: dict, as_json: bool, width: int = 22) -> None:

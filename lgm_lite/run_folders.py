@@ -26,6 +26,7 @@ expected (docs/design.md, "Errors"); the command line prints it and exits with s
 
 from __future__ import annotations
 
+import os
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
@@ -144,11 +145,22 @@ def check_outputs(folder: str | Path, names: Sequence[str], force: bool, option:
     return folder
 
 
+def _probe_writable(folder: Path) -> None:
+    """Make and remove a file in ``folder``: an ``OSError`` now (a read-only file system, no permission) rather than
+    after the work whose output it would lose. Permission bits alone do not tell (root ignores them)."""
+    import tempfile
+
+    handle, name = tempfile.mkstemp(prefix=".lgm_probe_", dir=folder)
+    os.close(handle)
+    os.unlink(name)
+
+
 def check_output_path(path: str | Path, option: str = "--out", folder: bool = False) -> Path:
     """Check, before any work, that an output (a file, or with ``folder`` a folder) can be made at ``path``.
 
-    Refused with one line: an empty path, a NUL character, a path under a regular file, and with ``folder``
-    a path that is a file. Nothing is created here.
+    Refused with one line: an empty path, a NUL character, a path under a regular file, a path whose nearest
+    existing folder cannot be written (:func:`_probe_writable`), and with ``folder`` a path that is a file.
+    Nothing is left behind here.
     """
     text = str(path)
     what = "folder" if folder else "file"
@@ -166,14 +178,11 @@ def check_output_path(path: str | Path, option: str = "--out", folder: bool = Fa
         if not parent.is_dir():
             raise RunFolderError(f"{option} {shown(path)} cannot be made: {shown(parent)} is a file; expected a "
                                  f"{what} path inside a folder")  # fmt: skip
-    except OSError as exc:  # a name too long
+        _probe_writable(parent)
+    except OSError as exc:  # a name too long, a folder that cannot be written
         raise RunFolderError(f"cannot use {option} {shown(path)} ({shown(exc.strerror or exc, 60)}); expected a "
                              f"{what} path that can be written") from None  # fmt: skip
     return path
-
-
-CHECKPOINT_SUFFIXES = ("", ".safetensors", ".json")
-"""What a checkpoint path may end in: nothing (the stem), the weights' suffix, or the card's."""
 
 
 def check_checkpoint_path(path: str | Path, force: bool, option: str = "--out", may_replace: bool = False) -> Path:
@@ -181,6 +190,8 @@ def check_checkpoint_path(path: str | Path, force: bool, option: str = "--out", 
     ``path``: what :func:`check_output_path` checks, and one line for a path that is a folder, one whose suffix is
     neither :data:`CHECKPOINT_SUFFIXES` (``m.v2`` would write ``m.safetensors``), or one where a checkpoint already
     lies, unless ``force`` (or ``may_replace``: a resumed run replacing its own export). Returns the weights' path."""
+    from lgm_lite.checkpoints import CHECKPOINT_SUFFIXES
+
     checked = check_output_path(path, option)
     if checked.is_dir():
         raise RunFolderError(f"{option} {shown(checked)} is a folder; expected a checkpoint path in it, such as "

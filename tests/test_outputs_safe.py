@@ -150,3 +150,74 @@ def test_the_default_pretrained_masker_is_found_from_any_folder(tmp_path, monkey
     monkeypatch.chdir(tmp_path)
     assert Path(_pretrained(PRETRAINED)).is_file()
     assert _pretrained("mine.safetensors") == "mine.safetensors"  # what a user names is left as named
+
+
+def test_an_unwritable_output_is_refused_before_the_work(tmp_path, monkeypatch):
+    from lgm_lite import run_folders
+    from lgm_lite.run_folders import check_output_path
+
+    def refuse(*_args, **_kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr("tempfile.mkstemp", refuse)  # a read-only folder, as root sees one
+    with pytest.raises(RunFolderError, match="cannot use --out .* \\(Permission denied\\); expected a file path"):
+        check_output_path(tmp_path / "new" / "model")
+    monkeypatch.undo()
+    assert check_output_path(tmp_path / "new" / "model") == tmp_path / "new" / "model"
+    assert not list(tmp_path.iterdir()) and run_folders  # the probe leaves nothing behind
+
+
+def test_checkpoint_paths_weights_and_batches_that_cannot_be_right_are_one_line(tmp_path):
+    import torch
+
+    from lgm_lite.masker.embeddings import Vocabulary
+    from lgm_lite.masker.model import Masker, MaskerError, load_masker, save_masker
+
+    for bad, needle in ((123, "is not a path"), (None, "is not a path"), ("", "is not a path"),
+                        (tmp_path / "m.bogus", "ends in '.bogus'")):  # fmt: skip
+        with pytest.raises(MaskerError, match=needle):
+            load_masker(bad)
+    masker = Masker("unet", "learned", Vocabulary.from_commands(["stack red on blue"]))
+    path = save_masker(masker, tmp_path / "m", {})
+    from safetensors.torch import load_file
+
+    from lgm_lite.checkpoints import write_checkpoint
+
+    state = load_file(path)
+    name = sorted(k for k, v in state.items() if v.is_floating_point())[0]
+    write_checkpoint({**state, name: state[name].double()}, tmp_path / "cast", {**masker.card()})
+    with pytest.raises(MaskerError, match=f"tensor '?{name}'? has dtype float64; expected float32"):
+        load_masker(tmp_path / "cast")
+    images = torch.zeros(2, 4, 224, 224)
+    for args, needle in (((images.numpy(), ["a", "b"]), "images are ndarray"),
+                         ((images.double(), ["a", "b"]), "images are a torch.float64 tensor"),
+                         ((images, "stack red on blue"), "commands are str"),
+                         ((images, ["only one"]), "2 images and 1 commands"),
+                         ((images, [1, 2]), "2 images and 2 commands \\(int\\)")):  # fmt: skip
+        with pytest.raises(MaskerError, match=needle):
+            masker.logits(*args)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["spotq", "eval", "--task", "stack", "--checkpoint", "data/checkpoints/spotq_stack", "--blocks", "2"],
+     "--blocks 2 is fewer than the 4 blocks the goal needs"),
+    (["world", "bench", "--blocks", "1", "--trials", "1"], "--blocks 1 gives the oracle nothing to build"),
+    (["masker", "eval", "--checkpoint", "data/checkpoints/bisk_tfmr_state"], "is a masker of the Bisk data"),
+    (["guide", "--task", "rows", "--command", "stack the red block on the blue block", "--no-progress"],
+     "--task rows with commands that ask for stacks"),
+    (["guide", "--task", "rows", "--trials", "1", "--model", "rl-only", "--masker", "m"],
+     "--masker with --model rl-only, which reads no masker"),
+])  # fmt: skip
+def test_options_that_cannot_work_together_are_one_line_before_any_work(args, needle, capsys, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])  # the shipped checkpoints by their repository paths
+    code, _, err = run_main(args, capsys)
+    assert code == 2 and len(err) == 1 and needle in err[0], err
+
+
+def test_json_lines_hold_no_nan(capsys):
+    from lgm_lite.cli_support import _emit_json
+
+    _emit_json({"mean": float("nan"), "cells": [{"x": float("inf")}, 1.5]})
+    assert json.loads(capsys.readouterr().out) == {"mean": None, "cells": [{"x": None}, 1.5]}

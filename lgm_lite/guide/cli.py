@@ -124,6 +124,7 @@ def cmd_guide_trials(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
     try:
+        _check_masker_read(args)
         where = backend(args.jobs, args.threads, args.ray)
         metrics, spread = _run_trials(args, where)
     except _errors() as exc:
@@ -201,6 +202,7 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         needed = tuple(sorted({parse_guide_command(c)[0] for c in args.command}))
+        _check_given_task(args, needed)
         colors = args.colors or scene_colors_for(args.command, TASK_BLOCKS[parse_guide_command(args.command[0])[0]],
                                                  args.seed)  # fmt: skip
         world = BlockWorld(seed=args.seed, colors=colors, domain=args.domain)
@@ -247,6 +249,28 @@ def cmd_guide_commands(args: argparse.Namespace) -> int:
     else:
         print(", ".join(f"{r['command']!r}: {'done' if r['done'] else 'not done'}" for r in report))
     return 0
+
+
+def _check_given_task(args: argparse.Namespace, needed: tuple[str, ...]) -> None:
+    """``--task`` beside ``--command`` must be the task the commands ask for (and :func:`_check_masker_read`);
+    else a one-line :class:`~lgm_lite.guide.commands.GuideError` rather than an option left unused."""
+    from lgm_lite.guide.commands import GuideError
+
+    task = getattr(args, "task", None)
+    if task is not None and set(needed) != {task}:
+        raise GuideError(f"--task {task} with commands that ask for {' and '.join(needed)}; expected the task of "
+                         "the commands, or no --task (the commands say it)")  # fmt: skip
+    _check_masker_read(args)
+
+
+def _check_masker_read(args: argparse.Namespace) -> None:
+    """``--masker`` must be read by the mask source (``--model``): RL only and the reference masks read none."""
+    from lgm_lite.guide.commands import GuideError
+    from lgm_lite.guide.maskers import DEFAULT_MASKERS
+
+    if getattr(args, "masker", None) is not None and args.model not in DEFAULT_MASKERS:
+        raise GuideError(f"--masker with --model {args.model}, which reads no masker; expected --model "
+                         f"{' or '.join(DEFAULT_MASKERS)} with --masker")  # fmt: skip
 
 
 def cmd_guide(args: argparse.Namespace) -> int:

@@ -93,7 +93,7 @@ def cmd_masker_train(args: argparse.Namespace) -> int:
 
 
 def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str | None,
-                        language: str = "template", seed: int = 0) -> dict:  # fmt: skip
+                        language: str = "template", seed: int = 0, progress: bool = True) -> dict:  # fmt: skip
     """Block accuracy, IES and ms per example of a checkpoint on ``split`` of each task it is asked about.
 
     ``language`` re-words every command (:class:`~lgm_lite.commands.language.LanguageDataset`, seeded by
@@ -109,6 +109,12 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
     from lgm_lite.masker.train import evaluate_masker
 
     card = read_card_first(checkpoint)  # the data first, the model (MiniLM) once the data has been read
+    if "bisk_run" in card:  # the Bisk grids' maskers read 64 x 64 states or pooled images, not the block world's
+        from lgm_lite.masker.model import MaskerError
+
+        raise MaskerError(f"checkpoint {checkpoint} is a masker of the Bisk data ({card['bisk_run'].get('input')} "
+                          "input); expected a block-world masker here, or `python -m lgm_lite bisk eval --checkpoint "
+                          f"{checkpoint} --split test` for it")  # fmt: skip
     tasks = [task] if task else list(card.get("tasks") or ["rows", "stacks"])
     single = dataset_task(data) if data is not None and task is None else None
     if single is not None:
@@ -117,7 +123,7 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
         tasks = [t for t in tasks if t == "rows"]
         if not tasks:
             raise ValueError("side commands are row commands; expected a checkpoint or --task that covers rows")
-    folders = dataset_folders(data, tasks)
+    folders = dataset_folders(data, tasks, progress=progress)
     from lgm_lite.masker.train import not_empty
 
     splits = {t: not_empty(load_split(f, split, augment=False), f) for t, f in folders.items()}
@@ -140,7 +146,8 @@ def cmd_masker_eval(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     try:
-        metrics = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.task, args.language, args.seed)
+        metrics = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.task, args.language, args.seed,
+                                      progress=not getattr(args, "no_progress", False))
     except (MaskerError, DatasetError, ValueError, OSError) as exc:
         return fail(exc)
     if args.results is not None:

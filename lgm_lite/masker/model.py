@@ -101,6 +101,7 @@ class Masker(nn.Module):
 
     def logits(self, images: torch.Tensor, commands: list[str]) -> dict[str, torch.Tensor]:
         """The network's own outputs: per patch for the Transformer, per pixel for the UNet (for the loss)."""
+        check_batch(images, commands)
         tokens, padding = self.encoder(commands)
         return self.net(self.prepare(images), tokens, padding)
 
@@ -114,6 +115,22 @@ class Masker(nn.Module):
                 "shape": {k: v for k, v in self.net.config.__dict__.items() if k != "embed_dim"},
                 "vocabulary": vocab,
                 **({"minilm_layer": self.encoder.layer} if self.embed_kind == "contextual" else {})}  # fmt: skip
+
+
+def check_batch(images: object, commands: object) -> None:
+    """A batch the masker can read: a float32 tensor of images and a list of as many command strings; else one
+    line of :class:`MaskerError` naming what was given (a numpy array, one string, a count that differs)."""
+    if not isinstance(images, torch.Tensor) or images.dtype != torch.float32:
+        given = type(images).__name__ if not isinstance(images, torch.Tensor) else f"a {images.dtype} tensor"
+        raise MaskerError(f"images are {given}; expected a float32 torch tensor (B, C, S, S), e.g. "
+                          "torch.from_numpy(array).float()")  # fmt: skip
+    if isinstance(commands, str) or not isinstance(commands, (list, tuple)):
+        raise MaskerError(f"commands are {type(commands).__name__} {str(commands)[:40]!r}; expected a list of "
+                          "strings, one per image")  # fmt: skip
+    if not commands or len(commands) != len(images) or not all(isinstance(c, str) for c in commands):
+        raise MaskerError(f"{len(images)} images and {len(commands)} commands "
+                          f"({', '.join(sorted({type(c).__name__ for c in commands})) or 'none'}); expected one "
+                          "command string per image, at least one")  # fmt: skip
 
 
 def pool_targets(batch: dict, size: int) -> dict[str, torch.Tensor]:

@@ -220,6 +220,11 @@ def cmd_spotq_eval(args: argparse.Namespace) -> int:
             check_effects(args.effects)
         except WorldError as exc:
             return _error(error_line(exc))
+    from lgm_lite.spotq.evaluate import GOAL
+
+    if args.blocks < GOAL:
+        return _error(f"--blocks {args.blocks} is fewer than the {GOAL} blocks the goal needs; expected at least "
+                      f"{GOAL}")  # fmt: skip
     if args.results is not None:
         claim_results(args.results)  # checked and held before the trials (issue 27, point 2)
     try:

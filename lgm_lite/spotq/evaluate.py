@@ -76,12 +76,16 @@ def run_trial(
     return TrialOutcome(seed, progress >= goal, taken, best)
 
 
+GOAL = 4
+"""Blocks in the test protocol's goal: a stack of four, or a row of four (Good Robot's)."""
+
+
 def evaluate(
     policy: SpotQPolicy,
     trials: int = 100,
     seed: int = 0,
     blocks: int = 4,
-    goal: int = 4,
+    goal: int = GOAL,
     max_actions: int = 30,
     progress: bool = True,
     break_loops: bool = True,
@@ -92,7 +96,10 @@ def evaluate(
 
     ``domain`` is the camera the policy sees through: ``"sim"`` (what it was trained on) or ``"shifted"``
     (the simulated second camera of :mod:`lgm_lite.world.domain`, issue 28); ``effects`` leaves only those
-    of its effects on (:data:`lgm_lite.world.domain.EFFECTS`: the per-effect ablation)."""
+    of its effects on (:data:`lgm_lite.world.domain.EFFECTS`: the per-effect ablation). A scene with fewer blocks
+    than the goal needs is a ``ValueError``: no trial in it could succeed."""
+    if blocks < goal:
+        raise ValueError(f"--blocks {blocks} is fewer than the {goal} blocks the goal needs; expected at least {goal}")
     world = BlockWorld(seed=seed, num_blocks=blocks, domain=make_domain(domain, effects))
     outcomes: list[TrialOutcome] = []
     start = time.perf_counter()

@@ -35,6 +35,10 @@ def _measure(args: argparse.Namespace, measure) -> int:
 
 def cmd_world_bench(args: argparse.Namespace) -> int:
     from lgm_lite.world.bench import run_bench
+    from lgm_lite.world.errors import WorldError
+
+    if args.blocks < 2:  # the oracle's stack and row of one block are built before it acts
+        raise WorldError(f"--blocks {args.blocks} gives the oracle nothing to build; expected at least 2 blocks")
 
     return _measure(args, lambda: run_bench(args.trials, args.seed, num_blocks=args.blocks,
                                             progress=not args.no_progress, one_core=True))

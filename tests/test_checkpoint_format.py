@@ -126,6 +126,30 @@ def test_every_shipped_checkpoint_still_loads(name):
         assert read_checkpoint(path, kind, GuideError, "commands reader")[0]
 
 
+LEGACY_SHIPPED = ("spotq_row.safetensors", "spotq_stack.safetensors")
+"""Shipped files left as written before the digest: the SPOT-Q policies whose file digest the recorded datasets
+and the shifted fine-tunes name (``commands/sources.py``, ``init_sha256``); rewriting them would orphan those."""
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in CHECKPOINTS_DIR.glob("*.safetensors")))
+def test_every_shipped_checkpoint_is_sealed_so_a_changed_weight_is_refused(name, tmp_path):
+    from safetensors.torch import save_file
+
+    path = CHECKPOINTS_DIR / name
+    with safe_open(str(path), framework="pt") as handle:
+        metadata = handle.metadata() or {}
+        tensors = {k: handle.get_tensor(k) for k in handle.keys()}  # noqa: SIM118 (a safetensors handle, no dict)
+    if name in LEGACY_SHIPPED:
+        assert "sha256" not in metadata
+        return
+    assert "card" in metadata and "sha256" in metadata, f"{name} has no digest"
+    first = sorted(k for k, v in tensors.items() if v.is_floating_point())[0]
+    copy = tmp_path / name
+    save_file({**tensors, first: tensors[first] * 4}, str(copy), metadata=metadata)  # the sealed card, weights x4
+    with pytest.raises(Exception, match="does not match the sha256 it was written with"):
+        read_checkpoint(copy, metadata["kind"], ValueError, "")
+
+
 def test_a_failed_rename_leaves_the_old_pair_and_no_temporary_file(tmp_path, monkeypatch):
     path = write(1, tmp_path / "c")
 

@@ -22,12 +22,13 @@ def test_a_negation_is_found_and_refused_before_anything_moves(command, word):
 
 
 @pytest.mark.parametrize("command", [
-    "Where does the orange block go?", "did the gray one end up on the brown one", "Which block is beside green?",
+    "Where does the orange block go?", "did the gray one end up on the brown one", "when is red going on blue?",
+    "Which block is beside green?",
     "ok so are you stacking purple on red?", "Should I place the blue block next to the yellow block?",
     "what happens if the red block goes on the green block",
 ])  # fmt: skip
 def test_a_question_about_the_blocks_is_refused(command):
-    assert question(words_of(command)) is not None
+    assert question(words_of(command), command) is not None
     with pytest.raises(CommandRefused, match="asks a question"):
         default_reader().read(command)
 
@@ -36,10 +37,11 @@ def test_a_question_about_the_blocks_is_refused(command):
     "can you stack the purple block on the brown block?", "Could you please put orange next to gray?",
     "would you set the green one on the yellow one", "do you mind placing blue beside red",
     "how about the brown block on the orange block?", "do put the yellow block on the red block",
-    "red on green?", "is",
+    "red on green?", "is", "when you are done, put the gray block on the purple block",
+    "once it is clear, set orange beside brown.",
 ])  # fmt: skip
 def test_a_request_framed_as_a_question_is_no_question(command):
-    assert question(words_of(command)) is None
+    assert question(words_of(command), command) is None
 
 
 def test_polite_questions_are_carried_out():

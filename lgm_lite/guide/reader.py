@@ -412,7 +412,7 @@ def _refuse_by_rule(command: str, words: Sequence[str]) -> None:
     if said:
         raise CommandRefused(f"cannot carry out {shorten(command)}: it says {said!r}, and the reader carries out "
                              f"only what a command asks for, not what it rules out; expected e.g. {EXAMPLE!r}")
-    asked = question(words)
+    asked = question(words, command)
     if asked:
         raise CommandRefused(f"cannot carry out {shorten(command)}: it asks a question ({asked!r} ...) rather "
                              f"than for a move; expected a request, e.g. {EXAMPLE!r}")  # fmt: skip

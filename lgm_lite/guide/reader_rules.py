@@ -30,8 +30,11 @@ NEGATIONS = frozenset({"not", "never", "nor", "neither", "except", "excluding", 
 NEGATION_PHRASES: tuple[tuple[str, ...], ...] = (("other", "than"), ("rather", "than"), ("instead", "of"),
                                                  ("anywhere", "but"), ("anything", "but"))  # fmt: skip
 """Word pairs that exclude what follows them."""
-WH_WORDS = frozenset({"why", "how", "what", "where", "when", "which", "who", "whose"})
+WH_WORDS = frozenset({"why", "how", "what", "which", "who", "whose"})
 """First words of a question ("why is ...", "how do I ...")."""
+CLAUSE_WH_WORDS = frozenset({"when", "where", "once", "after", "before"})
+"""First words that open a question only when the command ends in a question mark: "where does it go?" asks,
+"when you're ready, put ..." and "where the gap is, set ..." ask for a move."""
 AUXILIARIES = frozenset({"did", "do", "does", "was", "were", "is", "are", "am", "has", "have", "had", "should"})
 """First words of a yes-no question when a subject follows ("did you ...", "is the red block ...", "should I ...");
 "do put it there" is an emphatic request. "can", "could", "would", "will" and "shall" are not among them: "can you
@@ -64,17 +67,19 @@ def negation(words: Sequence[str]) -> str | None:
     return None
 
 
-def question(words: Sequence[str]) -> str | None:
+def question(words: Sequence[str], text: str = "") -> str | None:
     """The words that open ``words`` as a question about the blocks, not a request to move them, or None.
 
-    A command is such a question when its first word past :data:`LEADING_FILLERS` is one of :data:`WH_WORDS`, or
-    one of :data:`AUXILIARIES` with a subject after it (:data:`SUBJECTS`), and it does not begin one of
+    A command is such a question when its first word past :data:`LEADING_FILLERS` is one of :data:`WH_WORDS`, one
+    of :data:`CLAUSE_WH_WORDS` with ``text`` (the raw command) ending in a question mark, or one of
+    :data:`AUXILIARIES` with a subject after it (:data:`SUBJECTS`), and it does not begin one of
     :data:`REQUEST_OPENERS`. A question mark alone makes no question: "red on blue?" asks for the move."""
     start = next((i for i, w in enumerate(words) if w not in LEADING_FILLERS), None)
     if start is None or any(tuple(words[start : start + len(o)]) == o for o in REQUEST_OPENERS):
         return None
     word, after = words[start], words[start + 1] if start + 1 < len(words) else ""
-    if word in WH_WORDS or (word in AUXILIARIES and after in SUBJECTS):
+    asks = text.rstrip().endswith("?")
+    if word in WH_WORDS or (word in CLAUSE_WH_WORDS and asks) or (word in AUXILIARIES and after in SUBJECTS):
         return f"{word} {after}".strip()
     return None
 

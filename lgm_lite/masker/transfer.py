@@ -166,7 +166,8 @@ def finished(run_dir: Path, point: Point, checkpoint: str | Path) -> dict | None
     except (OSError, json.JSONDecodeError):
         return None
     same = {k: result.get(k) for k in ("mode", "fraction", "seed", "steps")} == asdict(point)
-    same = same and result.get("pretrained") == display_path(checkpoint)
+    stored = result.get("pretrained")  # written as given in earlier runs, relative to the repository now
+    same = same and isinstance(stored, str) and display_path(stored) == display_path(checkpoint)
     same = same and result.get("recipe", LEGACY_RECIPE) == RECIPE
     return result if same and not result.get("capped") else None
 

@@ -38,7 +38,23 @@ def _folders(data: str, checkpoint: str) -> dict:
     from lgm_lite.masker.model import read_masker_card
 
     card = read_masker_card(checkpoint)
-    return dataset_folders(data, list(card.get("tasks") or ["rows", "stacks"]))
+    folders = dataset_folders(data, list(card.get("tasks") or ["rows", "stacks"]))
+    for task, folder in folders.items():
+        _check_shifted(folder, task)
+    return folders
+
+
+def _check_shifted(folder, task: str) -> None:
+    """Figure 3's data must come from the shifted camera: a build recorded with ``--domain sim`` (its test split's
+    metadata says so) is a one-line :class:`~lgm_lite.commands.storage.DatasetError`, not a curve labelled shifted."""
+    from lgm_lite.commands.dataset import split_path
+    from lgm_lite.commands.storage import DatasetError, read_split
+    from lgm_lite.world.domain import LABEL
+
+    domain = read_split(split_path(folder, "test"))[1].get("domain", "sim")
+    if domain != LABEL:
+        raise DatasetError(f"the {task} data in {folder} was recorded by the {domain!r} camera; expected a build "
+                           f"of `commands build --domain shifted` ({LABEL!r})")  # fmt: skip
 
 
 def _pretrained(path: str) -> str:

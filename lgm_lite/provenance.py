@@ -424,6 +424,18 @@ def _results_lock(path: Path) -> BaseFileLock:
     return FileLock(lock_path(path), thread_local=False, on_acquired=_stamp_holder)
 
 
+def write_refusal(folder: str | os.PathLike) -> str | None:
+    """Why no file can be made in ``folder`` (the OS's reason), or None when one can: a file is made and removed
+    there, since permission bits alone do not tell (root ignores them; a read-only file system does not)."""
+    try:
+        handle, name = tempfile.mkstemp(prefix=".lgm_probe_", dir=folder)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(handle)
+    os.unlink(name)
+    return None
+
+
 def _acquire(lock: BaseFileLock, path: Path, wait: float, what: str = "results file",
              instead: str = "a different --results path") -> None:  # fmt: skip
     """Take ``lock`` within ``wait`` seconds (0: one try), or refuse with a line naming the run that holds it."""
@@ -435,6 +447,10 @@ def _acquire(lock: BaseFileLock, path: Path, wait: float, what: str = "results f
         else:
             lock.acquire(blocking=False)
     except Timeout:
+        folder = Path(lock.lock_file).parent
+        if write_refusal(folder):  # filelock reads a lock it may not create as one that another run holds
+            raise ResultsPathError(f"{what} {_shown(path)} cannot be locked: its folder {_shown(folder)} cannot be "
+                                   "written; expected a path in a folder this user can write") from None
         raise ResultsPathError(f"{what} {_shown(path)} is being written by another run "
                                f"({_holder(Path(lock.lock_file))}); expected {instead}, or wait for that run to "
                                "finish") from None  # fmt: skip

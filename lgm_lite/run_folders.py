@@ -26,7 +26,6 @@ expected (docs/design.md, "Errors"); the command line prints it and exits with s
 
 from __future__ import annotations
 
-import os
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
@@ -146,13 +145,13 @@ def check_outputs(folder: str | Path, names: Sequence[str], force: bool, option:
 
 
 def _probe_writable(folder: Path) -> None:
-    """Make and remove a file in ``folder``: an ``OSError`` now (a read-only file system, no permission) rather than
-    after the work whose output it would lose. Permission bits alone do not tell (root ignores them)."""
-    import tempfile
+    """An ``OSError`` now when no file can be made in ``folder`` (a read-only file system, no permission:
+    :func:`lgm_lite.provenance.write_refusal`), rather than after the work whose output it would lose."""
+    from lgm_lite.provenance import write_refusal
 
-    handle, name = tempfile.mkstemp(prefix=".lgm_probe_", dir=folder)
-    os.close(handle)
-    os.unlink(name)
+    reason = write_refusal(folder)
+    if reason:
+        raise OSError(13, reason)
 
 
 def check_output_path(path: str | Path, option: str = "--out", folder: bool = False) -> Path:

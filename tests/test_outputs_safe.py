@@ -234,3 +234,11 @@ def test_figure_3_refuses_data_from_the_training_camera(tmp_path):
         _check_shifted(tmp_path, "rows")
     write_split(tmp_path / "test.npz", _examples(), {"kind": "examples", "domain": LABEL})
     _check_shifted(tmp_path, "rows")
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self"), reason="needs Linux's /proc, a folder no one writes")
+def test_a_results_file_in_a_folder_no_one_can_write_is_not_blamed_on_another_run():
+    from lgm_lite.provenance import ResultsPathError, claim_results
+
+    with pytest.raises(ResultsPathError, match="cannot be locked: its folder '/proc' cannot be written"):
+        claim_results("/proc/lgm_results.json")

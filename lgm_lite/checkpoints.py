@@ -209,7 +209,7 @@ def write_checkpoint(tensors: Mapping[str, torch.Tensor], path: str | Path, card
     The bytes go to a unique temporary file beside ``path`` (``tempfile.mkstemp``, fsynced) that is then
     renamed over it, so readers see the old pair or the new one, never a mix or a part.
     """
-    path = Path(path).with_suffix(".safetensors")
+    path = weights_path(path, ValueError)  # "m.v2" would write m.safetensors: refused, as on reading
     atomic_write_bytes(path, encode(tensors, card))
     atomic_write_text(path.with_suffix(".json"), json.dumps(card, indent=2))
     return path
@@ -229,7 +229,7 @@ def read_checkpoint(
     from one open file, so they are one write's pair even while another process replaces it. Tensors
     holding NaN or inf are refused.
     """
-    tensors, card = _read(_weights_path(path, error), kind, error, hint, schema, check, True)
+    tensors, card = _read(weights_path(path, error), kind, error, hint, schema, check, True)
     check_finite(tensors, Path(path).with_suffix(".safetensors"), error)
     return tensors, card
 
@@ -238,7 +238,7 @@ CHECKPOINT_SUFFIXES = ("", ".safetensors", ".json")
 """What a checkpoint path may end in: nothing (the stem), the weights' suffix, or the card's."""
 
 
-def _weights_path(path: str | Path, error: type[Exception]) -> Path:
+def weights_path(path: str | Path, error: type[Exception]) -> Path:
     """The ``.safetensors`` file of a checkpoint path; a path with another suffix (``m.bogus`` would read
     ``m.safetensors``) is one line of ``error``, as is a path that is no path (a number, None, empty text)."""
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
@@ -256,7 +256,7 @@ def read_card(
 ) -> dict:
     """The checked card of a ``kind`` checkpoint without its tensors (cheap: the file's header alone, or the
     legacy ``.json``), with the same one-line errors as :func:`read_checkpoint`."""
-    return _read(_weights_path(path, error), kind, error, hint, schema, check, False)[1]
+    return _read(weights_path(path, error), kind, error, hint, schema, check, False)[1]
 
 
 def _read(

@@ -334,8 +334,9 @@ def test_cooldown_takes_the_rate_linearly_to_zero_at_the_end_of_the_budget(tmp_p
     build_dataset("stacks", data, seed=0, pairs=12, source="oracle", progress=False)
     def trained(steps: int, share: float) -> dict:
         config = MaskerConfig(epochs=1, max_steps=steps, batch=4, threads=1, cooldown=share)
-        train_masker(data, tmp_path / f"m{steps}_{share}", config, progress=False)
-        return load_masker(tmp_path / f"m{steps}_{share}")[0].state_dict()
+        out = tmp_path / f"m{steps}_{round(share * 100)}"  # no dot in the name: it would read as a suffix
+        train_masker(data, out, config, progress=False)
+        return load_masker(out)[0].state_dict()
 
     # two steps, the second in a cooldown of half the budget: its rate is 0, so only the first step counts
     one, cooled, two = trained(1, 0.0), trained(2, 0.5), trained(2, 0.0)

@@ -242,3 +242,16 @@ def test_a_results_file_in_a_folder_no_one_can_write_is_not_blamed_on_another_ru
 
     with pytest.raises(ResultsPathError, match="cannot be locked: its folder '/proc' cannot be written"):
         claim_results("/proc/lgm_results.json")
+
+
+def test_a_checkpoint_is_never_written_under_a_name_it_was_not_given(tmp_path):
+    import torch
+
+    from lgm_lite.checkpoints import write_checkpoint
+    from lgm_lite.masker.train import MaskerConfig, train_masker
+
+    with pytest.raises(ValueError, match="ends in '.v2'"):
+        write_checkpoint({"w": torch.zeros(1)}, tmp_path / "m.v2", {"kind": "probe"})
+    with pytest.raises(ValueError, match="ends in '.5'"):  # refused before any data is read or any step taken
+        train_masker(tmp_path / "no data", tmp_path / "lr0.5", MaskerConfig(max_steps=1, threads=1))
+    assert not list(tmp_path.iterdir())

@@ -204,6 +204,9 @@ def train_masker(data: str | Path | Sequence[str | Path], out: str | Path, confi
     Writes ``out``.safetensors/.json whenever the mean dev block accuracy (then IES) improves, and
     returns a summary: the per-epoch dev history, steps, wall seconds and unknown words.
     """
+    from lgm_lite.checkpoints import weights_path
+
+    weights_path(out, ValueError)  # a path the checkpoint can be saved at, before any training
     folders = [data] if isinstance(data, (str, Path)) else list(data)
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)

@@ -255,3 +255,17 @@ def test_a_checkpoint_is_never_written_under_a_name_it_was_not_given(tmp_path):
     with pytest.raises(ValueError, match="ends in '.5'"):  # refused before any data is read or any step taken
         train_masker(tmp_path / "no data", tmp_path / "lr0.5", MaskerConfig(max_steps=1, threads=1))
     assert not list(tmp_path.iterdir())
+
+
+def test_a_move_of_the_authors_file_that_train_cannot_hold_is_named():
+    from types import SimpleNamespace
+
+    from lgm_lite.bisk.calibration import check_paper_keys
+    from lgm_lite.bisk.loader import BiskError
+
+    configs = [SimpleNamespace(filename="Ang.Boat", states=[0] * 5)]
+    check_paper_keys({("Ang.Boat", 0, 1), ("Ang.Boat", 3, 4)}, configs)
+    with pytest.raises(BiskError, match="names configuration 'Nope', which the train split lacks"):
+        check_paper_keys({("Nope", 0, 1)}, configs)
+    with pytest.raises(BiskError, match="names the move 50 -> 51 of 'Ang.Boat', which has 5 states"):
+        check_paper_keys({("Ang.Boat", 50, 51)}, configs)

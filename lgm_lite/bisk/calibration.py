@@ -95,10 +95,27 @@ def read_paper_subset(directory: str | os.PathLike | None = None) -> set[Key]:
     return keys
 
 
-def paper_train_moves(moves: Sequence[Move], directory: str | os.PathLike | None = None) -> list[Move]:
-    """The usable train moves (App. C.1) that the authors kept, in order."""
+def paper_train_moves(moves: Sequence[Move], directory: str | os.PathLike | None = None,
+                      configs: Sequence | None = None) -> list[Move]:  # fmt: skip
+    """The usable train moves (App. C.1) that the authors kept, in order; with ``configs`` (the whole train split),
+    each of the file's moves is first checked to be one of theirs (:func:`check_paper_keys`)."""
     keys = read_paper_subset(directory)
+    if configs is not None:
+        check_paper_keys(keys, configs)
     return [m for m in moves if m.key in keys]
+
+
+def check_paper_keys(keys: Iterable[Key], configs: Sequence) -> None:
+    """Refuse, in one :class:`BiskError` line, a move of the authors' file that the train split cannot hold: a
+    configuration it lacks, or states outside the configuration's (``0 <= start < finish < states``)."""
+    states = {c.filename: len(c.states) for c in configs}
+    for name, start, finish in sorted(keys):
+        if name not in states:
+            raise BiskError(f"{PAPER_SUBSET_FILE} names configuration {name!r}, which the train split lacks; "
+                            "expected the train configurations' filenames")  # fmt: skip
+        if not 0 <= start < finish < states[name]:
+            raise BiskError(f"{PAPER_SUBSET_FILE} names the move {start} -> {finish} of {name!r}, which has "
+                            f"{states[name]} states; expected 0 <= start < finish < {states[name]}")  # fmt: skip
 
 
 def agreement(kept: Iterable[Key], paper: Iterable[Key], usable: Iterable[Key]) -> dict:

@@ -307,8 +307,10 @@ def feasible_subset(feasible: bool | str) -> str | None:
 
 
 def select_moves(split: str, configs: Sequence[Configuration], moves: Sequence[Move], subset: str | None,
-                 directory: str | os.PathLike | None = None, progress: bool = True) -> list[Move]:  # fmt: skip
-    """The usable moves of ``subset``: all (None), a calibration's feasible ones, or the authors' train subset."""
+                 directory: str | os.PathLike | None = None, progress: bool = True,
+                 complete: bool = True) -> list[Move]:  # fmt: skip
+    """The usable moves of ``subset``: all (None), a calibration's feasible ones, or the authors' train subset
+    (its file checked against ``configs`` when they are the ``complete`` split)."""
     if subset is None:
         return list(moves)
     if subset == "paper-train":
@@ -317,7 +319,7 @@ def select_moves(split: str, configs: Sequence[Configuration], moves: Sequence[M
         if split != "train":
             raise BiskError(f"feasible='paper-train' with split {split!r}: the authors' subset is here for train "
                             "only; expected split 'train', or feasible='paper' for dev and test")  # fmt: skip
-        return paper_train_moves(moves, directory)
+        return paper_train_moves(moves, directory, configs if complete else None)
     return feasible_moves(split, configs, moves, progress, subset)
 
 
@@ -349,5 +351,5 @@ def load_bisk(
         raise BiskError(f"configs={configs!r}; expected a positive number of configurations or None")
     loaded = load_split(split, directory)[:configs]
     moves, counts = usable_moves(loaded)
-    moves = select_moves(split, loaded, moves, subset, directory, progress)
+    moves = select_moves(split, loaded, moves, subset, directory, progress, complete=configs is None)
     return BiskDataset(split, input, loaded, moves, counts, progress=progress)

@@ -88,10 +88,12 @@ def _prepare(out: Path, resume: bool, force: bool, marker: str, owned: Sequence[
         return out
     if out.is_dir() and any(out.iterdir()):
         if not force:
-            raise RunFolderError(
-                f"run folder {shown(out)} already holds a run; expected --resume to continue it or --force to "
-                "start afresh"
-            )
+            held = (out / marker).is_file() or any((out / name).exists() for name in owned)
+            what = "already holds a run" if held else "is not empty (it holds no run, but files a run would sit beside)"
+            advice = "--resume to continue it or --force to start afresh" if held else (
+                "a new or empty folder, or --force to start a run beside those files (only a run's own files are "
+                "removed)")  # fmt: skip
+            raise RunFolderError(f"run folder {shown(out)} {what}; expected {advice}")
         _remove(out, [marker, *owned])
     out.mkdir(parents=True, exist_ok=True)
     return out

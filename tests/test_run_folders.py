@@ -38,7 +38,7 @@ def test_a_folder_holding_anything_is_refused_without_resume_or_force(tmp_path):
     assert (run / MARKER).is_file() and (run / "log.csv").read_text() == "a\n1\n"  # nothing touched
     (other := tmp_path / "other").mkdir()
     (other / "x").write_text("")
-    with pytest.raises(RunFolderError):
+    with pytest.raises(RunFolderError, match="is not empty \\(it holds no run"):  # not called a run
         prepare_run_folder(other, resume=False, force=False, marker=MARKER)
 
 

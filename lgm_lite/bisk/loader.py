@@ -116,7 +116,8 @@ def where_to_put_them() -> str:
     names = ", ".join(FILES.values())
     return (
         f"put {names} (from github.com/{SOURCE_REPOSITORY}, Data/, commit {SOURCE_COMMIT[:12]}) "
-        f"in a folder and set {ENV_VAR} to it, pass directory=..., or copy them to {default_cache_dir()}"
+        f"in a folder and set {ENV_VAR} to it, pass --data DIR (directory=... in Python), or copy them to "
+        f"{default_cache_dir()}"
     )
 
 

@@ -207,6 +207,8 @@ def test_checkpoint_paths_weights_and_batches_that_cannot_be_right_are_one_line(
      "--task rows with commands that ask for stacks"),
     (["guide", "--task", "rows", "--trials", "1", "--model", "rl-only", "--masker", "m"],
      "--masker with --model rl-only, which reads no masker"),
+    (["guide", "run", "--language", "heldout", "stack the red block on the blue block"],
+     "--language is an option of the trials"),
 ])  # fmt: skip
 def test_options_that_cannot_work_together_are_one_line_before_any_work(args, needle, capsys, monkeypatch):
     from pathlib import Path

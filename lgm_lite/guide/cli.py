@@ -341,6 +341,15 @@ def _command_options(parser: argparse.ArgumentParser, default) -> None:
                         help="the scene's blocks, e.g. red,blue,green (default: the named colours and seeded others)")
 
 
+class _TrialsOnly(argparse.Action):
+    """An option of the trials given to ``guide run``: one line saying where it belongs (argparse would report it,
+    with the commands after it, as one unrecognised argument)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error(f"{option_string} is an option of the trials (guide trials --task T {option_string} ...); "
+                     "expected guide run to get only commands and the agent's options")  # fmt: skip
+
+
 def add_parser(stages) -> None:
     """Add ``guide``, with its verbs ``trials`` and ``run`` beside the older flag forms, to the stages.
 
@@ -367,6 +376,8 @@ def add_parser(stages) -> None:
                      help="a command in any words, e.g. 'put the red one on top of the blue block' (several: in order)")
     _agent_options(run, _defaults(verb=True))
     _command_options(run, _defaults(verb=True))
+    for option in ("--language", "--without", "--trials", "--jobs", "--ray"):  # named, not lumped with the words
+        run.add_argument(option, action=_TrialsOnly, default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     run.set_defaults(func=cmd_guide_run)
     bench = verbs.add_parser("backends", help="Table 2's trials on a local Ray and on the process pool, side by "
                              "side: wall times and whether the results agree (lgm_lite/guide/backend_bench.py)")

@@ -355,6 +355,8 @@ BISK_GRIDS = (
     # Table 8 on the authors' own train subset (dev and test: the calibrated filter's): Table 5's best TFMR
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1,
              feasible_set="paper-train"),  # fmt: skip
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1,
+             feasible_set="paper-train"),  # fmt: skip
 )
 """Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json``,
 ``bisk_table8_lgmfilter.json`` and ``bisk_table8_papertrain.json``), as the calls that made them; each file's last

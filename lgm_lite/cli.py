@@ -152,7 +152,7 @@ def cmd_notebooks_time(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
-    merged = merge_times(old and old["metrics"], run, old and old["git_commit"])
+    merged = merge_times(old and old["metrics"], run, old and old["git_commit"], old and old.get("machine"))
     write_results(path, results_record(merged, None, time.perf_counter() - start))
     _emit_metrics({"cache": run["cache"], "total_seconds": run["total_seconds"],
                    **{r["notebook"]: r["seconds"] if r["passed"] else f"FAILED: {r['error']}"

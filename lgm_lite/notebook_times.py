@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from lgm_lite.provenance import REPO_ROOT, RESULTS_DIR, git_commit
+from lgm_lite.provenance import REPO_ROOT, RESULTS_DIR, git_commit, machine
 
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 TIMES_FILE = RESULTS_DIR / "notebook_times.json"
@@ -102,22 +102,27 @@ def time_notebooks(only: list[str] | None = None, empty_cache: str | None = None
     if holder is not None:
         holder.cleanup()
     cache = {None: "warm", "series": "empty", "each": "empty_alone"}[empty_cache]
-    commit = git_commit()
-    for run in runs:  # each entry keeps the code it timed, as later runs merge theirs into the same file
-        run["git_commit"] = commit
+    commit, host = git_commit(), machine()
+    for run in runs:  # each entry keeps the code and the machine it timed, as later runs merge into the same file
+        run["git_commit"], run["machine"] = commit, host
     return {"cache": cache, "notebooks": runs, "total_seconds": round(sum(r["seconds"] for r in runs), 1)}
 
 
-def merge_times(old: dict | None, new: dict, old_commit: str | None = None) -> dict:
+def merge_times(old: dict | None, new: dict, old_commit: str | None = None, old_machine: str | None = None) -> dict:
     """The times file's metrics with ``new`` (one cache state) folded in: per notebook, per cache state.
 
-    An older entry that does not name its commit gets ``old_commit``, the commit of the file it came from.
+    An older entry that does not name its commit or its machine gets ``old_commit`` and ``old_machine``, those of
+    the file it came from, so that each entry keeps saying where it was measured.
     """
-    table = {name: {cache: {**entry, **({} if "git_commit" in entry or old_commit is None else
-                                       {"git_commit": old_commit})} for cache, entry in states.items()}
+    stamps = {"git_commit": old_commit, "machine": old_machine}
+
+    def stamped(entry: dict) -> dict:
+        return {**entry, **{k: v for k, v in stamps.items() if k not in entry and v is not None}}
+
+    table = {name: {cache: stamped(entry) for cache, entry in states.items()}
              for name, states in (old or {}).get("notebooks", {}).items()}  # fmt: skip
     for run in new["notebooks"]:
-        keys = ("seconds", "passed", "error", "git_commit")
+        keys = ("seconds", "passed", "error", "git_commit", "machine")
         table.setdefault(run["notebook"], {})[new["cache"]] = {k: run[k] for k in keys if k in run}
     return {"notebooks": dict(sorted(table.items()))}
 
@@ -136,8 +141,9 @@ def expected_time_line(notebook: str, times_file: Path = TIMES_FILE) -> str:
         entry = record["metrics"]["notebooks"].get(name, {})
         parts = [f"{entry[c]['seconds'] / 60:.1f} min from {name}" for c, name in CACHE_STATES.items() if c in entry]
         commits = sorted({str(entry[c].get("git_commit", record.get("git_commit")))[:8] for c in entry})
+        machines = sorted({str(entry[c].get("machine", record.get("machine", "a 2-core machine"))) for c in entry})
         if parts:
             line = (f"Expected time at the default level: {' and '.join(parts)} (measured one notebook at a time "
-                    f"on {record.get('machine', 'a 2-core machine')}, commit {', '.join(commits)}; "
+                    f"on {' and '.join(machines)}, commit {', '.join(commits)}; "
                     "data/results/notebook_times.json).")  # fmt: skip
     return line

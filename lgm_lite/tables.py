@@ -490,9 +490,12 @@ def notebook_times_table(results_dir: Path = RESULTS_DIR) -> str:
                      f"| {', '.join(commits)} |")  # fmt: skip
         if warm and name[:2] <= "08":
             warm_total += warm["seconds"]
+    machines = sorted({e.get("machine", rec["machine"]) for entry in rec["metrics"]["notebooks"].values()
+                       for e in entry.values()})  # fmt: skip
     lines += ["", f"Notebooks 01-08 from a warm cache: {warm_total / 60:.1f} min together (bar 25). Measured one "
-              f"notebook at a time in a fresh kernel on {rec['machine']}; the empty cache is one new folder shared by "
-              "the notebooks in order, as on a fresh machine (`data/results/notebook_times.json`)."]  # fmt: skip
+              f"notebook at a time in a fresh kernel on {' and on '.join(machines)} (each notebook's opening line "
+              "names its own); the empty cache is one new folder shared by the notebooks in order, as on a fresh "
+              "machine (`data/results/notebook_times.json`)."]  # fmt: skip
     return "\n".join(lines)
 
 

@@ -27,8 +27,10 @@ def test_times_merge_per_notebook_and_cache_state():
     assert merged["notebooks"]["01_a.ipynb"] == {"warm": {"seconds": 20.0, "passed": True, "error": None},
                                                 "empty": {"seconds": 90.0, "passed": True, "error": None}}
     stamped = merge_times(merge_times(None, warm), {**empty, "notebooks": [{**empty["notebooks"][0],
-                          "git_commit": "bbbb"}]}, old_commit="aaaa")["notebooks"]["01_a.ipynb"]  # fmt: skip
+                          "git_commit": "bbbb", "machine": "AMD"}]}, old_commit="aaaa",
+                          old_machine="Intel")["notebooks"]["01_a.ipynb"]  # fmt: skip
     assert stamped["warm"]["git_commit"] == "aaaa" and stamped["empty"]["git_commit"] == "bbbb"
+    assert stamped["warm"]["machine"] == "Intel" and stamped["empty"]["machine"] == "AMD"  # each keeps its own
 
 
 def test_expected_time_reads_the_measurement_or_says_it_is_missing(tmp_path, capsys):
@@ -39,8 +41,11 @@ def test_expected_time_reads_the_measurement_or_says_it_is_missing(tmp_path, cap
     times.write_text(json.dumps(record))
     line = expected_time_line("01_a", times)
     assert "1.5 min from a warm cache and 5.0 min from an empty cache (fresh machine, notebooks in order)" in line
-    assert "abcdef12" in line
+    assert "abcdef12" in line and "on 2 cores," in line
     assert expected_time("01_a", times) is None and capsys.readouterr().out == line + "\n"
+    record["metrics"]["notebooks"]["01_a.ipynb"]["warm"]["machine"] = "AMD EPYC"  # re-timed elsewhere
+    times.write_text(json.dumps(record))
+    assert "on 2 cores and AMD EPYC," in expected_time_line("01_a", times)
 
 
 def test_notebooks_time_refuses_a_directory_for_results(tmp_path, capsys):

@@ -226,15 +226,16 @@ def test_json_lines_hold_no_nan(capsys):
 
 
 def test_figure_3_refuses_data_from_the_training_camera(tmp_path):
-    from lgm_lite.commands.storage import DatasetError, write_split
+    from lgm_lite.commands.build import MANIFEST
+    from lgm_lite.commands.storage import DatasetError
     from lgm_lite.masker.transfer_cli import _check_shifted
     from lgm_lite.world.domain import LABEL
 
-    write_split(tmp_path / "test.npz", _examples(), {"kind": "examples", "domain": "sim"})
+    (tmp_path / MANIFEST).write_text(json.dumps({"metrics": {"task": "rows", "domain": "sim"}}))
     with pytest.raises(DatasetError, match="recorded by the 'sim' camera; expected a build of `commands build "
                                            "--domain shifted`"):  # fmt: skip
         _check_shifted(tmp_path, "rows")
-    write_split(tmp_path / "test.npz", _examples(), {"kind": "examples", "domain": LABEL})
+    (tmp_path / MANIFEST).write_text(json.dumps({"metrics": {"task": "rows", "domain": LABEL}}))
     _check_shifted(tmp_path, "rows")
 
 

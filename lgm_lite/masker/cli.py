@@ -106,7 +106,7 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
     from lgm_lite.commands.language import LanguageDataset
     from lgm_lite.masker.experiments import dataset_folders, dataset_task
     from lgm_lite.masker.model import load_masker
-    from lgm_lite.masker.train import evaluate_masker
+    from lgm_lite.masker.train import evaluate_masker, not_empty
 
     card = read_card_first(checkpoint)  # the data first, the model (MiniLM) once the data has been read
     if "bisk_run" in card:  # the Bisk grids' maskers read 64 x 64 states or pooled images, not the block world's
@@ -124,8 +124,6 @@ def evaluate_checkpoint(checkpoint: str, data: str | None, split: str, task: str
         if not tasks:
             raise ValueError("side commands are row commands; expected a checkpoint or --task that covers rows")
     folders = dataset_folders(data, tasks, progress=progress)
-    from lgm_lite.masker.train import not_empty
-
     splits = {t: not_empty(load_split(f, split, augment=False), f) for t, f in folders.items()}
     if language != "template":
         splits = {t: LanguageDataset(d, language, seed) for t, d in splits.items()}

@@ -56,6 +56,14 @@ def dataset_task(folder: str | Path) -> str | None:
     return json.loads(manifest.read_text())["metrics"]["task"] if manifest.is_file() else None
 
 
+def dataset_domain(folder: str | Path) -> str:
+    """The camera a `commands build` folder was recorded with (from its manifest): ``"sim"`` or the shifted
+    camera's label; ``"sim"`` for a build from before the shifted camera."""
+    from lgm_lite.commands.build import MANIFEST
+
+    return json.loads((Path(folder) / MANIFEST).read_text())["metrics"].get("domain", "sim")
+
+
 def dataset_folders(data: str | Path | None, tasks: list[str], progress: bool = True) -> dict[str, Path]:
     """The dataset folder of each task.
 

@@ -88,8 +88,7 @@ class MaskerConfig:
                 continue
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
             ok = number and (kind is float or isinstance(value, int)) and math.isfinite(value)
-            ok = ok and value >= low and (high is None or value <= high)
-            ok = ok and not (kind is float and low == 0 and name in STRICTLY_POSITIVE and value == 0)
+            ok = ok and (value > low if name in STRICTLY_POSITIVE else value >= low) and (high is None or value <= high)
             if not ok:
                 above = "above" if name in STRICTLY_POSITIVE else "at least"
                 span = f"{above} {low}" + ("" if high is None else f" and at most {high}")

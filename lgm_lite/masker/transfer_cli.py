@@ -45,13 +45,14 @@ def _folders(data: str, checkpoint: str) -> dict:
 
 
 def _check_shifted(folder, task: str) -> None:
-    """Figure 3's data must come from the shifted camera: a build recorded with ``--domain sim`` (its test split's
-    metadata says so) is a one-line :class:`~lgm_lite.commands.storage.DatasetError`, not a curve labelled shifted."""
-    from lgm_lite.commands.dataset import split_path
-    from lgm_lite.commands.storage import DatasetError, read_split
+    """Figure 3's data must come from the shifted camera: a build recorded with ``--domain sim`` (its manifest says
+    so, :func:`~lgm_lite.masker.experiments.dataset_domain`) is a one-line
+    :class:`~lgm_lite.commands.storage.DatasetError`, not a curve labelled shifted."""
+    from lgm_lite.commands.storage import DatasetError
+    from lgm_lite.masker.experiments import dataset_domain
     from lgm_lite.world.domain import LABEL
 
-    domain = read_split(split_path(folder, "test"))[1].get("domain", "sim")
+    domain = dataset_domain(folder)
     if domain != LABEL:
         raise DatasetError(f"the {task} data in {folder} was recorded by the {domain!r} camera; expected a build "
                            f"of `commands build --domain shifted` ({LABEL!r})")  # fmt: skip

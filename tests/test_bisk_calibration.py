@@ -16,6 +16,7 @@ from lgm_lite.bisk.calibration import (
     GRID,
     PAPER_SUBSET_FILE,
     agreement,
+    cross_validate,
     feature_histograms,
     fit,
     kept_runs,
@@ -28,6 +29,8 @@ from lgm_lite.bisk.dataset import load_bisk
 from lgm_lite.bisk.examples import Move
 from lgm_lite.bisk.feasibility import (
     CALIBRATIONS,
+    PAPER_CONVENTION_STACKED_LIMIT,
+    PAPER_CONVENTION_STACKED_LIMIT_TOP,
     PAPER_SETTLE_MOTION,
     PAPER_STACKED_LIMIT,
     PAPER_TOPPLE_DEGREES,
@@ -127,6 +130,25 @@ def test_each_calibration_has_its_own_cache(bisk_folder):
         tolerances("strict")
 
 
+def test_paper_convention_sets_the_stack_limit_by_the_height_convention(world):
+    """``paper-convention`` allows more stacked blocks where the configuration gives heights as centres than where it
+    gives them as tops; ``paper`` has one limit for both."""
+    figures = {"penetration": 0.0, "drift": 0.0, "drop": 0.0, "rotation": 0.0, "motion": 0.0,
+               "stacked": PAPER_CONVENTION_STACKED_LIMIT_TOP + 1}  # fmt: skip
+    rules = CALIBRATIONS["paper-convention"]
+    assert judge({**figures, "top_convention": False}, {}, rules).reason == "feasible"
+    assert judge({**figures, "top_convention": True}, {}, rules).reason == "stacked"
+    assert judge({**figures, "stacked": PAPER_CONVENTION_STACKED_LIMIT + 1}, {}, rules).reason == "stacked"
+    for top in (False, True):
+        assert judge({**figures, "top_convention": top}, {}, CALIBRATIONS["paper"]).reason == "stacked"
+    tower = _cubes((0, 0, 0.5), (0, 0, 1.5), (0, 0, 2.5), (0, 0, 3.5))  # 3 blocks on others, stable
+    names = ["a", "b", "c", "d"]
+    assert check_state(world, *tower, names, "paper-convention", top_convention=False).reason == "feasible"
+    top = check_state(world, *tower, names, "paper-convention", top_convention=True)
+    assert top.reason == "stacked" and top.top_convention is True
+    assert tolerances("paper-convention")["stacked_limit_top_convention"] == PAPER_CONVENTION_STACKED_LIMIT_TOP
+
+
 # -- the calibration's grid search ------------------------------------------------------------------------------
 
 
@@ -164,11 +186,36 @@ def test_the_grid_judges_as_the_filter_does():
 
     rng = np.random.default_rng(0)
     verdicts = [[StateVerdict("feasible", *rng.uniform(0, 0.4, 3), rng.uniform(0, 8), -1, rng.uniform(0, 2),
-                              int(rng.integers(0, 5))) for _ in range(6)] for _ in range(40)]  # fmt: skip
+                              int(rng.integers(0, 5)), top) for _ in range(6)]
+                for top in rng.integers(0, 2, 40).astype(bool).tolist()]  # fmt: skip
     for rules in CALIBRATIONS.values():
         expected = [v.feasible for states in rejudge(verdicts, rules) for v in states]
         assert _passing(_state_table(verdicts), rules).tolist() == expected
         assert 0 < sum(expected) < len(expected)
+
+
+def test_cross_validation_prefers_a_limit_per_convention_where_the_labels_have_one():
+    """Synthetic labels with a stack limit of 1 where heights are tops and 3 where they are centres: left one
+    configuration out at a time, the grid with a limit per convention judges every held-out move as the labels do,
+    the one-limit grid cannot; and the check is deterministic."""
+    counts = [0, 1, 2, 3, 4, 0]
+    moves, verdicts, paper = [], [], set()
+    for c in range(8):
+        top = c % 2 == 0
+        verdicts.append([StateVerdict("feasible", 0.0, 0.0, 0.0, 0.0, -1, 0.0, n, top) for n in counts])
+        for s in range(len(counts) - 1):
+            move = Move("train", f"cfg{c}", c, s, s, s + 1, (0,), ("move it",))
+            moves.append(move)
+            if max(counts[s], counts[s + 1]) <= (1 if top else 3) and s + 1 < len(counts) - 1:
+                paper.add(move.key)
+    first = cross_validate(moves, verdicts, paper)
+    assert first == cross_validate(moves, verdicts, paper) and first["configurations"] == 8
+    assert first["stack_limit_by_convention"]["agreement"]["jaccard"] == 1.0
+    assert first["one_stack_limit"]["agreement"]["jaccard"] < 1.0
+    assert first["one_stack_limit"]["combinations"] * len(GRID["stacked_limit_top"]) == (
+        first["stack_limit_by_convention"]["combinations"])
+    best = fit(moves, verdicts, paper)["best"]
+    assert (best["stacked_limit"], best["stacked_limit_top"]) == (3, 1)
 
 
 def test_agreement_and_histograms():
@@ -203,7 +250,8 @@ def test_the_authors_subset_errors_are_one_line(bisk_folder):
     (bisk_folder / PAPER_SUBSET_FILE).write_text('{"filename": "cfg.b", "start": 0}\n')
     with pytest.raises(BiskError, match=rf"{PAPER_SUBSET_FILE} line 1 is not a"):
         read_paper_subset(bisk_folder)
-    with pytest.raises(BiskError, match=r"feasible='strict'; expected True, False or one of paper, lgm, paper-train"):
+    expected = "expected True, False or one of paper, lgm, paper-convention, paper-train"
+    with pytest.raises(BiskError, match=rf"feasible='strict'; {expected}"):
         load_bisk("train", "state", feasible="strict", directory=bisk_folder)
 
 

@@ -247,6 +247,8 @@ def test_grid_ships_the_named_cell_with_the_threads_asked_for(tmp_path, monkeypa
 
 @pytest.mark.parametrize("flags, stem", [(["--feasible"], "bisk_table8"),
                                          (["--feasible", "--calibration", "lgm"], "bisk_table8_lgmfilter"),
+                                         (["--feasible", "--calibration", "paper-convention"],
+                                          "bisk_table8_convention"),
                                          (["--subset", "paper-train"], "bisk_table8_papertrain"),
                                          ([], "bisk_table7")])  # fmt: skip
 def test_grid_cells_merge_into_the_results_file_of_their_subset(flags, stem, tmp_path, monkeypatch, capsys):
@@ -275,5 +277,5 @@ def test_grid_cells_merge_into_the_results_file_of_their_subset(flags, stem, tmp
     assert [p.name for p in tmp_path.glob("*.json")] == [f"{stem}.json"]
     cells = provenance.read_results(tmp_path / f"{stem}.json")["metrics"]["cells"]
     assert [(c["name"], c["feasible_set"]) for c in cells] == [(name, subset)]
-    with pytest.raises(ValueError, match="unknown feasible set 'nope'; expected one of paper, lgm, paper-train"):
+    with pytest.raises(ValueError, match="unknown feasible set .nope.; expected one of paper, lgm, paper-convention"):
         results_stem(True, "nope")

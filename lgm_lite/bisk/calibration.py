@@ -20,6 +20,9 @@ This module holds what the calibration needs:
   tolerance), deterministic: the best Jaccard, ties to the loosest criteria;
   its ``profile`` gives, for each value of each criterion, the best Jaccard
   over the rest of the grid;
+* :func:`cross_validate`: the same search left one configuration out at a
+  time, pooled: how well a grid's choice carries to configurations it did
+  not see;
 * :func:`feature_histograms`: each physical figure of the moves the authors
   kept against those they removed, binned (notebook 07 draws them).
 """
@@ -52,10 +55,12 @@ GRID: dict[str, tuple] = {
     "settle_motion": (0.5, 1.0, 2.0, None),
     "exclude_final": (True, False),
     "penetration": (0.05, 0.1, 0.15, 0.25),
+    "stacked_limit_top": (1, 2, 3, 4, None),
 }
 """The calibration's search: every combination of these values of the ``paper`` :class:`Criteria` (None: the
-check off), the rest as in ``paper`` (the drift tolerance is ``lgm``'s, not searched). Each range runs from strict to
-loose (the last value the loosest, None off)."""
+check off; for ``stacked_limit_top``, the configurations whose heights are block tops get ``stacked_limit`` too), the
+rest as in ``paper`` (the drift tolerance is ``lgm``'s, not searched). Each range runs from strict to loose (the last
+value the loosest, None off or the same)."""
 FEATURES: dict[str, tuple[str, tuple[float, ...]]] = {
     "stacked": ("blocks resting on others", (-0.5, 0.5, 1.5, 2.5, 3.5, 4.5, 6.5, 9.5, 20.5)),
     "rotation": ("largest turn while settling (°)", (0, 0.5, 1, 2, 3, 5, 10, 20, 90, 180)),
@@ -139,11 +144,18 @@ def agreement(kept: Iterable[Key], paper: Iterable[Key], usable: Iterable[Key]) 
 
 def _closest_check(verdict: MoveVerdict, rules: Criteria) -> str:
     """For a move the filter keeps: the check whose figure came nearest its limit, over both states."""
-    limits = {"interpenetrates": ("penetration", rules.penetration), "topples": ("rotation", rules.topple_degrees),
-              "falls": ("drop", rules.drift), "drifts": ("drift", rules.drift),
-              "unsettled": ("motion", rules.settle_motion), "stacked": ("stacked", rules.stacked_limit)}  # fmt: skip
-    ratios = {name: max(getattr(v, figure) for v in (verdict.before, verdict.after)) / limit
-              for name, (figure, limit) in limits.items() if limit}  # fmt: skip
+    def limits(state: StateVerdict) -> dict[str, tuple[str, float | None]]:
+        stacked = rules.stack_limit(state.top_convention)
+        return {"interpenetrates": ("penetration", rules.penetration), "topples": ("rotation", rules.topple_degrees),
+                "falls": ("drop", rules.drift), "drifts": ("drift", rules.drift),
+                "unsettled": ("motion", rules.settle_motion),
+                "stacked": ("stacked", None if np.isinf(stacked) else stacked)}  # fmt: skip
+
+    ratios: dict[str, float] = {}
+    for state in (verdict.before, verdict.after):
+        for name, (figure, limit) in limits(state).items():
+            if limit:
+                ratios[name] = max(ratios.get(name, -np.inf), getattr(state, figure) / limit)
     return max(ratios, key=ratios.get)
 
 
@@ -184,6 +196,7 @@ def _state_table(verdicts: list[list[StateVerdict]]) -> dict[str, np.ndarray]:
     table = {name: np.array([getattr(v, name) for v, _ in flat], float)
              for name in ("penetration", "drift", "drop", "rotation", "motion", "stacked")}  # fmt: skip
     table["final"] = np.array([last for _, last in flat], bool)
+    table["top"] = np.array([v.top_convention for v, _ in flat], bool)
     return table
 
 
@@ -193,8 +206,7 @@ def _passing(table: dict[str, np.ndarray], rules: Criteria) -> np.ndarray:
     ok &= (table["drop"] <= rules.drift) & (table["drift"] <= rules.drift)
     if rules.settle_motion is not None:
         ok &= table["motion"] <= rules.settle_motion
-    if rules.stacked_limit is not None:
-        ok &= table["stacked"] <= rules.stacked_limit
+    ok &= table["stacked"] <= np.where(table["top"], rules.stack_limit(True), rules.stack_limit(False))
     if rules.exclude_final:
         ok &= ~table["final"]
     return ok
@@ -209,31 +221,87 @@ def _move_rows(moves: Sequence[Move], verdicts: list[list[StateVerdict]]) -> tup
     return start, finish
 
 
+def _grid_keeps(moves: Sequence[Move], verdicts: list[list[StateVerdict]], base: Criteria,
+                grid: dict[str, tuple] = GRID) -> tuple[list[dict], np.ndarray]:  # fmt: skip
+    """Every combination of ``grid`` (in :func:`itertools.product` order) and which moves it keeps: a boolean matrix,
+    one row per combination, one column per move."""
+    table = _state_table(verdicts)
+    start, finish = _move_rows(moves, verdicts)
+    names = list(grid)
+    combos, keeps = [], []
+    for values in itertools.product(*(grid[n] for n in names)):
+        combo = dict(zip(names, values))
+        ok = _passing(table, replace(base, name="grid", **combo))
+        combos.append(combo)
+        keeps.append(ok[start] & ok[finish])
+    return combos, np.array(keeps, bool).reshape(len(combos), len(moves))
+
+
 def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
         base: Criteria = CALIBRATIONS["paper"]) -> dict:  # fmt: skip
     """The grid search of :data:`GRID` on the train figures: the best criteria (the highest Jaccard with the authors'
     subset; among equals the one that keeps the most moves, then the loosest, the last in grid order), its agreement,
-    and where ``base`` (the committed criteria) stands."""
+    and where ``base`` (the committed criteria) stands. ``base`` supplies the criteria the grid does not search."""
+    usable = [m.key for m in moves]
+    combos, keeps = _grid_keeps(moves, verdicts, base)
+    scored = [agreement((m.key for m, keep in zip(moves, row) if keep), paper, usable) for row in keeps]
+    rows = [(result["jaccard"], combo, result) for combo, result in zip(combos, scored)]
+    best = max(range(len(rows)), key=lambda i: (rows[i][0], rows[i][2]["kept"], i))
     table = _state_table(verdicts)
     start, finish = _move_rows(moves, verdicts)
-    usable = [m.key for m in moves]
-
-    def score(rules: Criteria) -> dict:
-        ok = _passing(table, rules)
-        return agreement((m.key for m, keep in zip(moves, ok[start] & ok[finish]) if keep), paper, usable)
-
-    names = list(GRID)
-    rows = []
-    for values in itertools.product(*(GRID[n] for n in names)):
-        result = score(replace(base, name="grid", **dict(zip(names, values))))
-        rows.append((result["jaccard"], dict(zip(names, values)), result))
-    best = max(range(len(rows)), key=lambda i: (rows[i][0], rows[i][2]["kept"], i))
-    committed = score(base)
+    ok = _passing(table, base)
+    committed = agreement((m.key for m, keep in zip(moves, ok[start] & ok[finish]) if keep), paper, usable)
     rank = 1 + sum(r[0] > committed["jaccard"] for r in rows)
+    names = list(GRID)
     profile = {n: [max(r[0] for r in rows if r[1][n] == value) for value in GRID[n]] for n in names}
     return {"grid": {n: list(GRID[n]) for n in names}, "combinations": len(rows), "best": rows[best][1],
             "best_agreement": rows[best][2], "committed": {n: getattr(base, n) for n in names},
-            "committed_agreement": committed, "committed_rank": rank, "profile": profile}  # fmt: skip
+            "committed_rank": rank, "committed_agreement": committed, "profile": profile}  # fmt: skip
+
+
+def _best_rows(both: np.ndarray, union: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """For each column (a held-out configuration), the row (a combination) with the highest Jaccard ``both /
+    union``, among equals the one keeping the most moves, then the last: :func:`fit`'s order."""
+    jaccard = both / np.maximum(union, 1)
+    order = np.arange(both.shape[0])[:, None] * np.ones((1, both.shape[1]), int)
+    key = np.lexsort((order, kept, np.round(jaccard, 4)), axis=0)
+    return key[-1]
+
+
+def _left_out(counts: np.ndarray) -> np.ndarray:
+    """Per-configuration counts (combinations x configurations) summed over every configuration but each one."""
+    return counts.sum(axis=1, keepdims=True) - counts
+
+
+def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
+                   base: Criteria = CALIBRATIONS["paper"]) -> dict:  # fmt: skip
+    """Leave-one-configuration-out agreement of the grid search: for each train configuration, :func:`fit` on the
+    others picks the criteria that judge it, and the held-out verdicts of all configurations are pooled into one
+    agreement. It says whether a grid generalises to configurations it did not see, the question the kept-back dev
+    and test parts will answer. Two grids: :data:`GRID` with one stack limit for every configuration
+    (``stacked_limit_top`` None), and the whole of it (a limit for each height convention)."""
+    usable = [m.key for m in moves]
+    combos, keeps = _grid_keeps(moves, verdicts, base)
+    theirs = np.array([m.key in paper for m in moves], bool)
+    configs = sorted({m.config for m in moves})
+    member = np.array([[m.config == c for c in configs] for m in moves], float).reshape(len(moves), len(configs))
+    both = (keeps & theirs).astype(float) @ member
+    union = (keeps | theirs).astype(float) @ member
+    kept = keeps.astype(float) @ member
+    out = {"configurations": len(configs)}
+    for label, rows in (("one_stack_limit", [i for i, c in enumerate(combos) if c["stacked_limit_top"] is None]),
+                        ("stack_limit_by_convention", list(range(len(combos))))):  # fmt: skip
+        rows = np.array(rows, int)
+        chosen = rows[_best_rows(*(_left_out(a[rows]) for a in (both, union, kept)))]
+        held = np.array([keeps[chosen[configs.index(m.config)], j] for j, m in enumerate(moves)], bool)
+        picks: dict[str, int] = {}
+        for i in chosen:
+            name = json.dumps(combos[i], sort_keys=True)
+            picks[name] = picks.get(name, 0) + 1
+        out[label] = {"combinations": len(rows),
+                      "agreement": agreement((k for k, keep in zip(usable, held) if keep), paper, usable),
+                      "distinct_picks": len(picks)}  # fmt: skip
+    return out
 
 
 def feature_histograms(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:
@@ -293,8 +361,8 @@ def stack_limit_ceiling(moves: Sequence[Move], verdicts: list[list[StateVerdict]
     configurations got each limit."""
     table = _state_table(verdicts)
     start, finish = _move_rows(moves, verdicts)
-    keeps = [ok[start] & ok[finish] for ok in (_passing(table, replace(base, stacked_limit=limit))
-                                                 for limit in STACK_LIMITS)]  # fmt: skip
+    one_limit = (replace(base, stacked_limit=limit, stacked_limit_top=None) for limit in STACK_LIMITS)
+    keeps = [ok[start] & ok[finish] for ok in (_passing(table, rules) for rules in one_limit)]
     by_config: dict[int, list[int]] = {}
     for i, m in enumerate(moves):
         by_config.setdefault(m.config, []).append(i)
@@ -362,6 +430,7 @@ __all__ = [
     "SUBSETS",
     "agreement",
     "calibration_report",
+    "cross_validate",
     "kept_runs",
     "prefix_cuts",
     "disagreements",

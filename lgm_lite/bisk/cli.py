@@ -1,10 +1,11 @@
 """``python -m lgm_lite bisk filter|stats|port|train|eval|grid|probe``: the Bisk et al. data (§4.4, §5.2, App. C).
 
-* ``bisk filter --out FILE [--calibration {paper,lgm}] [--subset paper-train] [--results PATH] [--json]``: the
+* ``bisk filter --out FILE [--calibration C] [--subset paper-train] [--results PATH] [--json]``: the
   physical-feasibility filter; writes the kept moves as JSON lines ``{"filename", "start", "finish"}`` and prints
   kept/total per split; ``--calibration`` picks its criteria (``paper``, the default, calibrated on train against
-  the authors' subset; ``lgm``, the first tolerances); ``--subset paper-train`` also compares train with the
-  authors' subset (precision, recall, Jaccard, the disagreements by reason, the calibration's grid search).
+  the authors' subset; ``lgm``, the first tolerances; ``paper-convention``, ``paper`` with a stack limit for each
+  height convention); ``--subset paper-train`` also compares train with the authors' subset (precision, recall,
+  Jaccard, the disagreements by reason, the calibration's grid search and its leave-one-configuration-out check).
 * ``bisk stats [--json] [--results PATH]``: Table 6 for all, single-block and feasible moves;
   with ``--results``, a results file with provenance (``data/results/bisk_table6.json``).
 * ``bisk port``: renders every state into the cache (colour, heightmap, block ids).
@@ -65,8 +66,14 @@ def _calibration_report(filtered: dict, directory, progress: bool = True) -> dic
     """``bisk filter --subset paper-train``: the train split's agreement with the authors' subset, its
     disagreements and feature histograms, the grid search of the calibration on the same figures, the ceiling of a
     per-configuration stack limit, and the sequential replay's search (:mod:`lgm_lite.bisk.replay`)."""
-    from lgm_lite.bisk.calibration import calibration_report, fit, read_paper_subset, stack_limit_ceiling
-    from lgm_lite.bisk.feasibility import state_verdicts
+    from lgm_lite.bisk.calibration import (
+        calibration_report,
+        cross_validate,
+        fit,
+        read_paper_subset,
+        stack_limit_ceiling,
+    )
+    from lgm_lite.bisk.feasibility import criteria, state_verdicts
     from lgm_lite.bisk.replay import replay_search, replay_split
 
     paper = read_paper_subset(directory)
@@ -76,8 +83,10 @@ def _calibration_report(filtered: dict, directory, progress: bool = True) -> dic
     names = {c.filename for c in train.configs}
     theirs = {k for k in paper if k[0] in names}
     moves = [v.move for v in train.judged]
-    report["fit"] = fit(moves, verdicts, theirs)
-    report["stack_limit_ceiling"] = stack_limit_ceiling(moves, verdicts, theirs)
+    rules = criteria(train.calibration)
+    report["fit"] = fit(moves, verdicts, theirs, rules)
+    report["cross_validation"] = cross_validate(moves, verdicts, theirs, rules)
+    report["stack_limit_ceiling"] = stack_limit_ceiling(moves, verdicts, theirs, rules)
     replay = replay_split("train", train.configs, progress=progress)
     feasible = [[v.feasible for v in states] for states in verdicts]
     report["replay"] = replay_search(moves, replay, feasible, theirs, [m.key for m in moves])
@@ -94,6 +103,10 @@ def _print_report(report: dict) -> None:
     fit = report["fit"]
     print(f"  grid of {fit['combinations']}: best {fit['best']} (Jaccard {fit['best_agreement']['jaccard']:.3f}); "
           f"the committed criteria rank {fit['committed_rank']}")  # fmt: skip
+    for label, found in report["cross_validation"].items():
+        if isinstance(found, dict):
+            print(f"  leave one configuration out, {label.replace('_', ' ')}: held-out Jaccard "
+                  f"{found['agreement']['jaccard']:.3f}")  # fmt: skip
     ceiling = report["stack_limit_ceiling"]["agreement"]["jaccard"]
     print(f"  a stack limit chosen per configuration from the authors' labels (a ceiling, not a filter): Jaccard "
           f"{ceiling:.3f}")  # fmt: skip
@@ -492,7 +505,7 @@ def _cell_options(parser: argparse.ArgumentParser, several_recipes: bool = False
                         "others in the results file; the tables average over them")  # fmt: skip
 
 
-CALIBRATION_NAMES = ("paper", "lgm")
+CALIBRATION_NAMES = ("paper", "lgm", "paper-convention")
 """The keys of :data:`lgm_lite.bisk.feasibility.CALIBRATIONS` (named here so that ``--help`` needs no pybullet)."""
 SUBSET_NAMES = ("paper-train",)
 """The values of ``--subset`` (:data:`lgm_lite.bisk.calibration.SUBSETS`)."""
@@ -501,7 +514,8 @@ SUBSET_NAMES = ("paper-train",)
 def _calibration_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--calibration", choices=CALIBRATION_NAMES, default="paper",
                         help="the feasibility filter's criteria: paper (default), calibrated on train against the "
-                        "authors' subset; lgm, the first tolerances, fixed before any comparison")  # fmt: skip
+                        "authors' subset; lgm, the first tolerances, fixed before any comparison; paper-convention, "
+                        "paper with a stack limit for each of the data's two height conventions (an experiment)")
 
 
 def _subset_option(parser: argparse.ArgumentParser, help: str) -> None:

@@ -17,8 +17,10 @@ the PyBullet world (:mod:`~lgm_lite.bisk.port`) and checked in steps:
    where the criteria say so, the blocks together may not move by more than
    :attr:`Criteria.settle_motion` sides (the structure is *unsettled*).
 3. **Structure**, where the criteria say so: no more than
-   :attr:`Criteria.stacked_limit` blocks may rest on other blocks (*stacked*),
-   and a configuration's final state is left out (*final*).
+   :attr:`Criteria.stacked_limit` blocks may rest on other blocks (*stacked*;
+   :attr:`Criteria.stacked_limit_top` in the configurations whose heights are
+   given as block tops, the ``clean.*`` ones, where it is set), and a
+   configuration's final state is left out (*final*).
 
 A move is feasible when the states before and after it both are. The first
 failing check names the state's reason (:data:`REASONS`). Each configuration
@@ -31,7 +33,9 @@ its tolerances fixed from the paper's words before any comparison; it removes
 far fewer moves than the paper does. ``paper`` (:data:`DEFAULT_CALIBRATION`)
 has criteria and tolerances fitted on the *train* split only, against the
 authors' own train subset (:mod:`lgm_lite.bisk.calibration`); dev and test
-were not looked at. Each calibration's verdicts are cached apart.
+were not looked at. ``paper-convention`` is ``paper`` with a stack limit of its
+own for each of the data's two height conventions, fitted the same way (an
+experiment beside the default). Each calibration's verdicts are cached apart.
 """
 
 from __future__ import annotations
@@ -81,8 +85,19 @@ PAPER_EXCLUDE_FINAL = True
 keeps no move into the last state of any of the 70 train configurations, flat ones included, so the calibration
 copies that (train only; the cause in their pipeline is not stated in the paper)."""
 
+PAPER_CONVENTION_STACKED_LIMIT = 4
+"""``paper-convention``: most blocks that may rest on others in a configuration whose heights are given as block
+*centres* (the ``Ang.*`` and ``Bottom.*`` families, :func:`lgm_lite.bisk.port.ground_level`). Fitted on train
+together with :data:`PAPER_CONVENTION_STACKED_LIMIT_TOP`: the authors' subset keeps these configurations' moves
+up to about four stacked blocks, twice as many as in the others."""
+PAPER_CONVENTION_STACKED_LIMIT_TOP = 2
+"""``paper-convention``: most blocks that may rest on others in a configuration whose heights are given as block
+*tops* (nearly all ``clean.*`` ones), the same as ``paper``'s single limit. A reading, not a finding: a simulator that
+took these heights for centres, without the half-side correction of :mod:`lgm_lite.bisk.port`, starts every such
+state half a side in the air, and a structure that drops onto the table comes apart sooner than one set down."""
+
 REASONS = ("feasible", "interpenetrates", "topples", "falls", "drifts", "unsettled", "stacked", "final")
-FEASIBILITY_VERSION = 2
+FEASIBILITY_VERSION = 3
 """Bumped whenever the filter changes; part of the cache's key, with the calibration and its criteria."""
 
 
@@ -90,8 +105,9 @@ FEASIBILITY_VERSION = 2
 class Criteria:
     """One calibration of the filter: its checks and tolerances (lengths in block sides, angles in degrees).
 
-    ``settle_motion`` and ``stacked_limit`` are off when None; ``exclude_final`` leaves out a configuration's
-    final state (:data:`PAPER_EXCLUDE_FINAL`).
+    ``settle_motion`` and ``stacked_limit`` are off when None; ``stacked_limit_top``, when set, replaces
+    ``stacked_limit`` in the configurations whose heights are given as block tops (None: the same limit for
+    every configuration); ``exclude_final`` leaves out a configuration's final state (:data:`PAPER_EXCLUDE_FINAL`).
     """
 
     name: str
@@ -102,14 +118,24 @@ class Criteria:
     stacked_limit: int | None = None
     exclude_final: bool = False
     settle_steps: int = SETTLE_STEPS
+    stacked_limit_top: int | None = None
+
+    def stack_limit(self, top_convention: bool) -> float:
+        """The stack limit of a state (``inf`` when off), by its configuration's height convention."""
+        limit = self.stacked_limit_top if top_convention and self.stacked_limit_top is not None else self.stacked_limit
+        return math.inf if limit is None else limit
 
 
 CALIBRATIONS: dict[str, Criteria] = {
     "lgm": Criteria("lgm", PENETRATION_TOLERANCE, DRIFT_TOLERANCE, TOPPLE_DEGREES),
     "paper": Criteria("paper", PAPER_PENETRATION, DRIFT_TOLERANCE, PAPER_TOPPLE_DEGREES, PAPER_SETTLE_MOTION,
                       PAPER_STACKED_LIMIT, PAPER_EXCLUDE_FINAL),  # fmt: skip
+    "paper-convention": Criteria("paper-convention", PAPER_PENETRATION, DRIFT_TOLERANCE, PAPER_TOPPLE_DEGREES,
+                                 PAPER_SETTLE_MOTION, PAPER_CONVENTION_STACKED_LIMIT, PAPER_EXCLUDE_FINAL,
+                                 stacked_limit_top=PAPER_CONVENTION_STACKED_LIMIT_TOP),  # fmt: skip
 }
-"""``lgm``: the tolerances fixed before any comparison; ``paper``: calibrated on train against the authors' subset."""
+"""``lgm``: the tolerances fixed before any comparison; ``paper``: calibrated on train against the authors' subset;
+``paper-convention``: ``paper`` with one stack limit for each height convention, calibrated the same way."""
 DEFAULT_CALIBRATION = "paper"
 """The calibration every use of the filter gets unless told otherwise (``--feasible``, Table 6, ``load_bisk``)."""
 
@@ -138,6 +164,8 @@ class StateVerdict:
     """The blocks' summed movement while settling (sideways plus vertical), in sides."""
     stacked: int = 0
     """How many blocks rest on others as given (centre more than one side above the table)."""
+    top_convention: bool = False
+    """Whether the state's configuration gives heights as block tops (:func:`lgm_lite.bisk.port.ground_level`)."""
 
     @property
     def feasible(self) -> bool:
@@ -226,7 +254,7 @@ def state_figures(world, positions: np.ndarray, orientations: np.ndarray, names:
 def judge(figures: dict, blocks: dict, rules: Criteria, final: bool = False) -> StateVerdict:
     """The verdict of a state's figures under ``rules``: the first check that fails names the reason."""
     motion_limit = math.inf if rules.settle_motion is None else rules.settle_motion
-    stacked_limit = math.inf if rules.stacked_limit is None else rules.stacked_limit
+    stacked_limit = rules.stack_limit(bool(figures.get("top_convention", False)))
     checks = (
         ("interpenetrates", figures["penetration"] > rules.penetration, "penetration"),
         ("topples", figures["rotation"] > rules.topple_degrees, "rotation"),
@@ -243,19 +271,21 @@ def judge(figures: dict, blocks: dict, rules: Criteria, final: bool = False) -> 
 
 
 def check_state(world, positions: np.ndarray, orientations: np.ndarray, names: Sequence[str],
-                calibration: str | Criteria = DEFAULT_CALIBRATION, final: bool = False) -> StateVerdict:  # fmt: skip
+                calibration: str | Criteria = DEFAULT_CALIBRATION, final: bool = False,
+                top_convention: bool = False) -> StateVerdict:  # fmt: skip
     """The verdict for one state, given its poses in ``world`` (fresh blocks are made for it); ``final`` when it
-    is its configuration's last state."""
+    is its configuration's last state, ``top_convention`` when its configuration gives heights as block tops."""
     rules = criteria(calibration)
     figures, blocks = state_figures(world, positions, orientations, names, rules.settle_steps)
-    return judge(figures, blocks, rules, final)
+    return judge({**figures, "top_convention": top_convention}, blocks, rules, final)
 
 
 def check_configuration(config: Configuration, calibration: str | Criteria = DEFAULT_CALIBRATION) -> list[StateVerdict]:
     """The verdict for every state of one configuration, in a world of its own."""
-    from lgm_lite.bisk.port import state_poses
+    from lgm_lite.bisk.port import ground_level, state_poses
     from lgm_lite.world.scene import BlockWorld
 
+    top = ground_level(config) > 0
     with BlockWorld(seed=0, num_blocks=1) as world:
         load_configuration(world, config)
         names = [b.color for b in world.blocks]
@@ -263,7 +293,7 @@ def check_configuration(config: Configuration, calibration: str | Criteria = DEF
         last = len(config.states) - 1
         for s in range(len(config.states)):
             poses = state_poses(config, s, world.workspace)
-            verdicts.append(check_state(world, poses.positions, poses.orientations, names, calibration, s == last))
+            verdicts.append(check_state(world, poses.positions, poses.orientations, names, calibration, s == last, top))
     return verdicts
 
 
@@ -273,7 +303,7 @@ def simulate_state(config: Configuration, state: int, calibration: str | Criteri
     For pictures; it runs in a world of its own, so a borderline verdict may
     differ from the one :func:`check_configuration` gives in sequence.
     """
-    from lgm_lite.bisk.port import block_rgba, state_poses
+    from lgm_lite.bisk.port import block_rgba, ground_level, state_poses
     from lgm_lite.world.scene import BlockWorld
 
     with BlockWorld(seed=0, num_blocks=1) as world:
@@ -282,7 +312,8 @@ def simulate_state(config: Configuration, state: int, calibration: str | Criteri
         world.place_blocks(poses.positions, poses.orientations, names, block_rgba(len(names)), PORT_BLOCK_SIZE)
         given = world.observe()
         final = state == len(config.states) - 1
-        verdict = check_state(world, poses.positions, poses.orientations, names, calibration, final)
+        verdict = check_state(world, poses.positions, poses.orientations, names, calibration, final,
+                              ground_level(config) > 0)
         return verdict, given, world.observe()
 
 
@@ -296,6 +327,7 @@ def tolerances(calibration: str | Criteria = DEFAULT_CALIBRATION) -> dict:
         "topple_degrees": rules.topple_degrees,
         "settle_motion_sides": rules.settle_motion,
         "stacked_limit": rules.stacked_limit,
+        "stacked_limit_top_convention": rules.stacked_limit_top,
         "exclude_final_state": rules.exclude_final,
         "settle_steps": rules.settle_steps,
         "block_size_m": PORT_BLOCK_SIZE,
@@ -423,6 +455,8 @@ __all__ = [
     "CALIBRATIONS",
     "DEFAULT_CALIBRATION",
     "DRIFT_TOLERANCE",
+    "PAPER_CONVENTION_STACKED_LIMIT",
+    "PAPER_CONVENTION_STACKED_LIMIT_TOP",
     "PAPER_EXCLUDE_FINAL",
     "PAPER_PENETRATION",
     "PAPER_SETTLE_MOTION",

@@ -44,7 +44,8 @@ def table6_markdown(results_dir: str | Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-CALIBRATION_FILES = {"lgm": "bisk_filter_lgm.json", "paper": "bisk_filter_paper.json"}
+CALIBRATION_FILES = {"lgm": "bisk_filter_lgm.json", "paper": "bisk_filter_paper.json",
+                     "paper-convention": "bisk_filter_paper-convention.json"}
 """The results of ``bisk filter --calibration C --subset paper-train --results data/results/<file>``, by calibration."""
 
 
@@ -60,7 +61,7 @@ def _calibration_records(results_dir: Path) -> dict:
 
 
 def calibration_markdown(results_dir: str | Path) -> str:
-    """The filter's two calibrations side by side with the paper (App. C.2): the share of each split's single-block
+    """The filter's calibrations side by side with the paper (App. C.2): the share of each split's single-block
     moves removed, the train agreement with the authors' subset, and the disagreements by reason."""
     from lgm_lite.provenance import short_commit
 
@@ -121,14 +122,23 @@ def calibration_markdown(results_dir: str | Path) -> str:
     if fit:
         lines += ["", f"Grid search on train ({fit['combinations']} combinations of {', '.join(fit['grid'])}): best "
                   f"{fit['best']} (Jaccard {fit['best_agreement']['jaccard']:.3f}); the committed `paper` criteria "
-                  f"rank {fit['committed_rank']}."]  # fmt: skip
+                  f"rank {fit['committed_rank']} (Jaccard {fit['committed_agreement']['jaccard']:.3f})."]  # fmt: skip
         if "profile" in fit:
             lines += ["", "| criterion | values | best train Jaccard at each value (the rest of the grid free) |",
                       "|---|---|---|"]  # fmt: skip
             for name, scores in fit["profile"].items():
-                values = ", ".join("off" if v is None else f"{v:g}" if not isinstance(v, bool) else str(v).lower()
+                off = "same" if name == "stacked_limit_top" else "off"  # None: as stacked_limit
+                values = ", ".join(off if v is None else f"{v:g}" if not isinstance(v, bool) else str(v).lower()
                                    for v in fit["grid"][name])  # fmt: skip
                 lines.append(f"| `{name}` | {values} | {', '.join(f'{j:.3f}' for j in scores)} |")
+    cross = report.get("cross_validation")
+    if cross:
+        one, by = cross["one_stack_limit"], cross["stack_limit_by_convention"]
+        lines += ["", f"Leave one configuration out (`lgm_lite/bisk/calibration.py`, `cross_validate`): the grid "
+                  f"fitted on {cross['configurations'] - 1} train configurations judges the last, pooled over all "
+                  f"{cross['configurations']}. With one stack limit ({one['combinations']} combinations) the "
+                  f"held-out Jaccard is {one['agreement']['jaccard']:.3f}; with a stack limit for each height "
+                  f"convention ({by['combinations']}), {by['agreement']['jaccard']:.3f}."]  # fmt: skip
     lines.append("")
     for n, r in records.items():
         lines.append(f"* {n}: `{r['command']}`, commit `{short_commit(r.get('git_commit', ''))}`, "

@@ -75,7 +75,8 @@ class BiskRun:
     """A key of :data:`RECIPES`."""
     feasible_set: str = "paper"
     """With ``feasible``, which subset (:data:`lgm_lite.bisk.dataset.FEASIBLE_SUBSETS`): ``paper``, the filter's
-    calibrated criteria; ``lgm``, its first tolerances; ``paper-train``, the authors' own train moves, with dev and
+    calibrated criteria; ``lgm``, its first tolerances; ``paper-convention``, the calibrated criteria with a stack
+    limit for each height convention; ``paper-train``, the authors' own train moves, with dev and
     test from the ``paper`` criteria (the authors' dev and test are not here)."""
 
     def __post_init__(self) -> None:

@@ -209,7 +209,8 @@ def test_cross_validation_prefers_a_limit_per_convention_where_the_labels_have_o
             if max(counts[s], counts[s + 1]) <= (1 if top else 3) and s + 1 < len(counts) - 1:
                 paper.add(move.key)
     first = cross_validate(moves, verdicts, paper)
-    assert first == cross_validate(moves, verdicts, paper) and first["configurations"] == 8
+    assert first == cross_validate(moves, verdicts, paper)
+    assert (first["configurations"], first["top_convention"]) == (8, 4)
     assert first["stack_limit_by_convention"]["agreement"]["jaccard"] == 1.0
     assert first["one_stack_limit"]["agreement"]["jaccard"] < 1.0
     assert first["one_stack_limit"]["combinations"] * len(GRID["stacked_limit_top"]) == (

@@ -279,7 +279,8 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
     others picks the criteria that judge it, and the held-out verdicts of all configurations are pooled into one
     agreement. It says whether a grid generalises to configurations it did not see, the question the kept-back dev
     and test parts will answer. Two grids: :data:`GRID` with one stack limit for every configuration
-    (``stacked_limit_top`` None), and the whole of it (a limit for each height convention)."""
+    (``stacked_limit_top`` None), and the whole of it (a limit for each height convention); ``top_convention``
+    counts the configurations whose heights are block tops."""
     usable = [m.key for m in moves]
     combos, keeps = _grid_keeps(moves, verdicts, base)
     theirs = np.array([m.key in paper for m in moves], bool)
@@ -288,7 +289,8 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
     both = (keeps & theirs).astype(float) @ member
     union = (keeps | theirs).astype(float) @ member
     kept = keeps.astype(float) @ member
-    out = {"configurations": len(configs)}
+    out = {"configurations": len(configs),
+           "top_convention": sum(bool(verdicts[c] and verdicts[c][0].top_convention) for c in configs)}
     for label, rows in (("one_stack_limit", [i for i, c in enumerate(combos) if c["stacked_limit_top"] is None]),
                         ("stack_limit_by_convention", list(range(len(combos))))):  # fmt: skip
         rows = np.array(rows, int)

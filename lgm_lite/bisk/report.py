@@ -134,6 +134,11 @@ def calibration_markdown(results_dir: str | Path) -> str:
     cross = report.get("cross_validation")
     if cross:
         one, by = cross["one_stack_limit"], cross["stack_limit_by_convention"]
+        tops = cross.get("top_convention")
+        if tops is not None:
+            lines += ["", f"Height conventions (`lgm_lite/bisk/port.py`, `ground_level`): heights are block tops in "
+                      f"{tops} of the {cross['configurations']} train configurations, centres in the other "
+                      f"{cross['configurations'] - tops}."]  # fmt: skip
         lines += ["", f"Leave one configuration out (`lgm_lite/bisk/calibration.py`, `cross_validate`): the grid "
                   f"fitted on {cross['configurations'] - 1} train configurations judges the last, pooled over all "
                   f"{cross['configurations']}. With one stack limit ({one['combinations']} combinations) the "

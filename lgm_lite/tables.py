@@ -648,17 +648,17 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
     return "\n".join(lines)
 
 
-def bisk_train_subsets(results_dir: Path = RESULTS_DIR) -> str:
-    """Issue 30: each cell trained on the authors' own train subset (``paper-train``) beside the same cell (model,
-    embedding, loss, input, k, recipe) trained on the calibrated filter's train split (``paper``). Both are chosen
-    on, and tested on, the calibrated filter's dev and test splits, so only the training moves differ."""
-    theirs, rec = _bisk_cells(results_dir, True, "paper-train")
+def _beside_paper(results_dir: Path, subset: str, label: str, note: str) -> str:
+    """Each cell trained on feasible set ``subset`` beside the same cell (model, embedding, loss, input, k, recipe)
+    trained on the calibrated filter's (``paper``), its columns headed ``label``."""
+    theirs, rec = _bisk_cells(results_dir, True, subset)
     if rec is None:
-        return ("(not yet run: no bisk_table8_papertrain.json; `python -m lgm_lite bisk grid --subset paper-train "
+        flag = "--subset paper-train" if subset == "paper-train" else f"--feasible --calibration {subset}"
+        return (f"(not yet run: no {results_stem(True, subset)}.json; `python -m lgm_lite bisk grid {flag} "
                 "--only CELL ...`)")  # fmt: skip
     ours = {(_cell_key(c), _recipe(c)): c for c in _bisk_cells(results_dir, True, "paper")[0]}
-    lines = ["| model | embedding | recon. loss | input | k | recipe | block acc. (`paper` train) | IES (`paper` "
-             "train) | block acc. (authors' train) | IES (authors' train) | steps (`paper`; authors') |",
+    lines = [f"| model | embedding | recon. loss | input | k | recipe | block acc. (`paper`) | IES (`paper`) | "
+             f"block acc. ({label}) | IES ({label}) | steps (`paper`; {label}) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for c in theirs:
         model, embed, recon, inp, k = _cell_key(c)
@@ -669,8 +669,26 @@ def bisk_train_subsets(results_dir: Path = RESULTS_DIR) -> str:
         lines.append(f"| {MODEL_LABEL[model]} | {EMBED_LABEL[embed]} | {'yes' if recon else 'no'} | {inp} | {k} | "
                      f"{_recipe(c)} | {left} | {_over_seeds(c, 'block_accuracy', '.3f')} | "
                      f"{_over_seeds(c, 'ies', '.2f')} | {steps} |")  # fmt: skip
-    lines += ["", f"* Authors' train cells: {_bisk_footer(theirs, rec)}.", *_seeds_note(theirs)]
+    lines += ["", f"* {note}", f"* {label[0].upper() + label[1:]} cells: {_bisk_footer(theirs, rec)}.",
+              *_seeds_note(theirs)]  # fmt: skip
     return "\n".join(lines)
+
+
+def bisk_train_subsets(results_dir: Path = RESULTS_DIR) -> str:
+    """Issue 30: each cell trained on the authors' own train subset (``paper-train``) beside the same cell trained
+    on the calibrated filter's train split (``paper``). Both are chosen on, and tested on, the calibrated filter's
+    dev and test splits, so only the training moves differ."""
+    return _beside_paper(results_dir, "paper-train", "authors' train",
+                         "Both columns are chosen on, and tested on, the `paper` dev and test splits: only the "
+                         "train moves differ.")  # fmt: skip
+
+
+def bisk_convention_subset(results_dir: Path = RESULTS_DIR) -> str:
+    """Issue 30: each cell trained, chosen and tested on the ``paper-convention`` subset (a stack limit for each
+    height convention) beside the same cell on the ``paper`` subset: each column on its own splits."""
+    return _beside_paper(results_dir, "paper-convention", "`paper-convention`",
+                         "Each column is trained, chosen on dev and tested on its own subset's splits, so the two "
+                         "are on different test sets.")  # fmt: skip
 
 
 TABLE5_SUBSETS = ("paper", "lgm")
@@ -1045,6 +1063,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_table8": lambda: bisk_grid_table(feasible=True),
     "bisk_table8_lgmfilter": lambda: bisk_grid_table(feasible=True, feasible_set="lgm"),
     "bisk_train_subsets": bisk_train_subsets,
+    "bisk_convention_subset": bisk_convention_subset,
     "language_masker": language_masker_table,
     "language_guide": language_guide_table,
     "language_speed": language_speed_table,

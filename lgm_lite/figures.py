@@ -397,7 +397,7 @@ FIGURE_FILES: dict[str, tuple[str, ...]] = {
     "Table 2": tuple(f"table2_{t}_{m}" for t in ("stacks", "rows") for m in ("rl-only", "unet", "transformer")),
     "Table 3": ("masker_table3",),
     "Tables 4, 7": ("bisk_table7",),
-    "Tables 5, 8": ("bisk_table8", "bisk_table8_lgmfilter", "bisk_table8_papertrain"),
+    "Tables 5, 8": ("bisk_table8", "bisk_table8_lgmfilter", "bisk_table8_papertrain", "bisk_table8_convention"),
     "Table 6": ("bisk_table6",),
     "Fusion ablation": ("ablation_*",),
     "Data efficiency": ("masker_efficiency",),

@@ -17,7 +17,8 @@ This module holds what the calibration needs:
 * :func:`fit`: the small grid search (:data:`GRID`) over the ``paper``
   criteria of :mod:`lgm_lite.bisk.feasibility`, on the figures that one
   simulation of train gives (a state's figures do not depend on any
-  tolerance), deterministic: the best Jaccard, ties to the loosest criteria;
+  tolerance), deterministic: the best Jaccard, ties to the one keeping the most
+  moves, then the last in grid order (the loosest, but for ``stacked_limit_top``);
   its ``profile`` gives, for each value of each criterion, the best Jaccard
   over the rest of the grid;
 * :func:`cross_validate`: the same search left one configuration out at a
@@ -60,7 +61,8 @@ GRID: dict[str, tuple] = {
 """The calibration's search: every combination of these values of the ``paper`` :class:`Criteria` (None: the
 check off; for ``stacked_limit_top``, the configurations whose heights are block tops get ``stacked_limit`` too), the
 rest as in ``paper`` (the drift tolerance is ``lgm``'s, not searched). Each range runs from strict to loose (the last
-value the loosest, None off or the same)."""
+value the loosest, None off or the same). A top limit equal to ``stacked_limit`` repeats the "same" combination:
+the count of combinations includes those repeats (768 of 4,800), which tie and so change no pick."""
 FEATURES: dict[str, tuple[str, tuple[float, ...]]] = {
     "stacked": ("blocks resting on others", (-0.5, 0.5, 1.5, 2.5, 3.5, 4.5, 6.5, 9.5, 20.5)),
     "rotation": ("largest turn while settling (°)", (0, 0.5, 1, 2, 3, 5, 10, 20, 90, 180)),
@@ -240,7 +242,7 @@ def _grid_keeps(moves: Sequence[Move], verdicts: list[list[StateVerdict]], base:
 def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
         base: Criteria = CALIBRATIONS["paper"]) -> dict:  # fmt: skip
     """The grid search of :data:`GRID` on the train figures: the best criteria (the highest Jaccard with the authors'
-    subset; among equals the one that keeps the most moves, then the loosest, the last in grid order), its agreement,
+    subset; among equals the one that keeps the most moves, then the last in grid order), its agreement,
     and where ``base`` (the committed criteria) stands. ``base`` supplies the criteria the grid does not search."""
     usable = [m.key for m in moves]
     combos, keeps = _grid_keeps(moves, verdicts, base)
@@ -262,9 +264,9 @@ def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Ke
 def _best_rows(both: np.ndarray, union: np.ndarray, kept: np.ndarray) -> np.ndarray:
     """For each column (a held-out configuration), the row (a combination) with the highest Jaccard ``both /
     union``, among equals the one keeping the most moves, then the last: :func:`fit`'s order."""
-    jaccard = both / np.maximum(union, 1)
+    jaccard = np.vectorize(lambda j: round(float(j), 4))(both / np.maximum(union, 1))  # as agreement() rounds
     order = np.arange(both.shape[0])[:, None] * np.ones((1, both.shape[1]), int)
-    key = np.lexsort((order, kept, np.round(jaccard, 4)), axis=0)
+    key = np.lexsort((order, kept, jaccard), axis=0)
     return key[-1]
 
 

@@ -64,8 +64,9 @@ def _kept_lines(filtered: dict) -> str:
 
 def _calibration_report(filtered: dict, directory, progress: bool = True) -> dict:
     """``bisk filter --subset paper-train``: the train split's agreement with the authors' subset, its
-    disagreements and feature histograms, the grid search of the calibration on the same figures, the ceiling of a
-    per-configuration stack limit, and the sequential replay's search (:mod:`lgm_lite.bisk.replay`)."""
+    disagreements and feature histograms, the grid search of the calibration on the same figures and its
+    leave-one-configuration-out cross-validation, the ceiling of a per-configuration stack limit, and the sequential
+    replay's search (:mod:`lgm_lite.bisk.replay`), each with the run's own criteria for what it does not search."""
     from lgm_lite.bisk.calibration import (
         calibration_report,
         cross_validate,
@@ -596,8 +597,9 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     grid.add_argument("--out", default="runs/bisk", help="folder for the cells' checkpoints")
     grid.add_argument("--force", action="store_true", help="replace cells' checkpoints that --out already holds")
     grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json; with --feasible, "
-                      "bisk_table8.json (--calibration paper), bisk_table8_lgmfilter.json (lgm) or "
-                      "bisk_table8_papertrain.json (--subset paper-train)")
+                      "bisk_table8.json (--calibration paper), bisk_table8_lgmfilter.json (lgm), "
+                      "bisk_table8_convention.json (paper-convention) or bisk_table8_papertrain.json "
+                      "(--subset paper-train)")
     grid.add_argument("--threads", type=_positive_int, default=None,
                       help="CPU threads per cell (default: 1 with --jobs 2 or more, every core with --jobs 1)")
     grid.add_argument("--ship", action="store_true",

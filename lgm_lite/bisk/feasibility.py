@@ -19,7 +19,7 @@ the PyBullet world (:mod:`~lgm_lite.bisk.port`) and checked in steps:
 3. **Structure**, where the criteria say so: no more than
    :attr:`Criteria.stacked_limit` blocks may rest on other blocks (*stacked*;
    :attr:`Criteria.stacked_limit_top` in the configurations whose heights are
-   given as block tops, the ``clean.*`` ones, where it is set), and a
+   given as block tops, nearly all ``clean.*`` ones, where it is set), and a
    configuration's final state is left out (*final*).
 
 A move is feasible when the states before and after it both are. The first
@@ -58,12 +58,12 @@ from lgm_lite.provenance import cache_dir
 PENETRATION_TOLERANCE = 0.10
 """``lgm``: largest overlap allowed between two blocks, or a block and the table, as a fraction of a side (2.8 mm)."""
 DRIFT_TOLERANCE = 0.25
-"""``lgm`` and ``paper``: largest movement of a block's centre while settling, as a fraction of a side (7 mm), down or
+"""Every calibration: largest movement of a block's centre while settling, as a fraction of a side (7 mm), down or
 sideways (``paper`` keeps it as set for ``lgm``: it is not part of the calibration's search)."""
 TOPPLE_DEGREES = 20.0
 """``lgm``: largest rotation of a block while settling."""
 SETTLE_STEPS = 240
-"""Physics steps (1/240 s each) a state gets to show that it stands (both calibrations)."""
+"""Physics steps (1/240 s each) a state gets to show that it stands (every calibration)."""
 
 PAPER_PENETRATION = 0.25
 """``paper``: largest overlap allowed, as a fraction of a side (7 mm): "blocks being placed in overlapping areas"
@@ -87,14 +87,15 @@ copies that (train only; the cause in their pipeline is not stated in the paper)
 
 PAPER_CONVENTION_STACKED_LIMIT = 4
 """``paper-convention``: most blocks that may rest on others in a configuration whose heights are given as block
-*centres* (the ``Ang.*`` and ``Bottom.*`` families, :func:`lgm_lite.bisk.port.ground_level`). Fitted on train
+*centres* (most ``Ang.*`` ones and the ``Bottom.*`` family, :func:`lgm_lite.bisk.port.ground_level`). Fitted on train
 together with :data:`PAPER_CONVENTION_STACKED_LIMIT_TOP`: the authors' subset keeps these configurations' moves
 up to about four stacked blocks, twice as many as in the others."""
 PAPER_CONVENTION_STACKED_LIMIT_TOP = 2
 """``paper-convention``: most blocks that may rest on others in a configuration whose heights are given as block
-*tops* (nearly all ``clean.*`` ones), the same as ``paper``'s single limit. A reading, not a finding: a simulator that
-took these heights for centres, without the half-side correction of :mod:`lgm_lite.bisk.port`, starts every such
-state half a side in the air, and a structure that drops onto the table comes apart sooner than one set down."""
+*tops* (nearly all ``clean.*`` ones and a few others), the same as ``paper``'s single limit. A reading, not a
+finding: a simulator that took these heights for centres, without the half-side correction of
+:mod:`lgm_lite.bisk.port`, starts every such state half a side in the air, and a structure that drops onto the table
+comes apart sooner than one set down."""
 
 REASONS = ("feasible", "interpenetrates", "topples", "falls", "drifts", "unsettled", "stacked", "final")
 FEASIBILITY_VERSION = 3

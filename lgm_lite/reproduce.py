@@ -357,10 +357,16 @@ BISK_GRIDS = (
              feasible_set="paper-train"),  # fmt: skip
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1,
              feasible_set="paper-train"),  # fmt: skip
+    # Table 8 on the paper-convention subset (a stack limit per height convention): Table 5's best TFMR, its two
+    # seeds side by side with one thread each
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1,
+             feasible_set="paper-convention"),  # fmt: skip
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1,
+             feasible_set="paper-convention"),  # fmt: skip
 )
 """Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json``,
-``bisk_table8_lgmfilter.json`` and ``bisk_table8_papertrain.json``), as the calls that made them; each file's last
-call is the one its shipped record names."""
+``bisk_table8_lgmfilter.json``, ``bisk_table8_papertrain.json`` and ``bisk_table8_convention.json``), as the calls
+that made them; each file's last call is the one its shipped record names."""
 
 
 def _bisk_grid_step(grid: BiskGrid, s: dict, at: _Layout, full: bool) -> Step:

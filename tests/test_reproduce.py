@@ -135,7 +135,7 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
     calls = _bisk_grid_calls(plan("full", tmp_path))
     runs = _cell_runs(calls)
     shipped = set()
-    files = [(False, "paper"), (True, "paper"), (True, "lgm"), (True, "paper-train")]
+    files = [(False, "paper"), (True, "paper"), (True, "lgm"), (True, "paper-train"), (True, "paper-convention")]
     assert {results_stem(*f) for f in files} == {p.stem for p in (REPO_DATA / "results").glob("bisk_table[78]*")}
     for feasible, subset in files:
         stem = results_stem(feasible, subset)

@@ -192,3 +192,19 @@ def test_shipping_takes_the_best_cell_on_dev_or_leaves_the_shipped_one(tmp_path,
     assert (shipped / "bisk_tfmr_state.json").read_text() == "state_b"
     assert (shipped / "bisk_tfmr_image.json").read_text() == "old", "a lesser cell must not replace the shipped one"
     assert "not shipping bisk_tfmr_image: the best cell on dev, image_gone" in capsys.readouterr().err
+
+
+def test_eval_keeps_a_feasible_checkpoints_own_subset_unless_told(bisk_folder, tmp_path, capsys):
+    """A cell trained on the ``lgm`` subset is scored on ``lgm``'s feasible moves by ``bisk eval --feasible``, and on
+    another calibration's only when ``--calibration`` names it."""
+    argv = ["bisk", "train", "--model", "transformer", "--embed", "learned", "--input", "state", "--k", "4",
+            "--feasible", "--calibration", "lgm", "--out", str(tmp_path / "runs"), "--steps", "1", "--threads", "1",
+            "--dir", str(bisk_folder), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    checkpoint = last_json(capsys)["checkpoint"]
+    base = ["bisk", "eval", "--checkpoint", checkpoint, "--split", "dev", "--dir", str(bisk_folder), "--json"]
+    assert main([*base, "--feasible"]) == 0 and last_json(capsys)["subset"] == "lgm"
+    assert main([*base, "--feasible", "--calibration", "paper-convention"]) == 0
+    assert last_json(capsys)["subset"] == "paper-convention"
+    assert main([*base, "--calibration", "lgm"]) == 2
+    assert "--calibration lgm without --feasible" in capsys.readouterr().err

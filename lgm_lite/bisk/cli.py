@@ -12,7 +12,7 @@
 * ``bisk train --model M --embed E --input I --k K [--no-recon] [--feasible] [--calibration C] [--subset paper-train]
   --out DIR``: one cell of Tables 7/8 (``--subset paper-train``: trained on the authors' own train subset, dev and
   test from the ``paper`` calibration); ``bisk eval --checkpoint PATH --split {dev,test} [--feasible] [--calibration
-  C] --json``: its metrics;
+  C] --json``: its metrics (on the checkpoint's own feasible subset unless ``--calibration`` names another);
   ``bisk grid [--feasible] [--recipe R ...] [--only CELL ...] [--jobs J] [--threads T] [--ray A | --tune] [--ship |
   --ship-cell CELL]``: cells (of each recipe's grid; ``--tune``: as a Ray Tune grid search) into
   ``data/results/bisk_table7.json``, or with ``--feasible`` the Table 8 file of their subset
@@ -316,7 +316,7 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
     from lgm_lite.masker.cli import read_card_first
     from lgm_lite.masker.model import MaskerError
 
-    if not args.feasible and args.calibration != "paper":
+    if not args.feasible and args.calibration not in (None, "paper"):
         return fail(ValueError(f"--calibration {args.calibration} without --feasible: the calibration picks the "
                                 "feasible moves; expected --feasible with it"))  # fmt: skip
     try:  # the card and the data first: MiniLM loads only for a checkpoint and data that can be used
@@ -512,11 +512,13 @@ SUBSET_NAMES = ("paper-train",)
 """The values of ``--subset`` (:data:`lgm_lite.bisk.calibration.SUBSETS`)."""
 
 
-def _calibration_option(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--calibration", choices=CALIBRATION_NAMES, default="paper",
-                        help="the feasibility filter's criteria: paper (default), calibrated on train against the "
-                        "authors' subset; lgm, the first tolerances, fixed before any comparison; paper-convention, "
-                        "paper with a stack limit for each of the data's two height conventions (an experiment)")
+def _calibration_option(parser: argparse.ArgumentParser, default: str | None = "paper",
+                        default_help: str = "paper (default)") -> None:  # fmt: skip
+    parser.add_argument("--calibration", choices=CALIBRATION_NAMES, default=default,
+                        help=f"the feasibility filter's criteria: {default_help}; paper, calibrated on train against "
+                        "the authors' subset; lgm, the first tolerances, fixed before any comparison; "
+                        "paper-convention, paper with a stack limit for each of the data's two height conventions "
+                        "(an experiment)")
 
 
 def _subset_option(parser: argparse.ArgumentParser, help: str) -> None:
@@ -579,7 +581,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     ev.add_argument("--checkpoint", required=True)
     ev.add_argument("--split", choices=("dev", "test"), default="test")
     ev.add_argument("--feasible", action="store_true", help="evaluate on the physically feasible moves only")
-    _calibration_option(ev)
+    _calibration_option(ev, None, "default: the checkpoint's own feasible subset, or paper for a full-data one")
     _common(ev)
     ev.set_defaults(func=cmd_bisk_eval)
 

@@ -220,7 +220,8 @@ def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
 def evaluate_checkpoint(path: str, split: str, feasible: bool | None = None, configs: int | None = None,
                         directory: str | None = None, calibration: str | None = None) -> dict:  # fmt: skip
     """Block accuracy, IES and ms per example of a Bisk checkpoint on ``split`` (its input kind from the card);
-    ``feasible`` and ``calibration`` override the card's subset (the default calibration: ``paper``)."""
+    ``feasible`` and ``calibration`` override the card's subset (without ``calibration``, a feasible evaluation is on
+    the card's own feasible set: ``paper`` for a cell trained on the full data)."""
     from lgm_lite.masker.model import MaskerError, load_masker
 
     masker, card = load_masker(path)

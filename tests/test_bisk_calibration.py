@@ -229,6 +229,30 @@ def test_agreement_and_histograms():
     assert len(stacked["paper_kept"]) == len(stacked["edges"]) - 1
 
 
+def test_the_stacked_counts_split_by_height_convention_and_draw():
+    """Two configurations, one of each height convention: each convention's histogram holds its own moves only,
+    binned as the whole-split one is, and the plot draws one line per convention and one dashed limit each."""
+    from dataclasses import replace as with_
+
+    from lgm_lite.bisk import plots
+    from lgm_lite.bisk.calibration import stacked_by_convention
+
+    moves, verdicts, paper = _synthetic([[0, 1, 3, 0], [0, 2, 2, 5, 1]])
+    verdicts[0] = [with_(v, top_convention=True) for v in verdicts[0]]
+    judged = [MoveVerdict(m, verdicts[m.config][m.start], verdicts[m.config][m.finish]) for m in moves]
+    split = stacked_by_convention(judged, paper)
+    whole = feature_histograms(judged, paper)["stacked"]
+    assert split["edges"] == whole["edges"]
+    tops, centres = split["tops"], split["centres"]
+    assert (sum(tops["paper_kept"]), sum(tops["paper_removed"])) == (1, 2)
+    assert (sum(centres["paper_kept"]), sum(centres["paper_removed"])) == (2, 2)
+    assert [a + b for a, b in zip(tops["paper_kept"], centres["paper_kept"])] == whole["paper_kept"]
+    figure = plots.show_stacked_by_convention(split, {"tops": 2, "centres": 4})
+    ax = figure.axes[0]
+    assert len(ax.lines) == 4, "a line per convention and a dashed limit for each"
+    assert sorted(line.get_xdata()[0] for line in ax.lines if line.get_linestyle() == "--") == [2.5, 4.5]
+
+
 # -- the authors' train subset ------------------------------------------------------------------------------------
 
 

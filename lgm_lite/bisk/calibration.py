@@ -25,7 +25,9 @@ This module holds what the calibration needs:
   time, pooled: how well a grid's choice carries to configurations it did
   not see;
 * :func:`feature_histograms`: each physical figure of the moves the authors
-  kept against those they removed, binned (notebook 07 draws them).
+  kept against those they removed, binned (notebook 07 draws them), and
+  :func:`stacked_by_convention`: the stacked count so, apart for each height
+  convention.
 """
 
 from __future__ import annotations
@@ -308,21 +310,33 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
     return out
 
 
+def _kept_removed(judged: Sequence[MoveVerdict], paper: set[Key], name: str, edges: Sequence[float]) -> dict:
+    """The figure ``name`` of each move (the larger of its two states'), binned by ``edges``, for the moves the
+    authors kept and those they removed."""
+    values: dict[bool, list[float]] = {True: [], False: []}
+    for v in judged:
+        values[v.move.key in paper].append(max(getattr(v.before, name), getattr(v.after, name)))
+    bins = np.asarray(edges, float)
+    return {key: np.histogram(np.clip(np.asarray(values[group], float), bins[0], bins[-1]), bins=bins)[0]
+            .astype(int).tolist() for group, key in ((True, "paper_kept"), (False, "paper_removed"))}  # fmt: skip
+
+
 def feature_histograms(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:
     """Each figure of :data:`FEATURES` for the moves the authors kept and those they removed: counts per bin (a move's
     figure is the larger of its two states'). Binned counts only: no move is named."""
-    out = {}
-    for name, (label, edges) in FEATURES.items():
-        values = {True: [], False: []}
-        for v in judged:
-            values[v.move.key in paper].append(max(getattr(v.before, name), getattr(v.after, name)))
-        bins = np.asarray(edges, float)
-        counts = {}
-        for group, key in ((True, "paper_kept"), (False, "paper_removed")):
-            x = np.clip(np.asarray(values[group], float), bins[0], bins[-1])
-            counts[key] = np.histogram(x, bins=bins)[0].astype(int).tolist()
-        out[name] = {"label": label, "edges": list(edges), **counts}
-    return out
+    return {name: {"label": label, "edges": list(edges), **_kept_removed(judged, paper, name, edges)}
+            for name, (label, edges) in FEATURES.items()}  # fmt: skip
+
+
+def stacked_by_convention(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:
+    """The stacked count of :data:`FEATURES`, kept against removed by the authors, apart for the configurations whose
+    heights are block tops and those whose heights are centres (:func:`lgm_lite.bisk.port.ground_level`): where
+    each convention's cuts fall, the finding behind ``paper-convention``."""
+    label, edges = FEATURES["stacked"]
+    groups = {"tops": [v for v in judged if v.before.top_convention],
+              "centres": [v for v in judged if not v.before.top_convention]}
+    return {"label": label, "edges": list(edges),
+            **{name: _kept_removed(moves, paper, "stacked", edges) for name, moves in groups.items()}}  # fmt: skip
 
 
 def _kept_flags(moves: Sequence[Move], kept: set[Key]) -> dict[int, list[bool]]:
@@ -404,6 +418,7 @@ def calibration_report(filtered, paper: set[Key]) -> dict:
         "agreement": agreement((m.key for m in filtered.kept), theirs, usable),
         "disagreements": disagreements(filtered.judged, theirs, rules),
         "features": feature_histograms(filtered.judged, theirs),
+        "stacked_by_convention": stacked_by_convention(filtered.judged, theirs),
         "configurations_with_a_final_move_kept_by_the_authors": sum(
             any((c.filename, s, len(c.states) - 1) in theirs for s in range(len(c.states) - 1))
             for c in filtered.configs),
@@ -437,6 +452,7 @@ __all__ = [
     "cross_validate",
     "kept_runs",
     "prefix_cuts",
+    "stacked_by_convention",
     "disagreements",
     "feature_histograms",
     "fit",

@@ -239,6 +239,35 @@ def _bin_labels(edges: Sequence[float]) -> list[str]:
     return [f"{a:g}–{b:g}" for a, b in zip(edges[:-1], edges[1:])]
 
 
+def show_stacked_by_convention(histograms: dict, limits: dict[str, int] | None = None) -> Figure:
+    """The share of train moves the authors kept at each stacked count (the larger of a move's two states'), one line
+    for the configurations whose heights are block tops and one for those whose heights are centres (issue 30,
+    :func:`lgm_lite.bisk.calibration.stacked_by_convention`); ``limits`` marks each convention's fitted stack limit.
+    A point's size is its move count; bins without moves are left out."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    labels = _bin_labels(histograms["edges"])
+    x = np.arange(len(labels))
+    for name, colour in (("tops", "tab:blue"), ("centres", "tab:orange")):
+        kept, removed = (np.asarray(histograms[name][k], float) for k in ("paper_kept", "paper_removed"))
+        total = kept + removed
+        seen = total > 0
+        share = np.divide(kept, total, out=np.zeros_like(kept), where=seen)
+        ax.plot(x[seen], share[seen], "-", color=colour, label=f"heights as block {name} ({int(total.sum())} moves)")
+        ax.scatter(x[seen], share[seen], s=8 + 2 * total[seen], color=colour, alpha=0.7)
+        if limits and name in limits:
+            edge = int(np.searchsorted(histograms["edges"], limits[name] + 0.5))  # the bin edge above the limit
+            ax.axvline(edge - 0.5, color=colour, linestyle="--", linewidth=1)
+    ax.set_xticks(x, labels)
+    ax.set_xlabel(f"{histograms['label']} (dashed: the fitted limit of each convention)")
+    ax.set_ylabel("share kept by the authors")
+    ax.set_ylim(-0.05, 1.05)
+    ax.legend(fontsize=8)
+    ax.set_title("train moves: where the authors' cuts fall, by height convention")
+    fig.tight_layout()
+    return fig
+
+
 def show_calibration_features(features: dict, title: str = "") -> Figure:
     """The physical figures of the train moves the authors kept against those they removed (App. C.2, issue 30):
     one panel per figure of :data:`lgm_lite.bisk.calibration.FEATURES`, the share of each group's moves per bin."""

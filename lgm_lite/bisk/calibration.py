@@ -225,20 +225,27 @@ def _move_rows(moves: Sequence[Move], verdicts: list[list[StateVerdict]]) -> tup
     return start, finish
 
 
-def _grid_keeps(moves: Sequence[Move], verdicts: list[list[StateVerdict]], base: Criteria,
-                grid: dict[str, tuple] = GRID) -> tuple[list[dict], np.ndarray]:  # fmt: skip
-    """Every combination of ``grid`` (in :func:`itertools.product` order) and which moves it keeps: a boolean matrix,
-    one row per combination, one column per move."""
+def _keeps(moves: Sequence[Move], verdicts: list[list[StateVerdict]], rules: Iterable[Criteria]) -> np.ndarray:
+    """Which moves each of ``rules`` keeps (both states pass): a boolean matrix, one row per criteria, one column
+    per move."""
     table = _state_table(verdicts)
     start, finish = _move_rows(moves, verdicts)
+    rows = [ok[start] & ok[finish] for ok in (_passing(table, r) for r in rules)]
+    return np.array(rows, bool).reshape(len(rows), len(moves))
+
+
+def _mask_agreement(moves: Sequence[Move], keep: np.ndarray, paper: set[Key]) -> dict:
+    """:func:`agreement` of the moves a boolean mask keeps, over all of ``moves``."""
+    return agreement((m.key for m, k in zip(moves, keep) if k), paper, [m.key for m in moves])
+
+
+def _grid_keeps(moves: Sequence[Move], verdicts: list[list[StateVerdict]], base: Criteria,
+                grid: dict[str, tuple] = GRID) -> tuple[list[dict], np.ndarray]:  # fmt: skip
+    """Every combination of ``grid`` (in :func:`itertools.product` order) and which moves it keeps (:func:`_keeps`,
+    one row per combination)."""
     names = list(grid)
-    combos, keeps = [], []
-    for values in itertools.product(*(grid[n] for n in names)):
-        combo = dict(zip(names, values))
-        ok = _passing(table, replace(base, name="grid", **combo))
-        combos.append(combo)
-        keeps.append(ok[start] & ok[finish])
-    return combos, np.array(keeps, bool).reshape(len(combos), len(moves))
+    combos = [dict(zip(names, values)) for values in itertools.product(*(grid[n] for n in names))]
+    return combos, _keeps(moves, verdicts, (replace(base, name="grid", **combo) for combo in combos))
 
 
 def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Key],
@@ -246,15 +253,11 @@ def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Ke
     """The grid search of :data:`GRID` on the train figures: the best criteria (the highest Jaccard with the authors'
     subset; among equals the one that keeps the most moves, then the last in grid order), its agreement,
     and where ``base`` (the committed criteria) stands. ``base`` supplies the criteria the grid does not search."""
-    usable = [m.key for m in moves]
     combos, keeps = _grid_keeps(moves, verdicts, base)
-    scored = [agreement((m.key for m, keep in zip(moves, row) if keep), paper, usable) for row in keeps]
-    rows = [(result["jaccard"], combo, result) for combo, result in zip(combos, scored)]
+    rows = [(result["jaccard"], combo, result)
+            for combo, result in zip(combos, (_mask_agreement(moves, row, paper) for row in keeps))]  # fmt: skip
     best = max(range(len(rows)), key=lambda i: (rows[i][0], rows[i][2]["kept"], i))
-    table = _state_table(verdicts)
-    start, finish = _move_rows(moves, verdicts)
-    ok = _passing(table, base)
-    committed = agreement((m.key for m, keep in zip(moves, ok[start] & ok[finish]) if keep), paper, usable)
+    committed = _mask_agreement(moves, _keeps(moves, verdicts, [base])[0], paper)
     rank = 1 + sum(r[0] > committed["jaccard"] for r in rows)
     names = list(GRID)
     profile = {n: [max(r[0] for r in rows if r[1][n] == value) for value in GRID[n]] for n in names}
@@ -285,7 +288,6 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
     and test parts will answer. Two grids: :data:`GRID` with one stack limit for every configuration
     (``stacked_limit_top`` None), and the whole of it (a limit for each height convention); ``top_convention``
     counts the configurations whose heights are block tops."""
-    usable = [m.key for m in moves]
     combos, keeps = _grid_keeps(moves, verdicts, base)
     theirs = np.array([m.key in paper for m in moves], bool)
     configs = sorted({m.config for m in moves})
@@ -300,13 +302,8 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
         rows = np.array(rows, int)
         chosen = rows[_best_rows(*(_left_out(a[rows]) for a in (both, union, kept)))]
         held = np.array([keeps[chosen[configs.index(m.config)], j] for j, m in enumerate(moves)], bool)
-        picks: dict[str, int] = {}
-        for i in chosen:
-            name = json.dumps(combos[i], sort_keys=True)
-            picks[name] = picks.get(name, 0) + 1
-        out[label] = {"combinations": len(rows),
-                      "agreement": agreement((k for k, keep in zip(usable, held) if keep), paper, usable),
-                      "distinct_picks": len(picks)}  # fmt: skip
+        out[label] = {"combinations": len(rows), "agreement": _mask_agreement(moves, held, paper),
+                      "distinct_picks": len(set(chosen.tolist()))}  # fmt: skip
     return out
 
 
@@ -377,10 +374,8 @@ def stack_limit_ceiling(moves: Sequence[Move], verdicts: list[list[StateVerdict]
     labels (the limit whose kept moves differ least from theirs; ties to the loosest). It measures how much of the
     disagreement lies in where each configuration's run of kept moves ends. Returns its agreement and how many
     configurations got each limit."""
-    table = _state_table(verdicts)
-    start, finish = _move_rows(moves, verdicts)
-    one_limit = (replace(base, stacked_limit=limit, stacked_limit_top=None) for limit in STACK_LIMITS)
-    keeps = [ok[start] & ok[finish] for ok in (_passing(table, rules) for rules in one_limit)]
+    keeps = _keeps(moves, verdicts, (replace(base, stacked_limit=limit, stacked_limit_top=None)
+                                     for limit in STACK_LIMITS))  # fmt: skip
     by_config: dict[int, list[int]] = {}
     for i, m in enumerate(moves):
         by_config.setdefault(m.config, []).append(i)

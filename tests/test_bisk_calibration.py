@@ -275,7 +275,7 @@ def test_the_authors_subset_errors_are_one_line(bisk_folder):
     (bisk_folder / PAPER_SUBSET_FILE).write_text('{"filename": "cfg.b", "start": 0}\n')
     with pytest.raises(BiskError, match=rf"{PAPER_SUBSET_FILE} line 1 is not a"):
         read_paper_subset(bisk_folder)
-    expected = "expected True, False or one of paper, lgm, paper-convention, paper-train"
+    expected = "expected True, False or one of paper, lgm, paper-convention, paper-support, paper-train"
     with pytest.raises(BiskError, match=rf"feasible='strict'; {expected}"):
         load_bisk("train", "state", feasible="strict", directory=bisk_folder)
 

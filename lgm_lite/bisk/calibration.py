@@ -59,12 +59,13 @@ GRID: dict[str, tuple] = {
     "exclude_final": (True, False),
     "penetration": (0.05, 0.1, 0.15, 0.25),
     "stacked_limit_top": (1, 2, 3, 4, None),
+    "support_margin": (0.2, 0.15, 0.1, 0.05, 0.0, None),
 }
 """The calibration's search: every combination of these values of the ``paper`` :class:`Criteria` (None: the
 check off; for ``stacked_limit_top``, the configurations whose heights are block tops get ``stacked_limit`` too), the
 rest as in ``paper`` (the drift tolerance is ``lgm``'s, not searched). Each range runs from strict to loose (the last
 value the loosest, None off or the same). A top limit equal to ``stacked_limit`` repeats the "same" combination:
-the count of combinations includes those repeats (768 of 4,800), which tie and so change no pick."""
+the count of combinations includes those repeats (4,608 of 28,800), which tie and so change no pick."""
 FEATURES: dict[str, tuple[str, tuple[float, ...]]] = {
     "stacked": ("blocks resting on others", (-0.5, 0.5, 1.5, 2.5, 3.5, 4.5, 6.5, 9.5, 20.5)),
     "rotation": ("largest turn while settling (°)", (0, 0.5, 1, 2, 3, 5, 10, 20, 90, 180)),
@@ -72,9 +73,14 @@ FEATURES: dict[str, tuple[str, tuple[float, ...]]] = {
     "penetration": ("deepest overlap (sides)", (0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1)),
     "drop": ("largest drop while settling (sides)", (-1, 0, 0.01, 0.05, 0.25, 1, 100)),
     "drift": ("largest slide while settling (sides)", (0, 0.01, 0.05, 0.25, 1, 100)),
+    "support": ("support margin as annotated (sides)", (-1, -0.25, 0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.49, 0.51)),
+    "contacts": ("block-on-block contacts as annotated", (-0.5, 0.5, 2.5, 4.5, 8.5, 12.5, 20.5, 40.5)),
 }
-"""The figures :func:`feature_histograms` bins (a move's figure is the larger of its two states'), with their axis
-labels and bin edges (the last bin also takes anything beyond its edge)."""
+"""The figures :func:`feature_histograms` bins (a move's figure is the worse of its two states': the larger, but for
+the support margin, where it is the smaller), with their axis labels and bin edges (the first and last bins also take
+anything beyond their edges)."""
+LOWER_IS_WORSE = ("support",)
+"""The figures of :data:`FEATURES` whose smaller value is the less stable state."""
 
 
 def paper_subset_path(directory: str | os.PathLike | None = None) -> Path:
@@ -152,14 +158,16 @@ def _closest_check(verdict: MoveVerdict, rules: Criteria) -> str:
         stacked = rules.stack_limit(state.top_convention)
         return {"interpenetrates": ("penetration", rules.penetration), "topples": ("rotation", rules.topple_degrees),
                 "falls": ("drop", rules.drift), "drifts": ("drift", rules.drift),
-                "unsettled": ("motion", rules.settle_motion),
+                "unsettled": ("motion", rules.settle_motion), "overhangs": ("support", rules.support_margin),
                 "stacked": ("stacked", None if np.isinf(stacked) else stacked)}  # fmt: skip
 
     ratios: dict[str, float] = {}
     for state in (verdict.before, verdict.after):
         for name, (figure, limit) in limits(state).items():
-            if limit:
-                ratios[name] = max(ratios.get(name, -np.inf), getattr(state, figure) / limit)
+            if limit:  # a kept state's support margin is at least its limit: nearer the smaller it is
+                value = getattr(state, figure)
+                ratio = limit / max(value, 1e-9) if figure in LOWER_IS_WORSE else value / limit
+                ratios[name] = max(ratios.get(name, -np.inf), ratio)
     return max(ratios, key=ratios.get)
 
 
@@ -198,7 +206,7 @@ def _state_table(verdicts: list[list[StateVerdict]]) -> dict[str, np.ndarray]:
     state)."""
     flat = [(v, s == len(states) - 1) for states in verdicts for s, v in enumerate(states)]
     table = {name: np.array([getattr(v, name) for v, _ in flat], float)
-             for name in ("penetration", "drift", "drop", "rotation", "motion", "stacked")}  # fmt: skip
+             for name in ("penetration", "drift", "drop", "rotation", "motion", "stacked", "support")}  # fmt: skip
     table["final"] = np.array([last for _, last in flat], bool)
     table["top"] = np.array([v.top_convention for v, _ in flat], bool)
     return table
@@ -211,6 +219,8 @@ def _passing(table: dict[str, np.ndarray], rules: Criteria) -> np.ndarray:
     if rules.settle_motion is not None:
         ok &= table["motion"] <= rules.settle_motion
     ok &= table["stacked"] <= np.where(table["top"], rules.stack_limit(True), rules.stack_limit(False))
+    if rules.support_margin is not None:
+        ok &= table["support"] >= rules.support_margin
     if rules.exclude_final:
         ok &= ~table["final"]
     return ok
@@ -285,9 +295,10 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
     """Leave-one-configuration-out agreement of the grid search: for each train configuration, :func:`fit` on the
     others picks the criteria that judge it, and the held-out verdicts of all configurations are pooled into one
     agreement. It says whether a grid generalises to configurations it did not see, the question the kept-back dev
-    and test parts will answer. Two grids: :data:`GRID` with one stack limit for every configuration
-    (``stacked_limit_top`` None), and the whole of it (a limit for each height convention); ``top_convention``
-    counts the configurations whose heights are block tops."""
+    and test parts will answer. Three grids, each within the one after it: :data:`GRID` with one stack limit for every
+    configuration (``stacked_limit_top`` None) and no support check (``support_margin`` None); with a limit for each
+    height convention, still without the support check; and the whole of it. ``top_convention`` counts the
+    configurations whose heights are block tops."""
     combos, keeps = _grid_keeps(moves, verdicts, base)
     theirs = np.array([m.key in paper for m in moves], bool)
     configs = sorted({m.config for m in moves})
@@ -297,9 +308,11 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
     kept = keeps.astype(float) @ member
     out = {"configurations": len(configs),
            "top_convention": sum(bool(verdicts[c] and verdicts[c][0].top_convention) for c in configs)}
-    for label, rows in (("one_stack_limit", [i for i, c in enumerate(combos) if c["stacked_limit_top"] is None]),
-                        ("stack_limit_by_convention", list(range(len(combos))))):  # fmt: skip
-        rows = np.array(rows, int)
+    grids = {"one_stack_limit": lambda c: c["stacked_limit_top"] is None and c["support_margin"] is None,
+             "stack_limit_by_convention": lambda c: c["support_margin"] is None,
+             "with_support_margin": lambda c: True}  # fmt: skip
+    for label, member_of in grids.items():
+        rows = np.array([i for i, c in enumerate(combos) if member_of(c)], int)
         chosen = rows[_best_rows(*(_left_out(a[rows]) for a in (both, union, kept)))]
         held = np.array([keeps[chosen[configs.index(m.config)], j] for j, m in enumerate(moves)], bool)
         out[label] = {"combinations": len(rows), "agreement": _mask_agreement(moves, held, paper),
@@ -308,11 +321,12 @@ def cross_validate(moves: Sequence[Move], verdicts: list[list[StateVerdict]], pa
 
 
 def _kept_removed(judged: Sequence[MoveVerdict], paper: set[Key], name: str, edges: Sequence[float]) -> dict:
-    """The figure ``name`` of each move (the larger of its two states'), binned by ``edges``, for the moves the
-    authors kept and those they removed."""
+    """The figure ``name`` of each move (the worse of its two states', :data:`FEATURES`), binned by ``edges``, for
+    the moves the authors kept and those they removed."""
     values: dict[bool, list[float]] = {True: [], False: []}
+    worse = min if name in LOWER_IS_WORSE else max
     for v in judged:
-        values[v.move.key in paper].append(max(getattr(v.before, name), getattr(v.after, name)))
+        values[v.move.key in paper].append(worse(getattr(v.before, name), getattr(v.after, name)))
     bins = np.asarray(edges, float)
     return {key: np.histogram(np.clip(np.asarray(values[group], float), bins[0], bins[-1]), bins=bins)[0]
             .astype(int).tolist() for group, key in ((True, "paper_kept"), (False, "paper_removed"))}  # fmt: skip
@@ -320,7 +334,7 @@ def _kept_removed(judged: Sequence[MoveVerdict], paper: set[Key], name: str, edg
 
 def feature_histograms(judged: Sequence[MoveVerdict], paper: set[Key]) -> dict:
     """Each figure of :data:`FEATURES` for the moves the authors kept and those they removed: counts per bin (a move's
-    figure is the larger of its two states'). Binned counts only: no move is named."""
+    figure is the worse of its two states'). Binned counts only: no move is named."""
     return {name: {"label": label, "edges": list(edges), **_kept_removed(judged, paper, name, edges)}
             for name, (label, edges) in FEATURES.items()}  # fmt: skip
 

@@ -4,8 +4,9 @@
   physical-feasibility filter; writes the kept moves as JSON lines ``{"filename", "start", "finish"}`` and prints
   kept/total per split; ``--calibration`` picks its criteria (``paper``, the default, calibrated on train against
   the authors' subset; ``lgm``, the first tolerances; ``paper-convention``, ``paper`` with a stack limit for each
-  height convention); ``--subset paper-train`` also compares train with the authors' subset (precision, recall,
-  Jaccard, the disagreements by reason, the calibration's grid search and its leave-one-configuration-out check).
+  height convention; ``paper-support``, ``paper-convention`` with the static support check); ``--subset paper-train``
+  also compares train with the authors' subset (precision, recall, Jaccard, the disagreements by reason, the
+  calibration's grid search and its leave-one-configuration-out check).
 * ``bisk stats [--json] [--results PATH]``: Table 6 for all, single-block and feasible moves;
   with ``--results``, a results file with provenance (``data/results/bisk_table6.json``).
 * ``bisk port``: renders every state into the cache (colour, heightmap, block ids).
@@ -506,7 +507,7 @@ def _cell_options(parser: argparse.ArgumentParser, several_recipes: bool = False
                         "others in the results file; the tables average over them")  # fmt: skip
 
 
-CALIBRATION_NAMES = ("paper", "lgm", "paper-convention")
+CALIBRATION_NAMES = ("paper", "lgm", "paper-convention", "paper-support")
 """The keys of :data:`lgm_lite.bisk.feasibility.CALIBRATIONS` (named here so that ``--help`` needs no pybullet)."""
 SUBSET_NAMES = ("paper-train",)
 """The values of ``--subset`` (:data:`lgm_lite.bisk.calibration.SUBSETS`)."""
@@ -518,7 +519,7 @@ def _calibration_option(parser: argparse.ArgumentParser, default: str | None = "
                         help=f"the feasibility filter's criteria: {default_help}; paper, calibrated on train against "
                         "the authors' subset; lgm, the first tolerances, fixed before any comparison; "
                         "paper-convention, paper with a stack limit for each of the data's two height conventions "
-                        "(an experiment)")
+                        "(an experiment); paper-support, paper-convention with the static support check (another)")
 
 
 def _subset_option(parser: argparse.ArgumentParser, help: str) -> None:

@@ -277,7 +277,7 @@ def gather(stacked: dict, indices: Sequence[int] | torch.Tensor) -> dict:
     return batch
 
 
-FEASIBLE_SUBSETS = ("paper", "lgm", "paper-convention", "paper-train")
+FEASIBLE_SUBSETS = ("paper", "lgm", "paper-convention", "paper-support", "paper-train")
 """What ``load_bisk(..., feasible=...)`` accepts besides True and False: a calibration of the filter
 (:data:`lgm_lite.bisk.feasibility.CALIBRATIONS`), or ``paper-train``, the authors' own train subset
 (:mod:`lgm_lite.bisk.calibration`), which exists for the train split only."""
@@ -336,8 +336,8 @@ def load_bisk(
     ``feasible`` keeps only the physically feasible moves (simulated once per
     configuration and cached): True for the filter's default calibration
     (``paper``, fitted on train against the authors' subset), ``"paper"``,
-    ``"lgm"`` or ``"paper-convention"`` for a calibration by name (App. C.2), or ``"paper-train"`` for the
-    authors' own train subset (train only; the file named by
+    ``"lgm"``, ``"paper-convention"`` or ``"paper-support"`` for a calibration by name (App. C.2), or
+    ``"paper-train"`` for the authors' own train subset (train only; the file named by
     :func:`lgm_lite.bisk.calibration.paper_subset_path`). ``directory`` is where the data is (default:
     ``LGM_BISK_DIR`` or the cache, see :func:`lgm_lite.bisk.loader.bisk_dir`);
     ``configs`` keeps the first that many configurations (the quick run level

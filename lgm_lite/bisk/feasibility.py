@@ -21,6 +21,10 @@ the PyBullet world (:mod:`~lgm_lite.bisk.port`) and checked in steps:
    :attr:`Criteria.stacked_limit_top` in the configurations whose heights are
    given as block tops, nearly all ``clean.*`` ones, where it is set), and a
    configuration's final state is left out (*final*).
+4. **Statics**, where the criteria say so, from the annotated poses alone
+   (:mod:`lgm_lite.bisk.support`): the load each stacked block carries must
+   stand at least :attr:`Criteria.support_margin` of a side inside its support
+   polygon (else it *overhangs*).
 
 A move is feasible when the states before and after it both are. The first
 failing check names the state's reason (:data:`REASONS`). Each configuration
@@ -35,7 +39,9 @@ has criteria and tolerances fitted on the *train* split only, against the
 authors' own train subset (:mod:`lgm_lite.bisk.calibration`); dev and test
 were not looked at. ``paper-convention`` is ``paper`` with a stack limit of its
 own for each of the data's two height conventions, fitted the same way (an
-experiment beside the default). Each calibration's verdicts are cached apart.
+experiment beside the default), and ``paper-support`` is ``paper-convention``
+with the static support check as well. Each calibration's verdicts are cached
+apart.
 """
 
 from __future__ import annotations
@@ -97,8 +103,16 @@ finding: a simulator that took these heights for centres, without the half-side 
 :mod:`lgm_lite.bisk.port`, starts every such state half a side in the air, and a structure that drops onto the table
 comes apart sooner than one set down."""
 
-REASONS = ("feasible", "interpenetrates", "topples", "falls", "drifts", "unsettled", "stacked", "final")
-FEASIBILITY_VERSION = 3
+PAPER_SUPPORT_MARGIN = 0.05
+"""``paper-support``: how far inside its support polygon (in sides, 1.4 mm) the load of every block resting on others
+must stand (:func:`lgm_lite.bisk.support.support_figures`). A load within a twentieth of a side of its support's edge
+is a structure about to tip: statically it stands, but barely, and the authors drop such states. Fitted on train with
+the rest of :data:`lgm_lite.bisk.calibration.GRID`: 0.05, 0.1 and 0.15 tie and the search takes the loosest of
+equals; 0 (the load stands at all) changes nothing over ``paper-convention``, whose settling checks already catch
+every state whose load stands outside its support."""
+
+REASONS = ("feasible", "interpenetrates", "topples", "falls", "drifts", "unsettled", "overhangs", "stacked", "final")
+FEASIBILITY_VERSION = 4
 """Bumped whenever the filter changes; part of the cache's key, with the calibration and its criteria."""
 
 
@@ -106,8 +120,8 @@ FEASIBILITY_VERSION = 3
 class Criteria:
     """One calibration of the filter: its checks and tolerances (lengths in block sides, angles in degrees).
 
-    ``settle_motion`` and ``stacked_limit`` are off when None; ``stacked_limit_top``, when set, replaces
-    ``stacked_limit`` in the configurations whose heights are given as block tops (None: the same limit for
+    ``settle_motion``, ``stacked_limit`` and ``support_margin`` are off when None; ``stacked_limit_top``, when set,
+    replaces ``stacked_limit`` in the configurations whose heights are given as block tops (None: the same limit for
     every configuration); ``exclude_final`` leaves out a configuration's final state (:data:`PAPER_EXCLUDE_FINAL`).
     """
 
@@ -120,6 +134,7 @@ class Criteria:
     exclude_final: bool = False
     settle_steps: int = SETTLE_STEPS
     stacked_limit_top: int | None = None
+    support_margin: float | None = None
 
     def stack_limit(self, top_convention: bool) -> float:
         """The stack limit of a state (``inf`` when off), by its configuration's height convention."""
@@ -134,9 +149,14 @@ CALIBRATIONS: dict[str, Criteria] = {
     "paper-convention": Criteria("paper-convention", PAPER_PENETRATION, DRIFT_TOLERANCE, PAPER_TOPPLE_DEGREES,
                                  PAPER_SETTLE_MOTION, PAPER_CONVENTION_STACKED_LIMIT, PAPER_EXCLUDE_FINAL,
                                  stacked_limit_top=PAPER_CONVENTION_STACKED_LIMIT_TOP),  # fmt: skip
+    "paper-support": Criteria("paper-support", PAPER_PENETRATION, DRIFT_TOLERANCE, PAPER_TOPPLE_DEGREES,
+                              PAPER_SETTLE_MOTION, PAPER_CONVENTION_STACKED_LIMIT, PAPER_EXCLUDE_FINAL,
+                              stacked_limit_top=PAPER_CONVENTION_STACKED_LIMIT_TOP,
+                              support_margin=PAPER_SUPPORT_MARGIN),  # fmt: skip
 }
 """``lgm``: the tolerances fixed before any comparison; ``paper``: calibrated on train against the authors' subset;
-``paper-convention``: ``paper`` with one stack limit for each height convention, calibrated the same way."""
+``paper-convention``: ``paper`` with one stack limit for each height convention, calibrated the same way;
+``paper-support``: ``paper-convention`` with the static support check (:data:`PAPER_SUPPORT_MARGIN`)."""
 DEFAULT_CALIBRATION = "paper"
 """The calibration every use of the filter gets unless told otherwise (``--feasible``, Table 6, ``load_bisk``)."""
 
@@ -167,6 +187,11 @@ class StateVerdict:
     """How many blocks rest on others as given (centre more than one side above the table)."""
     top_convention: bool = False
     """Whether the state's configuration gives heights as block tops (:func:`lgm_lite.bisk.port.ground_level`)."""
+    support: float = 0.5
+    """The support margin of the state as annotated (:func:`lgm_lite.bisk.support.support_figures`), in sides: how
+    far inside its support polygon the worst-placed stacked load stands (negative: outside; 0.5: nothing stacked)."""
+    contacts: int = 0
+    """How many block-on-block supports the state has as annotated (a block on two others counts two)."""
 
     @property
     def feasible(self) -> bool:
@@ -223,9 +248,11 @@ def state_figures(world, positions: np.ndarray, orientations: np.ndarray, names:
     tolerance, so one simulation serves every calibration with the same ``steps``.
     """
     from lgm_lite.bisk.port import block_rgba
+    from lgm_lite.bisk.support import support_figures
 
     world.place_blocks(positions, orientations, list(names), block_rgba(len(names)), PORT_BLOCK_SIZE)
     side = PORT_BLOCK_SIZE
+    support, contacts = support_figures(positions, orientations, side)
     depth, culprit = deepest_overlap(world)
     world.step_physics(steps)
     states = world.block_states()
@@ -242,19 +269,22 @@ def state_figures(world, positions: np.ndarray, orientations: np.ndarray, names:
         "rotation": round(float(rotation.max(initial=0)), 3),
         "motion": round(float(np.sum(sideways + np.abs(moved[:, 2]) / side)), 4),
         "stacked": stacked_blocks(positions, side),
+        "support": support,
+        "contacts": contacts,
     }
 
     def worst(values: np.ndarray) -> int:
         return int(np.argmax(values)) if len(values) else -1
 
     blocks = {"penetration": culprit, "rotation": worst(rotation), "drop": worst(drop), "drift": worst(sideways),
-              "motion": worst(sideways + np.abs(moved[:, 2]) / side), "stacked": -1}  # fmt: skip
+              "motion": worst(sideways + np.abs(moved[:, 2]) / side), "stacked": -1, "support": -1}  # fmt: skip
     return figures, blocks
 
 
 def judge(figures: dict, blocks: dict, rules: Criteria, final: bool = False) -> StateVerdict:
     """The verdict of a state's figures under ``rules``: the first check that fails names the reason."""
     motion_limit = math.inf if rules.settle_motion is None else rules.settle_motion
+    support_limit = -math.inf if rules.support_margin is None else rules.support_margin
     stacked_limit = rules.stack_limit(bool(figures.get("top_convention", False)))
     checks = (
         ("interpenetrates", figures["penetration"] > rules.penetration, "penetration"),
@@ -262,6 +292,7 @@ def judge(figures: dict, blocks: dict, rules: Criteria, final: bool = False) -> 
         ("falls", figures["drop"] > rules.drift, "drop"),
         ("drifts", figures["drift"] > rules.drift, "drift"),
         ("unsettled", figures.get("motion", 0.0) > motion_limit, "motion"),
+        ("overhangs", figures.get("support", 0.5) < support_limit, "support"),
         ("stacked", figures.get("stacked", 0) > stacked_limit, "stacked"),
         ("final", final and rules.exclude_final, "stacked"),
     )
@@ -329,6 +360,7 @@ def tolerances(calibration: str | Criteria = DEFAULT_CALIBRATION) -> dict:
         "settle_motion_sides": rules.settle_motion,
         "stacked_limit": rules.stacked_limit,
         "stacked_limit_top_convention": rules.stacked_limit_top,
+        "support_margin_sides": rules.support_margin,
         "exclude_final_state": rules.exclude_final,
         "settle_steps": rules.settle_steps,
         "block_size_m": PORT_BLOCK_SIZE,
@@ -462,6 +494,7 @@ __all__ = [
     "PAPER_PENETRATION",
     "PAPER_SETTLE_MOTION",
     "PAPER_STACKED_LIMIT",
+    "PAPER_SUPPORT_MARGIN",
     "PAPER_TOPPLE_DEGREES",
     "PENETRATION_TOLERANCE",
     "REASONS",

@@ -45,7 +45,8 @@ def table6_markdown(results_dir: str | Path) -> str:
 
 
 CALIBRATION_FILES = {"lgm": "bisk_filter_lgm.json", "paper": "bisk_filter_paper.json",
-                     "paper-convention": "bisk_filter_paper-convention.json"}
+                     "paper-convention": "bisk_filter_paper-convention.json",
+                     "paper-support": "bisk_filter_paper-support.json"}
 """The results of ``bisk filter --calibration C --subset paper-train --results data/results/<file>``, by calibration."""
 
 
@@ -143,7 +144,10 @@ def calibration_markdown(results_dir: str | Path) -> str:
                   f"fitted on {cross['configurations'] - 1} train configurations judges the last, pooled over all "
                   f"{cross['configurations']}. With one stack limit ({one['combinations']} combinations) the "
                   f"held-out Jaccard is {one['agreement']['jaccard']:.3f}; with a stack limit for each height "
-                  f"convention ({by['combinations']}), {by['agreement']['jaccard']:.3f}."]  # fmt: skip
+                  f"convention ({by['combinations']}), {by['agreement']['jaccard']:.3f}"]  # fmt: skip
+        support = cross.get("with_support_margin")
+        lines[-1] += (f"; with the support margin searched as well ({support['combinations']}), "
+                      f"{support['agreement']['jaccard']:.3f}." if support else ".")
     lines.append("")
     for n, r in records.items():
         lines.append(f"* {n}: `{r['command']}`, commit `{short_commit(r.get('git_commit', ''))}`, "

@@ -76,7 +76,8 @@ class BiskRun:
     feasible_set: str = "paper"
     """With ``feasible``, which subset (:data:`lgm_lite.bisk.dataset.FEASIBLE_SUBSETS`): ``paper``, the filter's
     calibrated criteria; ``lgm``, its first tolerances; ``paper-convention``, the calibrated criteria with a stack
-    limit for each height convention; ``paper-train``, the authors' own train moves, with dev and
+    limit for each height convention; ``paper-support``, those with the static support check;
+    ``paper-train``, the authors' own train moves, with dev and
     test from the ``paper`` criteria (the authors' dev and test are not here)."""
 
     def __post_init__(self) -> None:

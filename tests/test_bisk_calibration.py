@@ -186,7 +186,7 @@ def test_the_grid_judges_as_the_filter_does():
 
     rng = np.random.default_rng(0)
     verdicts = [[StateVerdict("feasible", *rng.uniform(0, 0.4, 3), rng.uniform(0, 8), -1, rng.uniform(0, 2),
-                              int(rng.integers(0, 5)), top) for _ in range(6)]
+                              int(rng.integers(0, 5)), top, float(rng.uniform(-0.1, 0.5))) for _ in range(6)]
                 for top in rng.integers(0, 2, 40).astype(bool).tolist()]  # fmt: skip
     for rules in CALIBRATIONS.values():
         expected = [v.feasible for states in rejudge(verdicts, rules) for v in states]

@@ -264,22 +264,30 @@ def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Ke
     subset; among equals the one that keeps the most moves, then the last in grid order), its agreement,
     and where ``base`` (the committed criteria) stands. ``base`` supplies the criteria the grid does not search."""
     combos, keeps = _grid_keeps(moves, verdicts, base)
-    rows = [(result["jaccard"], combo, result)
-            for combo, result in zip(combos, (_mask_agreement(moves, row, paper) for row in keeps))]  # fmt: skip
-    best = max(range(len(rows)), key=lambda i: (rows[i][0], rows[i][2]["kept"], i))
+    theirs = np.array([m.key in paper for m in moves], bool)
+    kept = keeps.sum(axis=1)
+    jaccard = _rounded_jaccard((keeps & theirs).sum(axis=1), (keeps | theirs).sum(axis=1))
+    best = int(np.lexsort((np.arange(len(combos)), kept, jaccard))[-1])  # as agreement() rounds, then most kept
     committed = _mask_agreement(moves, _keeps(moves, verdicts, [base])[0], paper)
-    rank = 1 + sum(r[0] > committed["jaccard"] for r in rows)
+    rank = 1 + int(np.sum(jaccard > committed["jaccard"]))
     names = list(GRID)
-    profile = {n: [max(r[0] for r in rows if r[1][n] == value) for value in GRID[n]] for n in names}
-    return {"grid": {n: list(GRID[n]) for n in names}, "combinations": len(rows), "best": rows[best][1],
-            "best_agreement": rows[best][2], "committed": {n: getattr(base, n) for n in names},
+    profile = {n: [float(jaccard[[c[n] == value for c in combos]].max()) for value in GRID[n]] for n in names}
+    return {"grid": {n: list(GRID[n]) for n in names}, "combinations": len(combos), "best": combos[best],
+            "best_agreement": _mask_agreement(moves, keeps[best], paper),
+            "committed": {n: getattr(base, n) for n in names},
             "committed_rank": rank, "committed_agreement": committed, "profile": profile}  # fmt: skip
+
+
+def _rounded_jaccard(both: np.ndarray, union: np.ndarray) -> np.ndarray:
+    """``both / union`` rounded to 4 places as :func:`agreement` rounds it (Python's round, not numpy's), so that
+    the grid's ranking and the agreement it reports never disagree."""
+    return np.vectorize(lambda j: round(float(j), 4))(both / np.maximum(union, 1)).reshape(np.shape(both))
 
 
 def _best_rows(both: np.ndarray, union: np.ndarray, kept: np.ndarray) -> np.ndarray:
     """For each column (a held-out configuration), the row (a combination) with the highest Jaccard ``both /
     union``, among equals the one keeping the most moves, then the last: :func:`fit`'s order."""
-    jaccard = np.vectorize(lambda j: round(float(j), 4))(both / np.maximum(union, 1))  # as agreement() rounds
+    jaccard = _rounded_jaccard(both, union)
     order = np.arange(both.shape[0])[:, None] * np.ones((1, both.shape[1]), int)
     key = np.lexsort((order, kept, jaccard), axis=0)
     return key[-1]

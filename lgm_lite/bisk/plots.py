@@ -289,6 +289,6 @@ def show_calibration_features(features: dict, title: str = "") -> Figure:
     for ax in list(axes.flat)[len(names):]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle(title or "train moves: the figures of a move's two states (the larger), kept against removed")
+    fig.suptitle(title or "train moves: the figures of a move's two states (the worse), kept against removed")
     fig.tight_layout()
     return fig

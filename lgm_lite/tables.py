@@ -691,6 +691,15 @@ def bisk_convention_subset(results_dir: Path = RESULTS_DIR) -> str:
                          "are on different test sets.")  # fmt: skip
 
 
+def bisk_support_subset(results_dir: Path = RESULTS_DIR) -> str:
+    """Issue 30: each cell trained, chosen and tested on the ``paper-support`` subset (``paper-convention`` with the
+    static support check) beside the same cell on the ``paper`` subset: each column on its own splits."""
+    return _beside_paper(results_dir, "paper-support", "`paper-support`",
+                         "Each column is trained, chosen on dev and tested on its own subset's splits, so the two "
+                         "are on different test sets; `paper-support`'s dev and test splits are "
+                         "`paper-convention`'s.")  # fmt: skip
+
+
 TABLE5_SUBSETS = ("paper", "lgm")
 """The feasible subsets Table 5 shows side by side (:data:`~lgm_lite.bisk.subsets.FEASIBLE_SETS`): the calibrated
 filter's, the default, then the first tolerances' (issue 30)."""
@@ -1064,6 +1073,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_table8_lgmfilter": lambda: bisk_grid_table(feasible=True, feasible_set="lgm"),
     "bisk_train_subsets": bisk_train_subsets,
     "bisk_convention_subset": bisk_convention_subset,
+    "bisk_support_subset": bisk_support_subset,
     "language_masker": language_masker_table,
     "language_guide": language_guide_table,
     "language_speed": language_speed_table,

@@ -72,20 +72,22 @@ def test_the_train_subsets_table_sets_each_authors_train_cell_beside_the_same_ce
     assert len([line for line in table if line.startswith("| ")]) == 3, "the header and one row per cell"
 
 
-def test_the_convention_table_sets_each_cell_beside_its_twin_on_the_paper_subset(tmp_path):
-    from lgm_lite.tables import bisk_convention_subset
+@pytest.mark.parametrize("subset, suffix", [("paper-convention", "convention"), ("paper-support", "support")])
+def test_the_experiment_tables_set_each_cell_beside_its_twin_on_the_paper_subset(tmp_path, subset, suffix):
+    from lgm_lite.tables import bisk_convention_subset, bisk_support_subset
 
-    assert bisk_convention_subset(tmp_path).startswith("(not yet run: no bisk_table8_convention.json")
-    assert "--feasible --calibration paper-convention" in bisk_convention_subset(tmp_path)
-    ours = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown", "paper-convention")
+    table_of = {"paper-convention": bisk_convention_subset, "paper-support": bisk_support_subset}[subset]
+    assert table_of(tmp_path).startswith(f"(not yet run: no bisk_table8_{suffix}.json")
+    assert f"--feasible --calibration {subset}" in table_of(tmp_path)
+    ours = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown", subset)
     same = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown")
-    assert ours.name.endswith("_layer3_cooldown_convention")
+    assert ours.name.endswith(f"_layer3_cooldown_{suffix}")
     write_results(tmp_path / "bisk_table8.json", results_record({"cells": [run(same, 0, 0.95, 0.94)]}, 0, 1.0, "t"))
-    write_results(tmp_path / "bisk_table8_convention.json", results_record(
+    write_results(tmp_path / f"bisk_table8_{suffix}.json", results_record(
         {"cells": [run(ours, 0, 0.9, 0.91, ies=1.2, steps=30), run(ours, 1, 0.9, 0.93, ies=1.4, steps=32)]},
         0, 1.0, "t"))  # fmt: skip
-    table = bisk_convention_subset(tmp_path).splitlines()
-    assert "block acc. (`paper-convention`)" in table[0]
+    table = table_of(tmp_path).splitlines()
+    assert f"block acc. (`{subset}`)" in table[0]
     row = "| 0.940 | 1.50 | 0.920 (2 seeds: 0.910, 0.930) | 1.30 (2 seeds: 1.20, 1.40) | 10; 30, 32 |"
     assert table[2].endswith(row)
     assert any("different test sets" in line for line in table)

@@ -601,7 +601,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     grid.add_argument("--force", action="store_true", help="replace cells' checkpoints that --out already holds")
     grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json; with --feasible, "
                       "bisk_table8.json (--calibration paper), bisk_table8_lgmfilter.json (lgm), "
-                      "bisk_table8_convention.json (paper-convention) or bisk_table8_papertrain.json "
+                      "bisk_table8_convention.json (paper-convention), bisk_table8_support.json (paper-support) or "
+                      "bisk_table8_papertrain.json "
                       "(--subset paper-train)")
     grid.add_argument("--threads", type=_positive_int, default=None,
                       help="CPU threads per cell (default: 1 with --jobs 2 or more, every core with --jobs 1)")

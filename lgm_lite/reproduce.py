@@ -363,9 +363,15 @@ BISK_GRIDS = (
              feasible_set="paper-convention"),  # fmt: skip
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1,
              feasible_set="paper-convention"),  # fmt: skip
+    # Table 8 on the paper-support subset (paper-convention with the static support check): the same cell and seeds
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1,
+             feasible_set="paper-support"),  # fmt: skip
+    BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1,
+             feasible_set="paper-support"),  # fmt: skip
 )
 """Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json``,
-``bisk_table8_lgmfilter.json``, ``bisk_table8_papertrain.json`` and ``bisk_table8_convention.json``), as the calls
+``bisk_table8_lgmfilter.json``, ``bisk_table8_papertrain.json``, ``bisk_table8_convention.json`` and
+``bisk_table8_support.json``), as the calls
 that made them; each file's last call is the one its shipped record names."""
 
 

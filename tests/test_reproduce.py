@@ -135,7 +135,8 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
     calls = _bisk_grid_calls(plan("full", tmp_path))
     runs = _cell_runs(calls)
     shipped = set()
-    files = [(False, "paper"), (True, "paper"), (True, "lgm"), (True, "paper-train"), (True, "paper-convention")]
+    files = [(False, "paper"), (True, "paper"), (True, "lgm"), (True, "paper-train"), (True, "paper-convention"),
+             (True, "paper-support")]
     assert {results_stem(*f) for f in files} == {p.stem for p in (REPO_DATA / "results").glob("bisk_table[78]*")}
     for feasible, subset in files:
         stem = results_stem(feasible, subset)
@@ -249,6 +250,7 @@ def test_grid_ships_the_named_cell_with_the_threads_asked_for(tmp_path, monkeypa
                                          (["--feasible", "--calibration", "lgm"], "bisk_table8_lgmfilter"),
                                          (["--feasible", "--calibration", "paper-convention"],
                                           "bisk_table8_convention"),
+                                         (["--feasible", "--calibration", "paper-support"], "bisk_table8_support"),
                                          (["--subset", "paper-train"], "bisk_table8_papertrain"),
                                          ([], "bisk_table7")])  # fmt: skip
 def test_grid_cells_merge_into_the_results_file_of_their_subset(flags, stem, tmp_path, monkeypatch, capsys):

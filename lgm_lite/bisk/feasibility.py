@@ -108,11 +108,11 @@ PAPER_SUPPORT_MARGIN = 0.05
 must stand (:func:`lgm_lite.bisk.support.support_figures`). A load within a twentieth of a side of its support's edge
 is a structure about to tip: statically it stands, but barely, and the authors drop such states. Fitted on train with
 the rest of :data:`lgm_lite.bisk.calibration.GRID`: 0.05, 0.1 and 0.15 tie and the search takes the loosest of
-equals; 0 (the load stands at all) changes nothing over ``paper-convention``, whose settling checks already catch
-every state whose load stands outside its support."""
+equals; 0 (the load stands at all) gives the same train agreement as no check, since the settling checks already
+catch the states whose load stands outside its support."""
 
 REASONS = ("feasible", "interpenetrates", "topples", "falls", "drifts", "unsettled", "overhangs", "stacked", "final")
-FEASIBILITY_VERSION = 4
+FEASIBILITY_VERSION = 5
 """Bumped whenever the filter changes; part of the cache's key, with the calibration and its criteria."""
 
 
@@ -189,7 +189,8 @@ class StateVerdict:
     """Whether the state's configuration gives heights as block tops (:func:`lgm_lite.bisk.port.ground_level`)."""
     support: float = 0.5
     """The support margin of the state as annotated (:func:`lgm_lite.bisk.support.support_figures`), in sides: how
-    far inside its support polygon the worst-placed stacked load stands (negative: outside; 0.5: nothing stacked)."""
+    far inside its support polygon the worst-placed stacked load stands (negative: outside; 0.5 when nothing is
+    stacked or every load stands centred on a whole face)."""
     contacts: int = 0
     """How many block-on-block supports the state has as annotated (a block on two others counts two)."""
 

@@ -9,10 +9,15 @@ line passes, in block sides, is the state's **support margin** (:func:`support_f
 structure on the edge of tipping, one that a less steady simulator than ours, or a person looking at it, would call
 unstable.
 
-The load passes down from the top (:func:`support_figures`): a block with one support hands it its whole load,
-acting where the block's own load acts (exact for a single support, whose contact force must pass through that
-point); a block bridging several supports hands each an equal share at the centre of their contact patch (an
-approximation: how a bridge shares its weight is statically indeterminate).
+The load passes down from the top (:func:`support_figures`). A block with one support hands it its whole load,
+acting where the block's own load acts (exact: the single contact force must pass through that point). A block on
+two supports splits its load by the lever rule between the centroids of the two contact patches, so that the two
+shares balance about the load's line of action (exact when that line passes between them, its projection onto the
+segment otherwise). A block on three or more supports gives each an equal share at its patch's centroid: how such
+a block shares its weight is statically indeterminate, and equal shares are an approximation.
+
+The margin reads a state conservatively: it ignores the sideways push of neighbouring blocks, and a block tilted
+near 45° has no well-defined bottom face (two of its corners tie for lowest), so its margin there is rough.
 """
 
 from __future__ import annotations
@@ -66,8 +71,9 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
 
 def clip_convex(subject: np.ndarray, clipper: np.ndarray) -> np.ndarray:
-    """The intersection of two convex counter-clockwise polygons (Sutherland-Hodgman clipping); empty ``(0, 2)``
-    when they do not overlap."""
+    """The intersection of two convex counter-clockwise polygons (Sutherland-Hodgman clipping), counter-clockwise
+    with no repeated corners; empty ``(0, 2)`` when they do not overlap, and fewer than three corners (no area) when
+    they only touch."""
     out = [np.asarray(p, float) for p in subject]
     for a, b in zip(clipper, np.roll(clipper, -1, axis=0)):
         points, out = out, []
@@ -80,7 +86,7 @@ def clip_convex(subject: np.ndarray, clipper: np.ndarray) -> np.ndarray:
                 out.append(p + sp / (sp - sq) * (q - p))
         if not out:
             break
-    return np.array(out, float).reshape(-1, 2)
+    return convex_hull(np.array(out, float).reshape(-1, 2)) if out else np.zeros((0, 2))
 
 
 def polygon_area(polygon: np.ndarray) -> float:
@@ -89,6 +95,28 @@ def polygon_area(polygon: np.ndarray) -> float:
         return 0.0
     x, y = polygon[:, 0], polygon[:, 1]
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def polygon_centroid(polygon: np.ndarray) -> np.ndarray:
+    """The area centroid of a simple polygon of positive area (the mean of its corners is not: corners crowd)."""
+    x, y = polygon[:, 0], polygon[:, 1]
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    cross = x * y1 - x1 * y
+    return np.array([np.dot(x + x1, cross), np.dot(y + y1, cross)]) / (3.0 * cross.sum())
+
+
+def load_shares(weight: float, line: np.ndarray, patches: list[np.ndarray]) -> list[tuple[float, np.ndarray]]:
+    """How a block's load (``weight`` acting at ``line``) passes to its supports, one ``(share, point)`` per contact
+    patch: all of it at ``line`` for one; by the lever rule between the patches' centroids for two; equal shares at
+    the centroids for more (the module's docstring)."""
+    if len(patches) == 1:
+        return [(weight, line)]
+    centres = [polygon_centroid(p) for p in patches]
+    if len(patches) == 2:
+        span = centres[1] - centres[0]
+        t = float(np.clip(np.dot(line - centres[0], span) / max(float(np.dot(span, span)), 1e-18), 0.0, 1.0))
+        return [(weight * (1 - t), centres[0]), (weight * t, centres[1])]
+    return [(weight / len(patches), c) for c in centres]
 
 
 def inside_margin(point: np.ndarray, polygon: np.ndarray) -> float:
@@ -110,7 +138,10 @@ def support_figures(positions: np.ndarray, orientations: np.ndarray, side: float
     A block whose lowest corner is within ``gap`` sides of the table rests on the table; otherwise it rests on every
     block whose highest corner is within ``gap`` of its lowest and whose top face its bottom face overlaps. Loads
     pass down from the highest block (the module's docstring), and each block's margin is that of its load's line of
-    action in the hull of its contact patches."""
+    action in the hull of its contact patches. ``gap`` must stay under half a side, so that a block's supports sit
+    lower than it and the top-down order hands every load on before its block is weighed."""
+    if not 0 <= gap < 0.5:
+        raise ValueError(f"support gap={gap!r} sides; expected a number in [0, 0.5)")
     pos = np.asarray(positions, float).reshape(-1, 3)
     corners = [cube_corners(p, q, side) for p, q in zip(pos, np.asarray(orientations, float).reshape(-1, 4))]
     bottoms = [c[np.argsort(c[:, 2])[:4]] for c in corners]
@@ -137,13 +168,13 @@ def support_figures(positions: np.ndarray, orientations: np.ndarray, side: float
             continue
         hull = convex_hull(np.vstack([patch for _, patch in supports[k]]))
         margins.append(inside_margin(line, hull) / side)
-        share = [(weight, line)] if len(supports[k]) == 1 else [
-            (weight / len(supports[k]), patch.mean(axis=0)) for _, patch in supports[k]]
-        for (j, _), load in zip(supports[k], share):
+        shares = load_shares(weight, line, [patch for _, patch in supports[k]])
+        for (j, _), load in zip(supports[k], shares):
             loads[j].append(load)
     margin = min(margins) if margins else NOT_STACKED
     return round(float(margin), 4), sum(len(s) for s in supports.values())
 
 
 __all__ = ["NOT_STACKED", "SUPPORT_GAP", "UNSUPPORTED", "clip_convex", "convex_hull", "cube_corners",
-           "inside_margin", "polygon_area", "rotation_matrix", "support_figures"]  # fmt: skip
+           "inside_margin", "load_shares", "polygon_area", "polygon_centroid", "rotation_matrix",
+           "support_figures"]  # fmt: skip

@@ -280,8 +280,10 @@ def fit(moves: Sequence[Move], verdicts: list[list[StateVerdict]], paper: set[Ke
 
 def _rounded_jaccard(both: np.ndarray, union: np.ndarray) -> np.ndarray:
     """``both / union`` rounded to 4 places as :func:`agreement` rounds it (Python's round, not numpy's), so that
-    the grid's ranking and the agreement it reports never disagree."""
-    return np.vectorize(lambda j: round(float(j), 4))(both / np.maximum(union, 1)).reshape(np.shape(both))
+    the grid's ranking and the agreement it reports never disagree. Few distinct ratios occur (counts of moves), so
+    each is rounded once."""
+    ratios, where = np.unique(both / np.maximum(union, 1), return_inverse=True)
+    return np.array([round(float(r), 4) for r in ratios])[where].reshape(np.shape(both))
 
 
 def _best_rows(both: np.ndarray, union: np.ndarray, kept: np.ndarray) -> np.ndarray:

@@ -59,6 +59,7 @@ import numpy as np
 from lgm_lite.bisk.examples import Move
 from lgm_lite.bisk.loader import Configuration
 from lgm_lite.bisk.port import PORT_BLOCK_SIZE, data_digest, load_configuration
+from lgm_lite.bisk.support import NOT_STACKED, support_figures
 from lgm_lite.provenance import cache_dir
 
 PENETRATION_TOLERANCE = 0.10
@@ -187,7 +188,7 @@ class StateVerdict:
     """How many blocks rest on others as given (centre more than one side above the table)."""
     top_convention: bool = False
     """Whether the state's configuration gives heights as block tops (:func:`lgm_lite.bisk.port.ground_level`)."""
-    support: float = 0.5
+    support: float = NOT_STACKED
     """The support margin of the state as annotated (:func:`lgm_lite.bisk.support.support_figures`), in sides: how
     far inside its support polygon the worst-placed stacked load stands (negative: outside; 0.5 when nothing is
     stacked or every load stands centred on a whole face)."""
@@ -249,7 +250,6 @@ def state_figures(world, positions: np.ndarray, orientations: np.ndarray, names:
     tolerance, so one simulation serves every calibration with the same ``steps``.
     """
     from lgm_lite.bisk.port import block_rgba
-    from lgm_lite.bisk.support import support_figures
 
     world.place_blocks(positions, orientations, list(names), block_rgba(len(names)), PORT_BLOCK_SIZE)
     side = PORT_BLOCK_SIZE
@@ -293,7 +293,7 @@ def judge(figures: dict, blocks: dict, rules: Criteria, final: bool = False) -> 
         ("falls", figures["drop"] > rules.drift, "drop"),
         ("drifts", figures["drift"] > rules.drift, "drift"),
         ("unsettled", figures.get("motion", 0.0) > motion_limit, "motion"),
-        ("overhangs", figures.get("support", 0.5) < support_limit, "support"),
+        ("overhangs", figures.get("support", NOT_STACKED) < support_limit, "support"),
         ("stacked", figures.get("stacked", 0) > stacked_limit, "stacked"),
         ("final", final and rules.exclude_final, "stacked"),
     )

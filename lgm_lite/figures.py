@@ -16,6 +16,7 @@ from __future__ import annotations
 import html
 import math
 import re
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from lgm_lite.bisk.subsets import DEFAULT_FEASIBLE_SET
 from lgm_lite.paper import (
     BISK_REMOVED,
     BISK_TABLE6,
@@ -276,9 +278,9 @@ def table4_figure(results_dir: Path = RESULTS_DIR) -> Shown:
     return _best_cells_figure(cells, rows, "Table 4")
 
 
-def table5_figure(results_dir: Path = RESULTS_DIR, feasible_set: str = "paper") -> Shown:
-    """Table 5 (§5.2): image input on the physically feasible subset ``feasible_set`` (the calibrated filter's by
-    default, :mod:`lgm_lite.bisk.subsets`), best on dev per model and embedding."""
+def table5_figure(results_dir: Path = RESULTS_DIR, feasible_set: str = DEFAULT_FEASIBLE_SET) -> Shown:
+    """Table 5 (§5.2): image input on the physically feasible subset ``feasible_set`` (the default one,
+    :data:`lgm_lite.bisk.subsets.DEFAULT_FEASIBLE_SET`, unless told), best on dev per model and embedding."""
     cells, _ = _bisk_cells(results_dir, True, feasible_set)
     rows = [(f"{MODEL_LABELS[m]} {EMBED_LABEL[e].split(' → ')[-1]}", {"model": m, "embed": e, "input": "image"}, p)
             for (m, e), p in PAPER_TABLE5.items()]  # fmt: skip
@@ -301,14 +303,20 @@ def table6_figure(results_dir: Path = RESULTS_DIR) -> Shown:
     axes[3].set_title("the feasibility filter", fontsize=10)
     kept, paper_kept = ours["feasible"]["utterances"] / ours["all"]["utterances"], (
         BISK_TABLE6["feasible"]["utterances"] / BISK_TABLE6["bisk"]["utterances"])  # fmt: skip
-    return Shown(fig, f"Both start from the same {ours['all']['utterances']:,} utterances. Our filter keeps "
-                 f"{kept:.0%} of them, the paper's {paper_kept:.0%}: ours removes "
-                 + ", ".join(f"{split[s]['removed_fraction']:.0%} of {s} (paper {BISK_REMOVED[s]:.0%})" for s in names)
-                 + ", since it only drops states that interpenetrate or do not stand after a second of physics "
-                 "(notebook 07).")  # fmt: skip
+    reasons = Counter()
+    for s in names:
+        reasons.update({r: n for r, n in split[s]["reasons"].items() if r != "feasible"})
+    first = reasons.most_common(1)[0][0] if reasons else None
+    return Shown(fig, f"Both start from the same {ours['all']['utterances']:,} utterances. Our filter (calibration "
+                 f"`{rec['metrics']['calibration']}`) keeps {kept:.0%} of them, the paper's {paper_kept:.0%}: ours "
+                 "removes " + ", ".join(f"{split[s]['removed_fraction']:.0%} of {s} (paper {BISK_REMOVED[s]:.0%})"
+                                        for s in names)
+                 + (f"; the most common reason a move is removed: *{first}* (notebook 07 shows each reason)."
+                    if first else "."))  # fmt: skip
 
 
-def grid_figure(results_dir: Path = RESULTS_DIR, feasible: bool = False, feasible_set: str = "paper") -> Shown:
+def grid_figure(results_dir: Path = RESULTS_DIR, feasible: bool = False,
+                feasible_set: str = DEFAULT_FEASIBLE_SET) -> Shown:  # fmt: skip
     """Table 7 (full data) or 8 (``feasible``, on ``feasible_set``; App. C.5): every cell of the grid run with the
     paper's recipe, our test figure against the paper's for the same cell (the diagonal: equal); error bars, a
     cell's range over its seeds."""
@@ -317,7 +325,8 @@ def grid_figure(results_dir: Path = RESULTS_DIR, feasible: bool = False, feasibl
     cells, _ = _bisk_cells(results_dir, feasible, feasible_set)
     ours = [c for c in cells if _recipe(c) == "paper" and _cell_key(c) in paper]
     if not ours:
-        return Shown(None, f"Table {number}: no cell run yet (`python -m lgm_lite bisk grid`).")
+        flags = f" --feasible --calibration {feasible_set}" if feasible else ""
+        return Shown(None, f"Table {number}: no cell run yet (`python -m lgm_lite bisk grid{flags}`).")
     fig, axes = _figure(2, 4.6, 4.2)
     markers = {"state": "o", "image": "s"}
     colours = {"unet": "tab:orange", "transformer": "tab:blue"}

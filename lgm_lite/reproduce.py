@@ -14,10 +14,10 @@ Two levels:
   trials). It checks that the whole pipeline runs end to end, in minutes;
   its figures mean nothing.
 * **full**: the sizes of the shipped results. Hours: the SPOT-Q trainings take
-  about an hour, Tables 1-3 about two and a half, and the Bisk grids about
-  fourteen and a half: the 44 shipped runs of Tables 7-8 (:data:`BISK_GRIDS`),
-  each as it was made, most capped at 25 minutes of training, some two at a
-  time and some alone.
+  about an hour, Tables 1-3 about two and a half, and the Bisk grids most of
+  the rest: every shipped run of Tables 7-8 (:data:`BISK_GRIDS`), each as it
+  was made, most capped at 25 minutes of training, some two at a time and
+  some alone.
 
 A step's ``minutes`` is its expected wall time on a 2-core CPU, from the
 measured runs (the tables in docs/ give the actual times).
@@ -265,7 +265,9 @@ class BiskGrid:
     ship: str | None = None
     """The cell of ``cells`` shipped as ``data/checkpoints/bisk_tfmr_{input}`` (``--ship-cell``)."""
     feasible_set: str = "paper"
-    """Table 8's subset (:data:`lgm_lite.bisk.subsets.FEASIBLE_SETS`): its cells' suffix and results file."""
+    """Table 8's subset (:data:`lgm_lite.bisk.subsets.FEASIBLE_SETS`): its cells' suffix and results file. A call
+    that names none is ``paper``'s, the default subset when most of the calls were made (since issue 30's support
+    check the default is :data:`~lgm_lite.bisk.subsets.DEFAULT_FEASIBLE_SET`, and its calls name it)."""
 
     def cell_name(self, cell: str) -> str:
         """The full name of ``cell`` (:attr:`lgm_lite.bisk.training.BiskRun.name`)."""
@@ -334,9 +336,9 @@ BISK_GRIDS = (
     _lgm_table8(("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1, threads=2),
     _lgm_table8(("unet_static_image_k1_norecon",), seed=1, jobs=1, threads=2),
     _lgm_table8(("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1, threads=2),
-    # Table 8 on the calibrated filter (feasible set paper, the default): Table 5's cells, two lanes side by side
-    # with one thread each (the cells best on the lgm subset's dev per model and embedding), then the static
-    # models' second seed, two at a time
+    # Table 8 on the calibrated filter (feasible set paper, the default until the support check): Table 5's cells,
+    # two lanes side by side with one thread each (the cells best on the lgm subset's dev per model and embedding),
+    # then the static models' second seed, two at a time
     BiskGrid(8, ("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), jobs=1),
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", jobs=1),
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1),
@@ -368,6 +370,14 @@ BISK_GRIDS = (
              feasible_set="paper-support"),  # fmt: skip
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1,
              feasible_set="paper-support"),  # fmt: skip
+    # then, with paper-support the default, the paper recipe's cells on it: two lanes side by side, one call and one
+    # thread each, in the order they ended
+    *(BiskGrid(8, (cell,), jobs=1, feasible_set="paper-support") for cell in (
+        "transformer_contextual_image_k4_norecon", "transformer_contextual_image_k4_recon",
+        "transformer_static_image_k4_norecon", "transformer_static_image_k4_recon",
+        "transformer_contextual_state_k4_norecon", "transformer_contextual_state_k4_recon",
+        "transformer_static_state_k4_norecon", "transformer_static_state_k4_recon",
+        "unet_static_image_k1_norecon", "unet_static_image_k1_recon")),
 )
 """Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json``,
 ``bisk_table8_lgmfilter.json``, ``bisk_table8_papertrain.json``, ``bisk_table8_convention.json`` and

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lgm_lite.bisk.seeds import seed_means
-from lgm_lite.bisk.subsets import results_stem
+from lgm_lite.bisk.subsets import DEFAULT_FEASIBLE_SET, results_stem
 from lgm_lite.paper import (
     BISK_TABLE6,
     GOOD_ROBOT_SPOTQ,
@@ -524,7 +524,8 @@ def _bisk_calibration() -> str:
     return calibration_markdown(RESULTS_DIR)
 
 
-def _bisk_cells(results_dir: Path, feasible: bool, feasible_set: str = "paper") -> tuple[list[dict], dict | None]:
+def _bisk_cells(results_dir: Path, feasible: bool,
+                feasible_set: str = DEFAULT_FEASIBLE_SET) -> tuple[list[dict], dict | None]:  # fmt: skip
     """The cells of a grid's results file (:func:`~lgm_lite.bisk.subsets.results_stem`: Table 7's, or the Table 8
     file of ``feasible_set``) over their seeds (:func:`~lgm_lite.bisk.seeds.seed_means`), and the file's record."""
     path = results_dir / f"{results_stem(feasible, feasible_set)}.json"
@@ -583,7 +584,8 @@ def _per_seed(c: dict, figure: Callable[[dict], object]) -> str:
     return ", ".join(str(figure(r)) for r in c["seed_runs"])
 
 
-def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False, feasible_set: str = "paper") -> str:
+def bisk_grid_table(results_dir: Path = RESULTS_DIR, feasible: bool = False,
+                    feasible_set: str = DEFAULT_FEASIBLE_SET) -> str:  # fmt: skip
     """Table 7 (full data) or Table 8 (on ``feasible_set``): every cell of the grid, run or not yet run, then the
     cells run with lgm_lite's recipe, each beside the paper's figures for the same cell."""
     paper = PAPER_TABLE8 if feasible else PAPER_TABLE7
@@ -650,7 +652,7 @@ def bisk_table4(results_dir: Path = RESULTS_DIR) -> str:
 
 def _beside_paper(results_dir: Path, subset: str, label: str, note: str) -> str:
     """Each cell trained on feasible set ``subset`` beside the same cell (model, embedding, loss, input, k, recipe)
-    trained on the calibrated filter's (``paper``), its columns headed ``label``."""
+    trained on the first calibrated criteria's (``paper``), its columns headed ``label``."""
     theirs, rec = _bisk_cells(results_dir, True, subset)
     if rec is None:
         flag = "--subset paper-train" if subset == "paper-train" else f"--feasible --calibration {subset}"
@@ -700,9 +702,9 @@ def bisk_support_subset(results_dir: Path = RESULTS_DIR) -> str:
                          "`paper-convention`'s.")  # fmt: skip
 
 
-TABLE5_SUBSETS = ("paper", "lgm")
-"""The feasible subsets Table 5 shows side by side (:data:`~lgm_lite.bisk.subsets.FEASIBLE_SETS`): the calibrated
-filter's, the default, then the first tolerances' (issue 30)."""
+TABLE5_SUBSETS = (DEFAULT_FEASIBLE_SET, "paper", "lgm")
+"""The feasible subsets Table 5 shows side by side (:data:`~lgm_lite.bisk.subsets.FEASIBLE_SETS`): the default
+(``paper-support``), the first calibrated criteria (``paper``), then the first tolerances (``lgm``; issue 30)."""
 
 
 def bisk_table5(results_dir: Path = RESULTS_DIR) -> str:
@@ -945,16 +947,16 @@ def summary_table(results_dir: Path = RESULTS_DIR) -> str:
         _pair([max(v[1] for k, v in PAPER_TABLE4.items() if k[0] == m and k[2] == "state")
                for m in ("transformer", "unet")], ".3f"),
         (rec7,), bisk_page)  # fmt: skip
-    (feas, rec8), (first, rec8_lgm) = (_bisk_cells(results_dir, True, name) for name in TABLE5_SUBSETS)
+    (feas, rec8), *others = (_bisk_cells(results_dir, True, name) for name in TABLE5_SUBSETS)
 
     def best_pair(cells: list[dict]) -> str:
         return _pair([_test_acc(_best(cells, model=m, input="image")) for m in ("transformer", "unet")], ".3f")
 
-    add("Table 5 (§5.2)", f"feasible subset (filter calibration {_feasible_subsets(rec8)}; in brackets, the first "
-        f"calibration's, {_feasible_subsets(rec8_lgm)}), image input: block accuracy of the best TFMR / the best UNet",
-        f"{best_pair(feas)} ({best_pair(first)})",
+    add("Table 5 (§5.2)", f"feasible subset (filter calibration {_feasible_subsets(rec8)}; in brackets, the earlier "
+        f"calibrations', {' and '.join(_feasible_subsets(rec) for _, rec in others)}), image input: block accuracy "
+        "of the best TFMR / the best UNet", f"{best_pair(feas)} ({'; '.join(best_pair(c) for c, _ in others)})",
         _pair([max(v[1] for k, v in PAPER_TABLE5.items() if k[0] == m) for m in ("transformer", "unet")], ".3f"),
-        (rec8, rec8_lgm), bisk_page)  # fmt: skip
+        (rec8, *(rec for _, rec in others)), bisk_page)  # fmt: skip
 
     t6 = _read(results_dir, "bisk_table6")
     ours6 = "-" if t6 is None else " / ".join(f"{t6['metrics']['table6'][k]['utterances']:,}"
@@ -1070,6 +1072,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "bisk_role_probe": bisk_role_probe,
     "bisk_table7": bisk_grid_table,
     "bisk_table8": lambda: bisk_grid_table(feasible=True),
+    "bisk_table8_paper": lambda: bisk_grid_table(feasible=True, feasible_set="paper"),
     "bisk_table8_lgmfilter": lambda: bisk_grid_table(feasible=True, feasible_set="lgm"),
     "bisk_train_subsets": bisk_train_subsets,
     "bisk_convention_subset": bisk_convention_subset,

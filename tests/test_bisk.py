@@ -290,9 +290,10 @@ def test_filter_is_deterministic_and_judges_moves_by_both_states(bisk_folder):
     assert [v.reason for v in first] == ["feasible", "interpenetrates", "feasible"]
     feasible = load_bisk("dev", "state", feasible="lgm", directory=bisk_folder, progress=False)
     assert [(m.start, m.finish) for m in feasible.moves] == [(0, 2)] and len(feasible) == 2
-    # the paper calibration leaves out the final state (state 2), so no move of this configuration is left
-    assert [v.reason for v in check_configuration(config, "paper")] == ["feasible", "interpenetrates", "final"]
-    assert load_bisk("dev", "state", feasible=True, directory=bisk_folder, progress=False).moves == []
+    # the calibrated ones leave out the final state (state 2), so no move of this configuration is left
+    for calibration in ("paper", "paper-convention", "paper-support"):
+        assert [v.reason for v in check_configuration(config, calibration)] == ["feasible", "interpenetrates", "final"]
+    assert load_bisk("dev", "state", feasible=True, directory=bisk_folder, progress=False).moves == []  # the default
 
 
 # -- the dataset ------------------------------------------------------------------------------

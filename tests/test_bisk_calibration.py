@@ -29,6 +29,7 @@ from lgm_lite.bisk.dataset import load_bisk
 from lgm_lite.bisk.examples import Move
 from lgm_lite.bisk.feasibility import (
     CALIBRATIONS,
+    DEFAULT_CALIBRATION,
     PAPER_CONVENTION_STACKED_LIMIT,
     PAPER_CONVENTION_STACKED_LIMIT_TOP,
     PAPER_SETTLE_MOTION,
@@ -125,7 +126,7 @@ def test_each_calibration_has_its_own_cache(bisk_folder):
     assert len(set(paths.values())) == len(CALIBRATIONS)
     assert all(c in paths[c].name for c in CALIBRATIONS)
     assert tolerances("paper")["calibration"] == "paper" and tolerances("lgm")["topple_degrees"] == 20.0
-    assert tolerances() == tolerances("paper")  # the default
+    assert tolerances() == tolerances(DEFAULT_CALIBRATION) == tolerances("paper-support")  # the default
     with pytest.raises(ValueError, match="calibration 'strict' is unknown; expected one of lgm, paper"):
         tolerances("strict")
 
@@ -298,13 +299,13 @@ def test_cli_subset_and_calibration(bisk_folder, tmp_path, capsys):
     assert main([*argv, "--subset", "paper-train", "--results", str(results)]) == 0
     printed = capsys.readouterr().out
     last = json.loads(printed.strip().splitlines()[-1])
-    assert last["calibration"] == "paper" and "Jaccard" in printed
+    assert last["calibration"] == DEFAULT_CALIBRATION and "Jaccard" in printed
     report = last["paper_train"]
     assert report["agreement"]["paper_kept"] == 1 and set(report["fit"]["best"]) == set(GRID)
     assert set(report["replay"]["alone"]["best"]) == set(report["replay"]["grid"]) == {"departure", "rotation",
                                                                                       "stop_at_first"}  # fmt: skip
     assert report["stack_limit_ceiling"]["agreement"]["jaccard"] >= report["agreement"]["jaccard"]
-    assert json.loads(results.read_text())["metrics"]["tolerances"]["calibration"] == "paper"
+    assert json.loads(results.read_text())["metrics"]["tolerances"]["calibration"] == DEFAULT_CALIBRATION
     code, _, err = run_main(["bisk", "filter", "--out", str(out), "--calibration", "strict"], capsys)
     assert code == 2 and len(err) == 1 and "invalid choice: 'strict'" in err[0]
     train = ["bisk", "train", "--model", "unet", "--k", "1", "--out", str(tmp_path / "cell"), "--dir", str(bisk_folder)]
@@ -319,7 +320,9 @@ def test_a_paper_train_cell_is_named_apart():
 
     run = BiskRun("unet", "static", "state", 1, True, True, "paper", "paper-train")
     assert run.name.endswith("_papertrain") and run.subset("train") == "paper-train" and run.subset("dev") == "paper"
-    assert BiskRun("unet", "static", "state", 1, True, True).name == "bisk_feasible_unet_static_state_k1_recon"
+    assert BiskRun("unet", "static", "state", 1, True, True, "paper", "paper").name == (
+        "bisk_feasible_unet_static_state_k1_recon")  # the first calibrated set's cells carry no suffix
+    assert BiskRun("unet", "static", "state", 1, True, True).name.endswith("_k1_recon_support"), "the default's do"
     assert BiskRun("unet", "static", "state", 1, True, False, "paper", "lgm").subset("train") is False
     with pytest.raises(ValueError, match="unknown feasible set 'strict'"):
         BiskRun("unet", "static", "state", 1, True, True, "paper", "strict")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from lgm_lite.bisk.seeds import cell_seed, seed_groups, seed_mean, seed_means
+from lgm_lite.bisk.subsets import results_stem
 from lgm_lite.bisk.training import BiskRun
 from lgm_lite.provenance import results_record, write_results
 
@@ -39,7 +40,7 @@ def test_tables_choose_on_the_first_seed_and_show_the_mean_and_each_seed(tmp_pat
     # UNet A's second seed is best on dev of all, yet the choice is on first seeds: B (0.96) over A (0.95)
     runs = [run(UNET_A, 0, 0.95, 0.97), run(UNET_A, 1, 0.99, 0.85), run(UNET_B, 0, 0.96, 0.90),
             run(TFMR, 0, 0.94, 0.90, steps=10), run(TFMR, 1, 0.93, 0.94, steps=12)]  # fmt: skip
-    write_results(tmp_path / "bisk_table8.json", results_record({"cells": runs}, 0, 1.0, "t"))
+    write_results(tmp_path / f"{results_stem(True)}.json", results_record({"cells": runs}, 0, 1.0, "t"))
     feasible_image = bisk_tfmr_vs_unet(tmp_path).splitlines()[5]
     assert "| 0.900 | 1.50 |" in feasible_image, "the UNet shown is B, chosen on its first seed"
     assert "| 0.920 (2 seeds: 0.900, 0.940) | 1.50 (2 seeds: 1.50, 1.50) |" in feasible_image
@@ -58,8 +59,8 @@ def test_the_train_subsets_table_sets_each_authors_train_cell_beside_the_same_ce
     assert bisk_train_subsets(tmp_path).startswith("(not yet run: no bisk_table8_papertrain.json")
     authors = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown", "paper-train")
     alone = BiskRun("unet", "static", "image", 1, True, True, "paper", "paper-train")
-    same = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown")
-    other_recipe = BiskRun("transformer", "contextual", "image", 4, True, True, "paper")
+    same = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown", "paper")
+    other_recipe = BiskRun("transformer", "contextual", "image", 4, True, True, "paper", "paper")
     write_results(tmp_path / "bisk_table8.json", results_record(
         {"cells": [run(same, 0, 0.95, 0.94, steps=20), run(same, 1, 0.96, 0.92, steps=22),
                    run(other_recipe, 0, 0.9, 0.5)]}, 0, 1.0, "t"))  # fmt: skip
@@ -80,7 +81,7 @@ def test_the_experiment_tables_set_each_cell_beside_its_twin_on_the_paper_subset
     assert table_of(tmp_path).startswith(f"(not yet run: no bisk_table8_{suffix}.json")
     assert f"--feasible --calibration {subset}" in table_of(tmp_path)
     ours = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown", subset)
-    same = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown")
+    same = BiskRun("transformer", "contextual", "image", 4, True, True, "layer3_cooldown", "paper")
     assert ours.name.endswith(f"_layer3_cooldown_{suffix}")
     write_results(tmp_path / "bisk_table8.json", results_record({"cells": [run(same, 0, 0.95, 0.94)]}, 0, 1.0, "t"))
     write_results(tmp_path / f"bisk_table8_{suffix}.json", results_record(

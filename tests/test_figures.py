@@ -26,7 +26,7 @@ def test_each_figure_draws_from_the_shipped_results(name):
             assert ax.get_ylabel(), f"{name}: an axis without a label"
 
 
-@pytest.mark.parametrize("subset", ["paper", "lgm"])
+@pytest.mark.parametrize("subset", ["paper-support", "paper", "lgm"])
 def test_table8_is_drawn_on_each_shipped_subset(subset):
     shown = figures.grid_figure(feasible=True, feasible_set=subset)
     assert isinstance(shown.figure, Figure) and shown.reading.startswith(f"Table 8 ({subset} subset)")

@@ -147,8 +147,10 @@ def test_the_full_plan_trains_every_shipped_bisk_cell_as_it_was_made(tmp_path):
             shipped.add(key)
             assert key in runs, f"{what} is shipped but not in the full plan"
             args = runs[key]
-            assert _feasible_set(args) == (feasible, subset) and args.results.endswith(f"{stem}.json"), what
-            assert c.get("feasible_set", subset) == subset, what
+            got_feasible, got_subset = _feasible_set(args)
+            assert got_feasible == feasible and args.results.endswith(f"{stem}.json"), what
+            if feasible:  # a full-data cell has no subset to check (its record may name the default of its day)
+                assert got_subset == subset and c.get("feasible_set", subset) == subset, what
             assert args.recipe == [c.get("recipe", "paper")], what
             assert args.threads == c.get("threads", 1), what  # cells recorded before threads had one (run_grid then)
             assert args.jobs == 1 or args.threads == 1, what  # two cells of two threads would not fit two cores
@@ -246,7 +248,8 @@ def test_grid_ships_the_named_cell_with_the_threads_asked_for(tmp_path, monkeypa
     assert seen == [1, 1], "a refused call trains nothing"
 
 
-@pytest.mark.parametrize("flags, stem", [(["--feasible"], "bisk_table8"),
+@pytest.mark.parametrize("flags, stem", [(["--feasible"], "bisk_table8_support"),
+                                         (["--feasible", "--calibration", "paper"], "bisk_table8"),
                                          (["--feasible", "--calibration", "lgm"], "bisk_table8_lgmfilter"),
                                          (["--feasible", "--calibration", "paper-convention"],
                                           "bisk_table8_convention"),

@@ -2,11 +2,11 @@
 
 * ``bisk filter --out FILE [--calibration C] [--subset paper-train] [--results PATH] [--json]``: the
   physical-feasibility filter; writes the kept moves as JSON lines ``{"filename", "start", "finish"}`` and prints
-  kept/total per split; ``--calibration`` picks its criteria (``paper``, the default, calibrated on train against
-  the authors' subset; ``lgm``, the first tolerances; ``paper-convention``, ``paper`` with a stack limit for each
-  height convention; ``paper-support``, ``paper-convention`` with the static support check); ``--subset paper-train``
-  also compares train with the authors' subset (precision, recall, Jaccard, the disagreements by reason, the
-  calibration's grid search and its leave-one-configuration-out check).
+  kept/total per split; ``--calibration`` picks its criteria (``paper``, calibrated on train against the authors'
+  subset; ``lgm``, the first tolerances; ``paper-convention``, ``paper`` with a stack limit for each height
+  convention; ``paper-support``, the default, ``paper-convention`` with the static support check);
+  ``--subset paper-train`` also compares train with the authors' subset (precision, recall, Jaccard, the
+  disagreements by reason, the calibration's grid search and its leave-one-configuration-out check).
 * ``bisk stats [--json] [--results PATH]``: Table 6 for all, single-block and feasible moves;
   with ``--results``, a results file with provenance (``data/results/bisk_table6.json``).
 * ``bisk port``: renders every state into the cache (colour, heightmap, block ids).
@@ -39,6 +39,7 @@ import sys
 import time
 from pathlib import Path
 
+from lgm_lite.bisk.subsets import DEFAULT_FEASIBLE_SET
 from lgm_lite.cli_support import (
     _emit_json,
     _Parser,
@@ -256,16 +257,23 @@ def _bisk_run(args: argparse.Namespace):
 
 def _feasible_set(args: argparse.Namespace) -> tuple[bool, str]:
     """``--feasible``, ``--calibration`` and ``--subset`` as (feasible, the subset of
-    :data:`lgm_lite.bisk.subsets.FEASIBLE_SETS`); ``--subset paper-train`` implies ``--feasible``."""
-    if args.subset and args.calibration != "paper":
+    :data:`lgm_lite.bisk.subsets.FEASIBLE_SETS`; :data:`~lgm_lite.bisk.subsets.DEFAULT_FEASIBLE_SET` unless
+    ``--calibration`` names one); ``--subset paper-train`` implies ``--feasible``."""
+    if args.subset and args.calibration not in (None, "paper"):
         raise ValueError(f"--subset {args.subset} with --calibration {args.calibration}: the authors' train subset "
-                         "pairs with the paper calibration for dev and test; expected --calibration paper")  # fmt: skip
+                         "pairs with the paper calibration for dev and test; expected --calibration paper or "
+                         "no --calibration")  # fmt: skip
     if args.subset:
         return True, args.subset
-    if not args.feasible and args.calibration != "paper":
+    _check_calibration_needs_feasible(args)
+    return bool(args.feasible), args.calibration or DEFAULT_FEASIBLE_SET
+
+
+def _check_calibration_needs_feasible(args: argparse.Namespace) -> None:
+    """A one-line ``ValueError`` for ``--calibration`` without ``--feasible``, where it would pick nothing."""
+    if not args.feasible and args.calibration is not None:
         raise ValueError(f"--calibration {args.calibration} without --feasible: the calibration picks the feasible "
                          "moves; expected --feasible with it")  # fmt: skip
-    return bool(args.feasible), args.calibration
 
 
 def _check_subset_file(args: argparse.Namespace) -> None:
@@ -317,9 +325,10 @@ def cmd_bisk_eval(args: argparse.Namespace) -> int:
     from lgm_lite.masker.cli import read_card_first
     from lgm_lite.masker.model import MaskerError
 
-    if not args.feasible and args.calibration not in (None, "paper"):
-        return fail(ValueError(f"--calibration {args.calibration} without --feasible: the calibration picks the "
-                                "feasible moves; expected --feasible with it"))  # fmt: skip
+    try:
+        _check_calibration_needs_feasible(args)
+    except ValueError as exc:
+        return fail(exc)
     try:  # the card and the data first: MiniLM loads only for a checkpoint and data that can be used
         card = read_card_first(args.checkpoint)
         if "bisk_run" not in card:
@@ -513,13 +522,13 @@ SUBSET_NAMES = ("paper-train",)
 """The values of ``--subset`` (:data:`lgm_lite.bisk.calibration.SUBSETS`)."""
 
 
-def _calibration_option(parser: argparse.ArgumentParser, default: str | None = "paper",
-                        default_help: str = "paper (default)") -> None:  # fmt: skip
+def _calibration_option(parser: argparse.ArgumentParser, default: str | None = DEFAULT_FEASIBLE_SET,
+                        default_help: str = f"default {DEFAULT_FEASIBLE_SET}") -> None:  # fmt: skip
     parser.add_argument("--calibration", choices=CALIBRATION_NAMES, default=default,
-                        help=f"the feasibility filter's criteria: {default_help}; paper, calibrated on train against "
+                        help=f"the feasibility filter's criteria ({default_help}): paper, calibrated on train against "
                         "the authors' subset; lgm, the first tolerances, fixed before any comparison; "
-                        "paper-convention, paper with a stack limit for each of the data's two height conventions "
-                        "(an experiment); paper-support, paper-convention with the static support check (another)")
+                        "paper-convention, paper with a stack limit for each of the data's two height conventions; "
+                        "paper-support, paper-convention with the static support check")
 
 
 def _subset_option(parser: argparse.ArgumentParser, help: str) -> None:
@@ -568,7 +577,7 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     train.add_argument("--k", type=int, default=4, help="patch side: 2 or 4 for the Transformer, 1 for the UNet")
     train.add_argument("--no-recon", action="store_true", help="train without the reconstruction loss")
     train.add_argument("--feasible", action="store_true", help="only the physically feasible moves")
-    _calibration_option(train)
+    _calibration_option(train, None, f"with --feasible; default {DEFAULT_FEASIBLE_SET}")
     _subset_option(train, "paper-train: train on the authors' own train subset (dev and test: the paper calibration)")
     train.add_argument("--out", required=True, help="folder for the checkpoint (named after the cell)")
     train.add_argument("--force", action="store_true", help="replace the cell's checkpoint if --out holds one")
@@ -582,13 +591,14 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     ev.add_argument("--checkpoint", required=True)
     ev.add_argument("--split", choices=("dev", "test"), default="test")
     ev.add_argument("--feasible", action="store_true", help="evaluate on the physically feasible moves only")
-    _calibration_option(ev, None, "default: the checkpoint's own feasible subset, or paper for a full-data one")
+    _calibration_option(ev, None, "with --feasible; default: the checkpoint's own feasible subset, or "
+                        f"{DEFAULT_FEASIBLE_SET} for a full-data one")
     _common(ev)
     ev.set_defaults(func=cmd_bisk_eval)
 
     grid = verbs.add_parser("grid", help="run cells of Table 7 (or Table 8 with --feasible) into their results file")
     grid.add_argument("--feasible", action="store_true")
-    _calibration_option(grid)
+    _calibration_option(grid, None, f"with --feasible; default {DEFAULT_FEASIBLE_SET}")
     _subset_option(grid, "paper-train: Table 8's cells on the authors' own train subset (dev and test: the paper "
                    "calibration); implies --feasible")
     grid.add_argument("--only", nargs="+", default=None, help="cell names to run (default: the whole grid)")
@@ -600,8 +610,8 @@ def add_parser(stages: argparse._SubParsersAction) -> argparse.ArgumentParser:
     grid.add_argument("--out", default="runs/bisk", help="folder for the cells' checkpoints")
     grid.add_argument("--force", action="store_true", help="replace cells' checkpoints that --out already holds")
     grid.add_argument("--results", default=None, help="default: data/results/bisk_table7.json; with --feasible, "
-                      "bisk_table8.json (--calibration paper), bisk_table8_lgmfilter.json (lgm), "
-                      "bisk_table8_convention.json (paper-convention), bisk_table8_support.json (paper-support) or "
+                      "bisk_table8_support.json (paper-support, the default), bisk_table8.json (--calibration paper), "
+                      "bisk_table8_lgmfilter.json (lgm), bisk_table8_convention.json (paper-convention) or "
                       "bisk_table8_papertrain.json "
                       "(--subset paper-train)")
     grid.add_argument("--threads", type=_positive_int, default=None,

@@ -286,7 +286,7 @@ FEASIBLE_SUBSETS = ("paper", "lgm", "paper-convention", "paper-support", "paper-
 def feasible_moves(split: str, configs: Sequence[Configuration], moves: Sequence[Move], progress: bool,
                    calibration: str | None = None) -> list[Move]:  # fmt: skip
     """The moves whose states before and after both pass the filter (:mod:`~lgm_lite.bisk.feasibility`) with
-    ``calibration`` (default: the calibrated ``paper`` criteria)."""
+    ``calibration`` (default: :data:`~lgm_lite.bisk.feasibility.DEFAULT_CALIBRATION`)."""
     from lgm_lite.bisk.feasibility import DEFAULT_CALIBRATION, move_verdicts, state_verdicts
 
     verdicts = state_verdicts(split, configs, progress=progress, calibration=calibration or DEFAULT_CALIBRATION)
@@ -335,7 +335,8 @@ def load_bisk(
 
     ``feasible`` keeps only the physically feasible moves (simulated once per
     configuration and cached): True for the filter's default calibration
-    (``paper``, fitted on train against the authors' subset), ``"paper"``,
+    (``paper-support``, fitted on train against the authors' subset:
+    :data:`lgm_lite.bisk.subsets.DEFAULT_FEASIBLE_SET`), ``"paper"``,
     ``"lgm"``, ``"paper-convention"`` or ``"paper-support"`` for a calibration by name (App. C.2), or
     ``"paper-train"`` for the authors' own train subset (train only; the file named by
     :func:`lgm_lite.bisk.calibration.paper_subset_path`). ``directory`` is where the data is (default:

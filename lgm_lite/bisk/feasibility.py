@@ -34,14 +34,13 @@ were checked before (the quick run level checks a few).
 
 **Calibrations** (:data:`CALIBRATIONS`). ``lgm`` is the filter as first built,
 its tolerances fixed from the paper's words before any comparison; it removes
-far fewer moves than the paper does. ``paper`` (:data:`DEFAULT_CALIBRATION`)
-has criteria and tolerances fitted on the *train* split only, against the
-authors' own train subset (:mod:`lgm_lite.bisk.calibration`); dev and test
-were not looked at. ``paper-convention`` is ``paper`` with a stack limit of its
-own for each of the data's two height conventions, fitted the same way (an
-experiment beside the default), and ``paper-support`` is ``paper-convention``
-with the static support check as well. Each calibration's verdicts are cached
-apart.
+far fewer moves than the paper does. ``paper`` has criteria and tolerances
+fitted on the *train* split only, against the authors' own train subset
+(:mod:`lgm_lite.bisk.calibration`); dev and test were not looked at.
+``paper-convention`` is ``paper`` with a stack limit of its own for each of the
+data's two height conventions, fitted the same way, and ``paper-support``
+(:data:`DEFAULT_CALIBRATION`) is ``paper-convention`` with the static support
+check as well. Each calibration's verdicts are cached apart.
 """
 
 from __future__ import annotations
@@ -59,6 +58,7 @@ import numpy as np
 from lgm_lite.bisk.examples import Move
 from lgm_lite.bisk.loader import Configuration
 from lgm_lite.bisk.port import PORT_BLOCK_SIZE, data_digest, load_configuration
+from lgm_lite.bisk.subsets import DEFAULT_FEASIBLE_SET
 from lgm_lite.bisk.support import NOT_STACKED, support_figures
 from lgm_lite.provenance import cache_dir
 
@@ -158,8 +158,9 @@ CALIBRATIONS: dict[str, Criteria] = {
 """``lgm``: the tolerances fixed before any comparison; ``paper``: calibrated on train against the authors' subset;
 ``paper-convention``: ``paper`` with one stack limit for each height convention, calibrated the same way;
 ``paper-support``: ``paper-convention`` with the static support check (:data:`PAPER_SUPPORT_MARGIN`)."""
-DEFAULT_CALIBRATION = "paper"
-"""The calibration every use of the filter gets unless told otherwise (``--feasible``, Table 6, ``load_bisk``)."""
+DEFAULT_CALIBRATION = DEFAULT_FEASIBLE_SET
+"""The calibration every use of the filter gets unless told otherwise (``--feasible``, Table 6, ``load_bisk``):
+``paper-support`` (:data:`lgm_lite.bisk.subsets.DEFAULT_FEASIBLE_SET`, which says why)."""
 
 
 def criteria(calibration: str | Criteria = DEFAULT_CALIBRATION) -> Criteria:

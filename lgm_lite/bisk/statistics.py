@@ -47,8 +47,8 @@ def table6(sets: dict[str, Sequence[Move]]) -> dict[str, dict]:
 
 def filter_all(directory=None, configs: int | None = None, progress: bool = True,
                calibration: str | None = None) -> dict:  # fmt: skip
-    """Every split filtered (:func:`lgm_lite.bisk.feasibility.filter_split`) with ``calibration`` (default: the
-    calibrated ``paper`` criteria), by split; ``configs`` limits each."""
+    """Every split filtered (:func:`lgm_lite.bisk.feasibility.filter_split`) with ``calibration`` (default:
+    :data:`~lgm_lite.bisk.feasibility.DEFAULT_CALIBRATION`), by split; ``configs`` limits each."""
     from lgm_lite.bisk.feasibility import DEFAULT_CALIBRATION, criteria, filter_split
     from lgm_lite.bisk.loader import SPLITS, load_split
 

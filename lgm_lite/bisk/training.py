@@ -27,7 +27,7 @@ from functools import partial
 import torch
 
 from lgm_lite.bisk.seeds import cell_seed
-from lgm_lite.bisk.subsets import FEASIBLE_SETS, check_feasible_set
+from lgm_lite.bisk.subsets import DEFAULT_FEASIBLE_SET, FEASIBLE_SETS, check_feasible_set
 from lgm_lite.masker.data import TrainingSet
 from lgm_lite.masker.embeddings import Vocabulary
 from lgm_lite.masker.model import Masker
@@ -73,8 +73,9 @@ class BiskRun:
     feasible: bool = False
     recipe: str = "paper"
     """A key of :data:`RECIPES`."""
-    feasible_set: str = "paper"
-    """With ``feasible``, which subset (:data:`lgm_lite.bisk.dataset.FEASIBLE_SUBSETS`): ``paper``, the filter's
+    feasible_set: str = DEFAULT_FEASIBLE_SET
+    """With ``feasible``, which subset (:data:`lgm_lite.bisk.dataset.FEASIBLE_SUBSETS`; the default
+    :data:`~lgm_lite.bisk.subsets.DEFAULT_FEASIBLE_SET`): ``paper``, the filter's
     calibrated criteria; ``lgm``, its first tolerances; ``paper-convention``, the calibrated criteria with a stack
     limit for each height convention; ``paper-support``, those with the static support check;
     ``paper-train``, the authors' own train moves, with dev and
@@ -106,7 +107,7 @@ class BiskRun:
         return {**shape, "patch": self.patch} if self.model == "transformer" else shape
 
 
-def grid_runs(feasible: bool, recipe: str = "paper", feasible_set: str = "paper") -> list[BiskRun]:
+def grid_runs(feasible: bool, recipe: str = "paper", feasible_set: str = DEFAULT_FEASIBLE_SET) -> list[BiskRun]:
     """Every cell of the paper's Table 7 (``feasible=False``) or Table 8: UNet + GloVe, and TFMR with both,
     each trained with ``recipe`` (and, for Table 8, on ``feasible_set``)."""
     runs = [BiskRun("unet", "static", inp, 1, rec, feasible, recipe, feasible_set) for inp in ("state", "image")
@@ -222,13 +223,16 @@ def evaluate_checkpoint(path: str, split: str, feasible: bool | None = None, con
                         directory: str | None = None, calibration: str | None = None) -> dict:  # fmt: skip
     """Block accuracy, IES and ms per example of a Bisk checkpoint on ``split`` (its input kind from the card);
     ``feasible`` and ``calibration`` override the card's subset (without ``calibration``, a feasible evaluation is on
-    the card's own feasible set: ``paper`` for a cell trained on the full data)."""
+    the card's own feasible set: the default one, :data:`~lgm_lite.bisk.subsets.DEFAULT_FEASIBLE_SET`, for a cell
+    trained on the full data)."""
     from lgm_lite.masker.model import MaskerError, load_masker
 
     masker, card = load_masker(path)
     if "bisk_run" not in card:
         raise MaskerError(f"masker checkpoint {path} was not trained on the Bisk data; expected one from `bisk train`")
     run = BiskRun(**card["bisk_run"])
+    if calibration is None and not run.feasible:  # a full-data card's subset is the default of its day: no choice
+        calibration = DEFAULT_FEASIBLE_SET
     if feasible is not None:
         run = BiskRun(**{**asdict(run), "feasible": feasible})
     if calibration is not None:

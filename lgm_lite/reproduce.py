@@ -371,13 +371,17 @@ BISK_GRIDS = (
     BiskGrid(8, ("transformer_contextual_image_k4_recon",), recipe="layer3_cooldown", seed=1, jobs=1,
              feasible_set="paper-support"),  # fmt: skip
     # then, with paper-support the default, the paper recipe's cells on it: two lanes side by side, one call and one
-    # thread each, in the order they ended
+    # thread each, in the order they ended (the UNet's state cells in a later session)
     *(BiskGrid(8, (cell,), jobs=1, feasible_set="paper-support") for cell in (
         "transformer_contextual_image_k4_norecon", "transformer_contextual_image_k4_recon",
         "transformer_static_image_k4_norecon", "transformer_static_image_k4_recon",
         "transformer_contextual_state_k4_norecon", "transformer_contextual_state_k4_recon",
         "transformer_static_state_k4_norecon", "transformer_static_state_k4_recon",
-        "unet_static_image_k1_norecon", "unet_static_image_k1_recon")),
+        "unet_static_image_k1_norecon", "unet_static_image_k1_recon",
+        "unet_static_state_k1_recon", "unet_static_state_k1_norecon")),
+    # and the static image pair's second seed, two at a time, as on paper
+    BiskGrid(8, ("unet_static_image_k1_norecon", "transformer_static_image_k4_recon"), seed=1,
+             feasible_set="paper-support"),  # fmt: skip
 )
 """Every shipped cell of ``bisk_table7.json`` and the Table 8 files (``bisk_table8.json``,
 ``bisk_table8_lgmfilter.json``, ``bisk_table8_papertrain.json``, ``bisk_table8_convention.json`` and
